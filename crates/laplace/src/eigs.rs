@@ -1,0 +1,222 @@
+//! The generalised symmetric eigensolver front end: options, report,
+//! residuals, and the choice between block Lanczos and the dense solver.
+
+use std::time::Instant;
+
+use faer::{Mat, MatRef};
+
+use crate::{LaplaceError, Mass, SparseMat, dense, lanczos};
+
+/// Which algorithm [`eigs`] uses.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EigsMethod {
+    /// Dense when `|V| <= dense_below` or `k > |V| / 4`, Lanczos otherwise.
+    #[default]
+    Auto,
+    /// Shift-invert block Lanczos with restarts and locking.
+    Lanczos,
+    /// Dense generalised eigendecomposition (O(|V|³) time, O(|V|²) memory).
+    Dense,
+}
+
+/// Options of [`eigs`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EigsOptions {
+    /// Algorithm choice.
+    pub method: EigsMethod,
+    /// Shift σ, in units of `1 / total_area`: the solver factors `L − σM`
+    /// with σ = `shift / area`. Must be negative for a PSD `L` (default −0.01).
+    pub shift: f64,
+    /// Largest accepted relative residual (see [`relative_residuals`]).
+    pub tol: f64,
+    /// Block size of the Lanczos iteration (≥ the largest multiplicity
+    /// expected among the wanted eigenvalues).
+    pub block_size: usize,
+    /// Krylov subspace dimension; 0 picks `max(2k, k + 4 block)` rounded up to blocks.
+    pub subspace: usize,
+    /// Most restarts before giving up.
+    pub max_restarts: usize,
+    /// Seed of the random start block.
+    pub seed: u64,
+    /// Problems with at most this many vertices go to the dense solver under `Auto`.
+    pub dense_below: usize,
+}
+
+impl Default for EigsOptions {
+    fn default() -> Self {
+        Self {
+            method: EigsMethod::Auto,
+            shift: -0.01,
+            tol: 1e-10,
+            block_size: 8,
+            subspace: 0,
+            max_restarts: 50,
+            seed: 0x5eed_1a9c_2018,
+            dense_below: 1000,
+        }
+    }
+}
+
+/// What [`eigs`] did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EigsReport {
+    /// The algorithm that ran.
+    pub method: EigsMethod,
+    /// The absolute shift σ used (0 for the dense solver).
+    pub sigma: f64,
+    /// Restarts of the Lanczos iteration (0 for dense).
+    pub restarts: usize,
+    /// Applications of `(L − σM)⁻¹` to a block, counted in vectors.
+    pub solves: usize,
+    /// Relative residual of every returned pair (see [`relative_residuals`]).
+    pub residuals: Vec<f64>,
+    /// Seconds spent factoring `L − σM`.
+    pub factor_seconds: f64,
+    /// Seconds spent in the iteration (solves, orthogonalisation, Rayleigh–Ritz).
+    pub iterate_seconds: f64,
+}
+
+impl EigsReport {
+    /// The report of a spectrum read from storage (nothing known).
+    pub(crate) fn from_parts(k: usize) -> Self {
+        Self {
+            method: EigsMethod::Auto,
+            sigma: 0.0,
+            restarts: 0,
+            solves: 0,
+            residuals: vec![f64::NAN; k],
+            factor_seconds: 0.0,
+            iterate_seconds: 0.0,
+        }
+    }
+
+    /// The largest relative residual.
+    pub fn max_residual(&self) -> f64 {
+        self.residuals.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// The `k` smallest eigenpairs of `L φ = λ M φ` for symmetric positive
+/// semi-definite `L` and symmetric positive definite `M`.
+///
+/// Returns eigenvalues ascending, eigenvectors |V| × k with `ΦᵀMΦ = I`, and a
+/// report. Each eigenvector's sign is fixed so that its entry of largest
+/// magnitude is positive (deterministic output).
+pub fn eigs(
+    stiffness: &SparseMat,
+    mass: &Mass,
+    k: usize,
+    options: &EigsOptions,
+) -> Result<(Vec<f64>, Mat<f64>, EigsReport), LaplaceError> {
+    let n = stiffness.nrows();
+    if stiffness.ncols() != n || mass.matrix.nrows() != n || mass.matrix.ncols() != n || mass.diagonal.len() != n {
+        return Err(LaplaceError::ShapeMismatch {
+            what: format!(
+                "L is {} x {}, M is {} x {}",
+                stiffness.nrows(),
+                stiffness.ncols(),
+                mass.matrix.nrows(),
+                mass.matrix.ncols()
+            ),
+        });
+    }
+    if k == 0 {
+        return Err(LaplaceError::NoEigenpairs);
+    }
+    if k > n {
+        return Err(LaplaceError::TooManyEigenpairs { k, n });
+    }
+    if stiffness.val().iter().any(|v| !v.is_finite()) {
+        return Err(LaplaceError::NonFinite { matrix: "L" });
+    }
+    if mass.matrix.val().iter().any(|v| !v.is_finite()) {
+        return Err(LaplaceError::NonFinite { matrix: "M" });
+    }
+    let use_dense = match options.method {
+        EigsMethod::Dense => true,
+        EigsMethod::Lanczos => false,
+        EigsMethod::Auto => n <= options.dense_below || 4 * k > n,
+    };
+    let t0 = Instant::now();
+    let (evals, mut evecs, mut report) = if use_dense {
+        let (evals, evecs) = dense::generalized_eigen(stiffness, mass, k)?;
+        let report = EigsReport {
+            method: EigsMethod::Dense,
+            sigma: 0.0,
+            restarts: 0,
+            solves: 0,
+            residuals: Vec::new(),
+            factor_seconds: 0.0,
+            iterate_seconds: t0.elapsed().as_secs_f64(),
+        };
+        (evals, evecs, report)
+    } else {
+        lanczos::shift_invert_block_lanczos(stiffness, mass, k, options)?
+    };
+    fix_signs(&mut evecs);
+    report.residuals = relative_residuals(stiffness, mass, &evals, evecs.as_ref());
+    Ok((evals, evecs, report))
+}
+
+/// Flips each column so that its entry of largest magnitude is positive.
+fn fix_signs(evecs: &mut Mat<f64>) {
+    for j in 0..evecs.ncols() {
+        let mut best = 0.0f64;
+        for i in 0..evecs.nrows() {
+            let v = evecs[(i, j)];
+            if v.abs() > best.abs() + 1e-12 * best.abs() {
+                best = v;
+            }
+        }
+        if best < 0.0 {
+            for i in 0..evecs.nrows() {
+                evecs[(i, j)] = -evecs[(i, j)];
+            }
+        }
+    }
+}
+
+/// The relative residual of every pair, the normwise backward error
+///
+/// ```text
+/// ρ(λ, φ) = ‖L φ − λ M φ‖₂ / ((‖L‖₁ + |λ| ‖M‖₁) ‖φ‖₂)
+/// ```
+///
+/// with `‖·‖₁` the matrix 1-norm (largest absolute column sum). It is the
+/// smallest relative perturbation of `L` and `M` for which `(λ, φ)` is an
+/// exact pair, so it is meaningful for λ = 0 too.
+pub fn relative_residuals(stiffness: &SparseMat, mass: &Mass, evals: &[f64], evecs: MatRef<'_, f64>) -> Vec<f64> {
+    let norm1 = |m: &SparseMat| {
+        (0..m.ncols()).map(|j| m.val_of_col(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
+    };
+    let (nl, nm) = (norm1(stiffness), norm1(&mass.matrix));
+    let lphi = spmm(stiffness, evecs);
+    let mphi = spmm(&mass.matrix, evecs);
+    (0..evals.len())
+        .map(|j| {
+            let mut r2 = 0.0;
+            let mut p2 = 0.0;
+            for i in 0..evecs.nrows() {
+                let r = lphi[(i, j)] - evals[j] * mphi[(i, j)];
+                r2 += r * r;
+                p2 += evecs[(i, j)] * evecs[(i, j)];
+            }
+            r2.sqrt() / ((nl + evals[j].abs() * nm) * p2.sqrt())
+        })
+        .collect()
+}
+
+/// `A X` for sparse `A` and dense `X`.
+pub(crate) fn spmm(a: &SparseMat, x: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = Mat::zeros(a.nrows(), x.ncols());
+    faer::sparse::linalg::matmul::sparse_dense_matmul(
+        out.as_mut(),
+        faer::Accum::Replace,
+        a.as_ref(),
+        x,
+        1.0,
+        faer::Par::Seq,
+    );
+    out
+}
