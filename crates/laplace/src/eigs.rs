@@ -48,7 +48,7 @@ impl Default for EigsOptions {
         Self {
             method: EigsMethod::Auto,
             shift: -0.01,
-            tol: 1e-10,
+            tol: 1e-9,
             block_size: 8,
             subspace: 0,
             max_restarts: 50,
@@ -69,8 +69,11 @@ pub struct EigsReport {
     pub restarts: usize,
     /// Applications of `(L − σM)⁻¹` to a block, counted in vectors.
     pub solves: usize,
-    /// Relative residual of every returned pair (see [`relative_residuals`]).
+    /// Relative residual of every returned pair (see [`relative_residuals`]);
+    /// empty for a spectrum read back from a file.
     pub residuals: Vec<f64>,
+    /// Stored entries of the Cholesky factor of `L − σM` (0 for dense).
+    pub factor_nnz: usize,
     /// Seconds spent factoring `L − σM`.
     pub factor_seconds: f64,
     /// Seconds spent in the iteration (solves, orthogonalisation, Rayleigh–Ritz).
@@ -78,22 +81,24 @@ pub struct EigsReport {
 }
 
 impl EigsReport {
-    /// The report of a spectrum read from storage (nothing known).
-    pub(crate) fn from_parts(k: usize) -> Self {
+    /// The report of a spectrum read from storage: nothing is known, and
+    /// `residuals` is empty.
+    pub(crate) fn unknown() -> Self {
         Self {
             method: EigsMethod::Auto,
             sigma: 0.0,
             restarts: 0,
             solves: 0,
-            residuals: vec![f64::NAN; k],
+            factor_nnz: 0,
+            residuals: Vec::new(),
             factor_seconds: 0.0,
             iterate_seconds: 0.0,
         }
     }
 
-    /// The largest relative residual.
-    pub fn max_residual(&self) -> f64 {
-        self.residuals.iter().copied().fold(0.0, f64::max)
+    /// The largest relative residual, `None` when residuals are unknown.
+    pub fn max_residual(&self) -> Option<f64> {
+        (!self.residuals.is_empty()).then(|| self.residuals.iter().copied().fold(0.0, f64::max))
     }
 }
 
@@ -146,6 +151,7 @@ pub fn eigs(
             sigma: 0.0,
             restarts: 0,
             solves: 0,
+            factor_nnz: 0,
             residuals: Vec::new(),
             factor_seconds: 0.0,
             iterate_seconds: t0.elapsed().as_secs_f64(),
@@ -155,7 +161,12 @@ pub fn eigs(
         lanczos::shift_invert_block_lanczos(stiffness, mass, k, options)?
     };
     fix_signs(&mut evecs);
-    report.residuals = relative_residuals(stiffness, mass, &evals, evecs.as_ref());
+    if report.residuals.len() != k {
+        report.residuals = relative_residuals(stiffness, mass, &evals, evecs.as_ref());
+    }
+    if evals.iter().any(|v| !v.is_finite()) {
+        return Err(LaplaceError::NonFinite { matrix: "eigenvalues" });
+    }
     Ok((evals, evecs, report))
 }
 

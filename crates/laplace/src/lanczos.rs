@@ -1,15 +1,451 @@
-//! Shift-invert block Lanczos (placeholder: dense).
+//! Shift-invert block Lanczos with thick restarts and locking.
+//!
+//! The operator is `T = (L − σM)⁻¹ M`, self-adjoint in the M-inner product,
+//! with eigenvalues `θ = 1 / (λ − σ)`: the smallest λ become the largest θ and
+//! are well separated. The iteration keeps an M-orthonormal basis `V` (and
+//! `MV` beside it, so every inner product is a dense product), expands it a
+//! block of `b` vectors at a time by one multi-right-hand-side Cholesky solve,
+//! orthogonalises each new block against the whole basis with two passes of
+//! block classical Gram–Schmidt (BLAS-3), and records the projection
+//! coefficients in `H = Vᵀ M T V` (block Arnoldi; symmetric up to rounding,
+//! i.e. block Lanczos with full reorthogonalisation).
+//!
+//! When the basis holds `m` vectors, Rayleigh–Ritz on `H` gives Ritz pairs and,
+//! from the coefficients of the next (unexpanded) block, their residual norms
+//! for free. The restart keeps the best `p` Ritz vectors plus that next block
+//! (thick restart / Krylov–Schur), so no information of the Krylov space is
+//! lost. Ritz vectors that have converged are *locked*: they stay in the basis
+//! for orthogonalisation but leave the Rayleigh–Ritz problem, decoupled with
+//! their Ritz value. Convergence is decided on the true backward error of the
+//! original problem (see [`crate::relative_residuals`]).
+//!
+//! Repeated eigenvalues: a block of size `b` finds up to `b` copies of an
+//! eigenvalue from one start; copies beyond `b` are found because each restart
+//! re-enters the iteration with rounding in the continuation block, but only
+//! slowly, so `b` should exceed the largest multiplicity wanted (8 by default;
+//! a mesh with more than `b` components needs a larger block).
 
-use faer::Mat;
+use std::time::Instant;
 
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par, Side};
+
+use crate::eigs::{relative_residuals, spmm};
+use crate::factor::{Cholesky, SolveScratch};
 use crate::{EigsMethod, EigsOptions, EigsReport, LaplaceError, Mass, SparseMat, dense};
 
+/// Runs the iteration; see the module documentation.
 pub(crate) fn shift_invert_block_lanczos(
     l: &SparseMat,
     mass: &Mass,
     k: usize,
-    _options: &EigsOptions,
+    options: &EigsOptions,
 ) -> Result<(Vec<f64>, Mat<f64>, EigsReport), LaplaceError> {
-    let (e, v) = dense::generalized_eigen(l, mass, k)?;
-    Ok((e, v, EigsReport { method: EigsMethod::Lanczos, sigma: 0.0, restarts: 0, solves: 0, residuals: vec![], factor_seconds: 0.0, iterate_seconds: 0.0 }))
+    let n = l.nrows();
+    let b = options.block_size.max(1);
+    let mut m = if options.subspace > 0 { options.subspace } else { (2 * k).max(k + 4 * b) };
+    m = m.div_ceil(b) * b;
+    while m + b > n && m >= b {
+        m -= b;
+    }
+    if m < k + b {
+        // The problem is too small for a Krylov method with this block: solve it densely.
+        let t0 = Instant::now();
+        let (evals, evecs) = dense::generalized_eigen(l, mass, k)?;
+        let report = EigsReport {
+            method: EigsMethod::Dense,
+            sigma: 0.0,
+            restarts: 0,
+            solves: 0,
+            factor_nnz: 0,
+            residuals: Vec::new(),
+            factor_seconds: 0.0,
+            iterate_seconds: t0.elapsed().as_secs_f64(),
+        };
+        return Ok((evals, evecs, report));
+    }
+
+    let sigma = options.shift / mass.total_area();
+    let t0 = Instant::now();
+    let shifted = add_scaled(l, &mass.matrix, -sigma)?;
+    let chol = Cholesky::new(&shifted).map_err(|reason| LaplaceError::NotPositiveDefinite { sigma, reason })?;
+    let factor_seconds = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+
+    let mut state = State::new(n, m, b, mass, options.seed, options.tol);
+    let mut scratch = SolveScratch::new();
+    let mut solves = 0;
+    let mut restarts = 0;
+    loop {
+        // Expand the basis block by block until it holds m vectors (plus the next block).
+        while state.expanded + b <= m {
+            state.expand(&chol, &mut scratch);
+            solves += b;
+        }
+        let t = Instant::now();
+        let ritz = state.rayleigh_ritz(k);
+        state.timing[3] += t.elapsed().as_secs_f64();
+        if ritz.n_converged_top >= k || restarts >= options.max_restarts {
+            let (theta, vectors) = state.ritz_vectors(&ritz, k);
+            let evals: Vec<f64> = theta.iter().map(|t| sigma + 1.0 / t).collect();
+            let residuals = relative_residuals(l, mass, &evals, vectors.as_ref());
+            let worst = residuals.iter().copied().fold(0.0, f64::max);
+            if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
+                eprintln!("eigs profile [solve, project, orthonormalise, rayleigh-ritz, restart]: {:?}", state.timing);
+            }
+            if worst <= options.tol {
+                let report = EigsReport {
+                    method: EigsMethod::Lanczos,
+                    sigma,
+                    restarts,
+                    solves,
+                    factor_nnz: chol.nnz(),
+                    residuals,
+                    factor_seconds,
+                    iterate_seconds: t1.elapsed().as_secs_f64(),
+                };
+                return Ok((evals, vectors, report));
+            }
+            if restarts >= options.max_restarts {
+                let converged = residuals.iter().filter(|&&r| r <= options.tol).count();
+                return Err(LaplaceError::NotConverged { converged, k, restarts });
+            }
+            // The cheap estimate was too optimistic: demand more of it.
+            state.tol_estimate *= 0.1;
+        }
+        let t = Instant::now();
+        state.restart(&ritz, k);
+        state.timing[4] += t.elapsed().as_secs_f64();
+        restarts += 1;
+    }
+}
+
+/// `a + alpha * c` for two square sparse matrices of the same size.
+fn add_scaled(a: &SparseMat, c: &SparseMat, alpha: f64) -> Result<SparseMat, LaplaceError> {
+    let n = a.nrows();
+    let mut triplets = Vec::with_capacity(a.val().len() + c.val().len());
+    for (mat, scale) in [(a, 1.0), (c, alpha)] {
+        let r = mat.as_ref();
+        for j in 0..r.ncols() {
+            for (i, v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
+                triplets.push(faer::sparse::Triplet::new(i, j, scale * v));
+            }
+        }
+    }
+    SparseMat::try_new_from_triplets(n, n, &triplets)
+        .map_err(|e| LaplaceError::ShapeMismatch { what: format!("forming L - sigma M: {e:?}") })
+}
+
+/// The outcome of one Rayleigh–Ritz step.
+struct Ritz {
+    /// Ritz values θ of the whole basis (locked first, then active), unsorted.
+    theta: Vec<f64>,
+    /// Basis-column order giving θ descending.
+    order: Vec<usize>,
+    /// Eigenvectors of the active block of H (active × active).
+    s_active: Mat<f64>,
+    /// Whether each Ritz pair counts as converged.
+    converged: Vec<bool>,
+    /// How many of the top-k Ritz pairs count as converged.
+    n_converged_top: usize,
+    /// Coupling of the next block to the active Ritz vectors (b × active).
+    coupling: Mat<f64>,
+}
+
+/// The basis and the projected matrix.
+struct State<'a> {
+    m: usize,
+    b: usize,
+    mass: &'a Mass,
+    /// Basis, n × (m + b), M-orthonormal in its first `expanded + b` columns.
+    /// (`M V` is never stored: inner products take `M x` of the new block.)
+    v: Mat<f64>,
+    /// Projection coefficients, (m + b) × (m + b).
+    h: Mat<f64>,
+    /// Columns whose images under T have been taken.
+    expanded: usize,
+    /// The first `locked` columns are converged, locked Ritz vectors.
+    locked: usize,
+    /// Their Ritz values.
+    locked_theta: Vec<f64>,
+    /// Relative tolerance of the residual estimate ‖r‖ / θ.
+    tol_estimate: f64,
+    rng: SplitMix64,
+    /// Column where the last restart resumed expansion.
+    restart_col: usize,
+    /// Seconds in: solves, block projection, in-block orthonormalisation, Rayleigh–Ritz, restart.
+    timing: [f64; 5],
+}
+
+impl<'a> State<'a> {
+    fn new(n: usize, m: usize, b: usize, mass: &'a Mass, seed: u64, tol: f64) -> Self {
+        let mut rng = SplitMix64(seed);
+        let mut v = Mat::zeros(n, m + b);
+        for j in 0..b {
+            for x in col_mut(&mut v, j) {
+                *x = rng.next_centered();
+            }
+        }
+        let mut state = Self {
+            m,
+            b,
+            mass,
+            v,
+            h: Mat::zeros(m + b, m + b),
+            expanded: 0,
+            locked: 0,
+            locked_theta: Vec::new(),
+            tol_estimate: tol,
+            rng,
+            restart_col: 0,
+            timing: [0.0; 5],
+        };
+        state.orthonormalize_block(0);
+        state
+    }
+
+    /// Takes the image of the block at `expanded`, orthogonalises it and appends it.
+    fn expand(&mut self, chol: &Cholesky, scratch: &mut SolveScratch) {
+        let (c, b) = (self.expanded, self.b);
+        let filled = c + b;
+        let t = Instant::now();
+        let mut x = apply_mass(self.mass, self.v.subcols(c, b));
+        chol.solve_in_place(x.as_mut(), scratch);
+        self.timing[0] += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        // Pass 1 is local (the blocks the three-term block recurrence couples
+        // to; everything right after a restart); pass 2 is against the whole
+        // basis; pass 3 only where pass 2 cancelled much of a column (DGKS).
+        let local_from = if c == self.restart_col { 0 } else { c.saturating_sub(b) };
+        let mut coef = Mat::zeros(filled, b);
+        self.project_block(&mut x, &mut coef, local_from, filled);
+        let before = self.block_m_norms(x.as_ref());
+        self.project_block(&mut x, &mut coef, 0, filled);
+        let after = self.block_m_norms(x.as_ref());
+        if before.iter().zip(&after).any(|(b0, a)| *a < 0.7 * b0) {
+            self.project_block(&mut x, &mut coef, 0, filled);
+        }
+        self.h.as_mut().submatrix_mut(0, c, filled, b).copy_from(coef.as_ref());
+        self.v.as_mut().subcols_mut(filled, b).copy_from(x.as_ref());
+        self.timing[1] += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let r = self.orthonormalize_block(filled);
+        self.timing[2] += t.elapsed().as_secs_f64();
+        self.h.as_mut().submatrix_mut(filled, c, b, b).copy_from(r.as_ref());
+        self.expanded += b;
+    }
+
+    /// `x -= V[:, lo..hi] (V[:, lo..hi]ᵀ M x)`, accumulating the coefficients in `coef[lo..hi]`.
+    fn project_block(&self, x: &mut Mat<f64>, coef: &mut Mat<f64>, lo: usize, hi: usize) {
+        let w = hi - lo;
+        let mx = apply_mass(self.mass, x.as_ref());
+        let mut step = Mat::zeros(w, x.ncols());
+        matmul(step.as_mut(), Accum::Replace, self.v.subcols(lo, w).transpose(), mx.as_ref(), 1.0, Par::Seq);
+        matmul(x.as_mut(), Accum::Add, self.v.subcols(lo, w), step.as_ref(), -1.0, Par::Seq);
+        let mut dst = coef.as_mut().subrows_mut(lo, w);
+        dst += step;
+    }
+
+    /// M-norm of every column of a block.
+    fn block_m_norms(&self, x: MatRef<'_, f64>) -> Vec<f64> {
+        let mx = apply_mass(self.mass, x);
+        (0..x.ncols()).map(|j| dot(x.col(j), mx.col(j)).max(0.0).sqrt()).collect()
+    }
+
+    /// M-orthonormalises columns `start..start+b` of `v` among themselves
+    /// (they are already orthogonal to the columns before `start`) and returns
+    /// the upper-triangular `R` with `X = Q R`. A column that vanishes (the
+    /// Krylov space became invariant) is replaced by a random vector
+    /// orthogonal to everything before it, with a zero in `R`.
+    fn orthonormalize_block(&mut self, start: usize) -> Mat<f64> {
+        let b = self.b;
+        let n = self.v.nrows();
+        let mut r = Mat::zeros(b, b);
+        // M q_i of the columns of this block done so far.
+        let mut mq = Mat::<f64>::zeros(n, b);
+        for j in 0..b {
+            let col = start + j;
+            let norm0 = self.m_norm(col);
+            for _pass in 0..2 {
+                for i in 0..j {
+                    let coef = dot(mq.col(i), self.v.col(col));
+                    axpy_cols(&mut self.v, start + i, col, -coef);
+                    r[(i, j)] += coef;
+                }
+            }
+            let mut norm = self.m_norm(col);
+            if !(norm > 1e-10 * norm0) || norm0 == 0.0 {
+                // Deflation: restart this direction at random, orthogonal to all before it.
+                for x in col_mut(&mut self.v, col) {
+                    *x = self.rng.next_centered();
+                }
+                self.project_out(col);
+                self.project_out(col);
+                norm = self.m_norm(col);
+                r[(j, j)] = 0.0;
+            } else {
+                r[(j, j)] = norm;
+            }
+            let inv = 1.0 / norm;
+            for x in col_mut(&mut self.v, col) {
+                *x *= inv;
+            }
+            let mcol = apply_mass(self.mass, self.v.subcols(col, 1));
+            mq.as_mut().col_mut(j).copy_from(mcol.col(0));
+        }
+        r
+    }
+
+    /// The M-norm of column `col`.
+    fn m_norm(&self, col: usize) -> f64 {
+        let mcol = apply_mass(self.mass, self.v.subcols(col, 1));
+        dot(self.v.col(col), mcol.col(0)).max(0.0).sqrt()
+    }
+
+    /// Removes from column `col` its M-components along all columns before it.
+    fn project_out(&mut self, col: usize) {
+        let mx = apply_mass(self.mass, self.v.subcols(col, 1));
+        let mut c = Mat::zeros(col, 1);
+        matmul(c.as_mut(), Accum::Replace, self.v.subcols(0, col).transpose(), mx.as_ref(), 1.0, Par::Seq);
+        let (head, mut tail) = self.v.as_mut().split_at_col_mut(col);
+        matmul(tail.as_mut().subcols_mut(0, 1), Accum::Add, head.as_ref(), c.as_ref(), -1.0, Par::Seq);
+    }
+
+    /// Rayleigh–Ritz on the active part of the basis (columns `locked..m`).
+    fn rayleigh_ritz(&mut self, k: usize) -> Ritz {
+        let (m, b, nl) = (self.m, self.b, self.locked);
+        let na = m - nl;
+        let mut hs = Mat::zeros(na, na);
+        for j in 0..na {
+            for i in 0..na {
+                hs[(i, j)] = 0.5 * (self.h[(nl + i, nl + j)] + self.h[(nl + j, nl + i)]);
+            }
+        }
+        let (theta_a, s_active) = match hs.self_adjoint_eigen(Side::Lower) {
+            Ok(evd) => ((0..na).map(|i| evd.S()[i]).collect::<Vec<f64>>(), evd.U().to_owned()),
+            Err(_) => (vec![0.0; na], Mat::identity(na, na)),
+        };
+        let mut coupling = Mat::zeros(b, na);
+        matmul(coupling.as_mut(), Accum::Replace, self.h.submatrix(m, nl, b, na), s_active.as_ref(), 1.0, Par::Seq);
+        let mut theta = self.locked_theta.clone();
+        theta.extend_from_slice(&theta_a);
+        let mut residual = vec![0.0; m];
+        for j in 0..na {
+            residual[nl + j] = (0..b).map(|i| coupling[(i, j)] * coupling[(i, j)]).sum::<f64>().sqrt();
+        }
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_by(|&x, &y| theta[y].total_cmp(&theta[x]));
+        let converged: Vec<bool> =
+            (0..m).map(|i| i < nl || residual[i] <= self.tol_estimate * theta[i].abs()).collect();
+        let n_converged_top = order.iter().take(k).filter(|&&i| converged[i]).count();
+        Ritz { theta, order, s_active, converged, n_converged_top, coupling }
+    }
+
+    /// The Ritz vector of basis-order index `i` (locked columns are their own Ritz vectors).
+    fn ritz_combination(&self, ritz: &Ritz, picks: &[usize]) -> Mat<f64> {
+        let (m, nl) = (self.m, self.locked);
+        let mut s = Mat::zeros(m, picks.len());
+        for (c, &i) in picks.iter().enumerate() {
+            if i < nl {
+                s[(i, c)] = 1.0;
+            } else {
+                for r in 0..(m - nl) {
+                    s[(nl + r, c)] = ritz.s_active[(r, i - nl)];
+                }
+            }
+        }
+        s
+    }
+
+    /// The top-k Ritz values (descending θ) and vectors (n × k).
+    fn ritz_vectors(&self, ritz: &Ritz, k: usize) -> (Vec<f64>, Mat<f64>) {
+        let picks: Vec<usize> = ritz.order[..k].to_vec();
+        let s = self.ritz_combination(ritz, &picks);
+        let mut x = Mat::zeros(self.v.nrows(), k);
+        matmul(x.as_mut(), Accum::Replace, self.v.subcols(0, self.m), s.as_ref(), 1.0, Par::Seq);
+        (picks.iter().map(|&i| ritz.theta[i]).collect(), x)
+    }
+
+    /// Thick restart: keep converged top-k pairs (locked, first), then the best
+    /// unconverged ones up to `p`, then the continuation block.
+    fn restart(&mut self, ritz: &Ritz, k: usize) {
+        let (m, b) = (self.m, self.b);
+        let p0 = k + (m - k) / 2;
+        let p = m - b * ((m - p0) / b);
+        let top: Vec<usize> = ritz.order[..k].to_vec();
+        let mut picks: Vec<usize> = top.iter().copied().filter(|&i| ritz.converged[i]).collect();
+        let new_locked = picks.len();
+        let rest: Vec<usize> = ritz.order.iter().copied().filter(|i| !picks.contains(i)).take(p - new_locked).collect();
+        picks.extend(rest);
+        let s = self.ritz_combination(ritz, &picks);
+        let n = self.v.nrows();
+        let mut kept = Mat::<f64>::zeros(n, p);
+        matmul(kept.as_mut(), Accum::Replace, self.v.subcols(0, m), s.as_ref(), 1.0, Par::Seq);
+        let next = self.v.subcols(m, b).to_owned();
+        self.v.as_mut().subcols_mut(0, p).copy_from(kept.as_ref());
+        self.v.as_mut().subcols_mut(p, b).copy_from(next.as_ref());
+        self.h.fill(0.0);
+        let nl_old = self.locked;
+        for (c, &i) in picks.iter().enumerate() {
+            self.h[(c, c)] = ritz.theta[i];
+            if c >= new_locked && i >= nl_old {
+                for r in 0..b {
+                    self.h[(p + r, c)] = ritz.coupling[(r, i - nl_old)];
+                }
+            }
+        }
+        self.locked = new_locked;
+        self.locked_theta = picks[..new_locked].iter().map(|&i| ritz.theta[i]).collect();
+        self.expanded = p;
+        self.restart_col = p;
+    }
+}
+
+/// `M x` for a dense block.
+fn apply_mass(mass: &Mass, x: MatRef<'_, f64>) -> Mat<f64> {
+    if mass.is_lumped() {
+        Mat::from_fn(x.nrows(), x.ncols(), |i, j| mass.diagonal[i] * x[(i, j)])
+    } else {
+        spmm(&mass.matrix, x)
+    }
+}
+
+fn dot(a: faer::ColRef<'_, f64>, b: faer::ColRef<'_, f64>) -> f64 {
+    match (a.try_as_col_major(), b.try_as_col_major()) {
+        (Some(a), Some(b)) => a.as_slice().iter().zip(b.as_slice()).map(|(x, y)| x * y).sum(),
+        _ => (0..a.nrows()).map(|i| a[i] * b[i]).sum(),
+    }
+}
+
+/// Column `j` of an owned matrix as a mutable slice (owned columns are contiguous).
+fn col_mut(v: &mut Mat<f64>, j: usize) -> &mut [f64] {
+    v.col_as_slice_mut(j)
+}
+
+/// `v[:, dst] += alpha * v[:, src]` for `src < dst`.
+fn axpy_cols(v: &mut Mat<f64>, src: usize, dst: usize, alpha: f64) {
+    let (head, mut tail) = v.as_mut().split_at_col_mut(dst);
+    let s = head.col(src);
+    let mut d = tail.as_mut().col_mut(0);
+    for i in 0..s.nrows() {
+        d[i] += alpha * s[i];
+    }
+}
+
+/// A small deterministic generator (SplitMix64) for the start block.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [-0.5, 0.5).
+    fn next_centered(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
 }

@@ -26,6 +26,7 @@ mod cotan;
 mod dense;
 mod eigs;
 mod error;
+mod factor;
 mod lanczos;
 mod mass;
 mod spectrum;

@@ -80,8 +80,7 @@ impl Spectrum {
         if evals.iter().any(|v| !v.is_finite()) {
             return Err(LaplaceError::NonFinite { matrix: "eigenvalues" });
         }
-        let k = evals.len();
-        Ok(Self { evals, evecs, mass, report: EigsReport::from_parts(k) })
+        Ok(Self { evals, evecs, mass, report: EigsReport::unknown() })
     }
 
     /// Number of eigenpairs `k`.

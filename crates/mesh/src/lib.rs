@@ -23,6 +23,7 @@
 
 mod error;
 mod geometry;
+pub mod primitives;
 mod repair;
 mod topology;
 mod validate;

@@ -105,8 +105,7 @@ pub fn repair(mesh: &TriMesh, options: RepairOptions) -> Result<(TriMesh, Repair
         }
     }
     if options.keep_largest_component {
-        let kept: Vec<[usize; 3]> =
-            mesh.faces().iter().zip(&keep_face).filter(|(_, k)| **k).map(|(f, _)| *f).collect();
+        let kept: Vec<[usize; 3]> = mesh.faces().iter().zip(&keep_face).filter(|(_, k)| **k).map(|(f, _)| *f).collect();
         let comps = connected_components(mesh.n_vertices(), &kept);
         // Component 0 is the largest; unreferenced singletons never beat a face's component.
         for (f, face) in mesh.faces().iter().enumerate() {

@@ -183,7 +183,12 @@ impl fmt::Display for ValidationReport {
         writeln!(
             f,
             "{} vertices, {} faces, {} edges ({} on a boundary), {} component(s), Euler characteristic {}",
-            self.n_vertices, self.n_faces, self.n_edges, self.n_boundary_edges, self.n_components, self.euler_characteristic
+            self.n_vertices,
+            self.n_faces,
+            self.n_edges,
+            self.n_boundary_edges,
+            self.n_components,
+            self.euler_characteristic
         )?;
         if self.problems.is_empty() {
             return write!(f, "no problems found");
