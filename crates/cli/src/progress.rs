@@ -1,9 +1,9 @@
-//! Progress messages on stderr for phases that take more than a second.
+//! Progress on stderr: a phase announces itself when it starts and reports
+//! its time when it took more than a second.
 
 use std::time::Instant;
 
-/// Times a phase and reports it on stderr when it took more than a second
-/// (or always, with `MODLAT_PROGRESS=1`). Silent under `--json` callers that pass `quiet`.
+/// A timed phase of a command.
 pub struct Phase {
     name: String,
     start: Instant,
@@ -11,10 +11,10 @@ pub struct Phase {
 }
 
 impl Phase {
-    /// Starts a phase.
+    /// Starts a phase, announcing it on stderr unless `quiet`.
     pub fn start(name: impl Into<String>, quiet: bool) -> Self {
         let name = name.into();
-        if !quiet && std::env::var_os("MODLAT_PROGRESS").is_some() {
+        if !quiet {
             eprintln!("modlat: {name} ...");
         }
         Self { name, start: Instant::now(), quiet }
@@ -23,7 +23,7 @@ impl Phase {
     /// Ends the phase and returns its duration in seconds.
     pub fn done(self) -> f64 {
         let s = self.start.elapsed().as_secs_f64();
-        if !self.quiet && (s > 1.0 || std::env::var_os("MODLAT_PROGRESS").is_some()) {
+        if !self.quiet && s > 1.0 {
             eprintln!("modlat: {} took {:.2} s", self.name, s);
         }
         s

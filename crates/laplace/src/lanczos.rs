@@ -298,8 +298,15 @@ impl<'a> State<'a> {
 
     /// The M-norm of column `col`.
     fn m_norm(&self, col: usize) -> f64 {
+        let x = self.v.col(col);
+        if self.mass.is_lumped() {
+            let x = x.try_as_col_major().map(|c| c.as_slice());
+            if let Some(x) = x {
+                return x.iter().zip(&self.mass.diagonal).map(|(a, m)| a * a * m).sum::<f64>().max(0.0).sqrt();
+            }
+        }
         let mcol = apply_mass(self.mass, self.v.subcols(col, 1));
-        dot(self.v.col(col), mcol.col(0)).max(0.0).sqrt()
+        dot(x, mcol.col(0)).max(0.0).sqrt()
     }
 
     /// Removes from column `col` its M-components along all columns before it.
@@ -404,7 +411,23 @@ impl<'a> State<'a> {
 /// `M x` for a dense block.
 fn apply_mass(mass: &Mass, x: MatRef<'_, f64>) -> Mat<f64> {
     if mass.is_lumped() {
-        Mat::from_fn(x.nrows(), x.ncols(), |i, j| mass.diagonal[i] * x[(i, j)])
+        let mut out = Mat::zeros(x.nrows(), x.ncols());
+        for j in 0..x.ncols() {
+            let dst = out.col_as_slice_mut(j);
+            match x.col(j).try_as_col_major() {
+                Some(src) => {
+                    for ((d, s), m) in dst.iter_mut().zip(src.as_slice()).zip(&mass.diagonal) {
+                        *d = s * m;
+                    }
+                }
+                None => {
+                    for (i, d) in dst.iter_mut().enumerate() {
+                        *d = x[(i, j)] * mass.diagonal[i];
+                    }
+                }
+            }
+        }
+        out
     } else {
         spmm(&mass.matrix, x)
     }
