@@ -17,7 +17,7 @@ pub fn cotan_laplacian(mesh: &TriMesh) -> Result<SparseMat, LaplaceError> {
     for (f, face) in mesh.faces().iter().enumerate() {
         let p = mesh.corners(f);
         let double_area = norm(cross(sub(p[1], p[0]), sub(p[2], p[0])));
-        if !(double_area > 0.0) || !double_area.is_finite() {
+        if !(double_area.is_finite() && double_area > 0.0) {
             return Err(LaplaceError::DegenerateFace { face: f });
         }
         for c in 0..3 {

@@ -4,6 +4,9 @@ use faer::{Mat, Side};
 
 use crate::{LaplaceError, Mass, SparseMat};
 
+/// Maps eigenvectors of the standard problem back to the generalised one.
+type BackTransform = Box<dyn Fn(Mat<f64>) -> Mat<f64>>;
+
 /// All-dense solution of `L φ = λ M φ`, first `k` pairs.
 ///
 /// Reduces to the standard problem `C⁻¹ L C⁻ᵀ y = λ y` with `M = C Cᵀ`
@@ -11,7 +14,7 @@ use crate::{LaplaceError, Mass, SparseMat};
 pub(crate) fn generalized_eigen(l: &SparseMat, mass: &Mass, k: usize) -> Result<(Vec<f64>, Mat<f64>), LaplaceError> {
     let n = l.nrows();
     let l_dense = l.to_dense();
-    let (a, back): (Mat<f64>, Box<dyn Fn(Mat<f64>) -> Mat<f64>>) = if mass.is_lumped() {
+    let (a, back): (Mat<f64>, BackTransform) = if mass.is_lumped() {
         let s: Vec<f64> = mass.diagonal.iter().map(|m| 1.0 / m.sqrt()).collect();
         let a = Mat::from_fn(n, n, |i, j| s[i] * l_dense[(i, j)] * s[j]);
         let s2 = s.clone();

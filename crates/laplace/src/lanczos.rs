@@ -34,6 +34,10 @@ use crate::eigs::{relative_residuals, spmm};
 use crate::factor::{Cholesky, SolveScratch};
 use crate::{EigsMethod, EigsOptions, EigsReport, LaplaceError, Mass, SparseMat, dense};
 
+/// Relative size below which the coefficients of the full reorthogonalisation
+/// pass are not applied (they are rounding noise while the basis is orthogonal).
+const SKIP_RELATIVE: f64 = 1e-10;
+
 /// Runs the iteration; see the module documentation.
 pub(crate) fn shift_invert_block_lanczos(
     l: &SparseMat,
@@ -85,13 +89,19 @@ pub(crate) fn shift_invert_block_lanczos(
         let t = Instant::now();
         let ritz = state.rayleigh_ritz(k);
         state.timing[3] += t.elapsed().as_secs_f64();
+        if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
+            eprintln!("cycle {restarts}: {} of top {k} converged, {} locked, solves {solves}", ritz.n_converged_top, state.locked);
+        }
         if ritz.n_converged_top >= k || restarts >= options.max_restarts {
             let (theta, vectors) = state.ritz_vectors(&ritz, k);
             let evals: Vec<f64> = theta.iter().map(|t| sigma + 1.0 / t).collect();
             let residuals = relative_residuals(l, mass, &evals, vectors.as_ref());
             let worst = residuals.iter().copied().fold(0.0, f64::max);
             if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
-                eprintln!("eigs profile [solve, project, orthonormalise, rayleigh-ritz, restart]: {:?}", state.timing);
+                eprintln!(
+                    "eigs profile [solve, project, orthonormalise, rayleigh-ritz, restart]: {:?}, full updates {}",
+                    state.timing, state.full_updates
+                );
             }
             if worst <= options.tol {
                 let report = EigsReport {
@@ -173,6 +183,8 @@ struct State<'a> {
     rng: SplitMix64,
     /// Column where the last restart resumed expansion.
     restart_col: usize,
+    /// Full-pass updates that were not skipped (diagnostics).
+    full_updates: usize,
     /// Seconds in: solves, block projection, in-block orthonormalisation, Rayleigh–Ritz, restart.
     timing: [f64; 5],
 }
@@ -199,6 +211,7 @@ impl<'a> State<'a> {
             rng,
             restart_col: 0,
             timing: [0.0; 5],
+            full_updates: 0,
         };
         state.orthonormalize_block(0);
         state
@@ -218,12 +231,35 @@ impl<'a> State<'a> {
         // basis; pass 3 only where pass 2 cancelled much of a column (DGKS).
         let local_from = if c == self.restart_col { 0 } else { c.saturating_sub(b) };
         let mut coef = Mat::zeros(filled, b);
-        self.project_block(&mut x, &mut coef, local_from, filled);
-        let before = self.block_m_norms(x.as_ref());
-        self.project_block(&mut x, &mut coef, 0, filled);
-        let after = self.block_m_norms(x.as_ref());
-        if before.iter().zip(&after).any(|(b0, a)| *a < 0.7 * b0) {
-            self.project_block(&mut x, &mut coef, 0, filled);
+        let mx = apply_mass(self.mass, x.as_ref());
+        let step = self.coefficients(mx.as_ref(), local_from, filled);
+        self.subtract(&mut x, &mut coef, step.as_ref(), local_from);
+        if local_from > 0 {
+            // The full pass: its coefficients are at rounding level while the
+            // basis stays orthogonal; the update is skipped when they are
+            // below `SKIP_RELATIVE` of the column norms.
+            let norms = self.block_m_norms(x.as_ref());
+            let mx = apply_mass(self.mass, x.as_ref());
+            let step = self.coefficients(mx.as_ref(), 0, filled);
+            let big = (0..b).any(|j| (0..filled).any(|i| step[(i, j)].abs() > SKIP_RELATIVE * norms[j]));
+            if big {
+                self.subtract(&mut x, &mut coef, step.as_ref(), 0);
+                let after = self.block_m_norms(x.as_ref());
+                if norms.iter().zip(&after).any(|(b0, a)| *a < 0.7 * b0) {
+                    let mx = apply_mass(self.mass, x.as_ref());
+                    let step = self.coefficients(mx.as_ref(), 0, filled);
+                    self.subtract(&mut x, &mut coef, step.as_ref(), 0);
+                }
+                self.full_updates += 1;
+            } else {
+                let mut dst = coef.as_mut();
+                dst += step;
+            }
+        } else {
+            // Right after a start or restart pass 1 was already full: repeat it once.
+            let mx = apply_mass(self.mass, x.as_ref());
+            let step = self.coefficients(mx.as_ref(), 0, filled);
+            self.subtract(&mut x, &mut coef, step.as_ref(), 0);
         }
         self.h.as_mut().submatrix_mut(0, c, filled, b).copy_from(coef.as_ref());
         self.v.as_mut().subcols_mut(filled, b).copy_from(x.as_ref());
@@ -235,14 +271,19 @@ impl<'a> State<'a> {
         self.expanded += b;
     }
 
-    /// `x -= V[:, lo..hi] (V[:, lo..hi]ᵀ M x)`, accumulating the coefficients in `coef[lo..hi]`.
-    fn project_block(&self, x: &mut Mat<f64>, coef: &mut Mat<f64>, lo: usize, hi: usize) {
+    /// `V[:, lo..hi]ᵀ (M x)`, padded with zero rows above `lo`: (hi) × b.
+    fn coefficients(&self, mx: MatRef<'_, f64>, lo: usize, hi: usize) -> Mat<f64> {
         let w = hi - lo;
-        let mx = apply_mass(self.mass, x.as_ref());
-        let mut step = Mat::zeros(w, x.ncols());
-        matmul(step.as_mut(), Accum::Replace, self.v.subcols(lo, w).transpose(), mx.as_ref(), 1.0, Par::Seq);
-        matmul(x.as_mut(), Accum::Add, self.v.subcols(lo, w), step.as_ref(), -1.0, Par::Seq);
-        let mut dst = coef.as_mut().subrows_mut(lo, w);
+        let mut step = Mat::zeros(hi, mx.ncols());
+        matmul(step.as_mut().subrows_mut(lo, w), Accum::Replace, self.v.subcols(lo, w).transpose(), mx, 1.0, Par::Seq);
+        step
+    }
+
+    /// `x -= V[:, lo..] step[lo..]`, and `coef += step`.
+    fn subtract(&self, x: &mut Mat<f64>, coef: &mut Mat<f64>, step: MatRef<'_, f64>, lo: usize) {
+        let w = step.nrows() - lo;
+        matmul(x.as_mut(), Accum::Add, self.v.subcols(lo, w), step.subrows(lo, w), -1.0, Par::Seq);
+        let mut dst = coef.as_mut();
         dst += step;
     }
 
@@ -274,7 +315,7 @@ impl<'a> State<'a> {
                 }
             }
             let mut norm = self.m_norm(col);
-            if !(norm > 1e-10 * norm0) || norm0 == 0.0 {
+            if norm.is_nan() || norm <= 1e-10 * norm0 || norm0 == 0.0 {
                 // Deflation: restart this direction at random, orthogonal to all before it.
                 for x in col_mut(&mut self.v, col) {
                     *x = self.rng.next_centered();

@@ -73,9 +73,9 @@ impl Mass {
         }
         let mut out = vec![0.0; x.len()];
         let m = self.matrix.as_ref();
-        for j in 0..m.ncols() {
+        for (j, xj) in x.iter().enumerate().take(m.ncols()) {
             for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
-                out[i] += v * x[j];
+                out[i] += v * xj;
             }
         }
         out
@@ -91,7 +91,7 @@ pub fn mass_matrix(mesh: &TriMesh, kind: MassKind) -> Result<Mass, LaplaceError>
     let mut triplets = Vec::new();
     for (f, face) in mesh.faces().iter().enumerate() {
         let area = mesh.face_area(f);
-        if !(area > 0.0) || !area.is_finite() {
+        if !(area.is_finite() && area > 0.0) {
             return Err(LaplaceError::DegenerateFace { face: f });
         }
         match kind {
@@ -138,7 +138,7 @@ pub fn mass_matrix(mesh: &TriMesh, kind: MassKind) -> Result<Mass, LaplaceError>
             }
         }
     }
-    if let Some(vertex) = diagonal.iter().position(|&m| !(m > 0.0)) {
+    if let Some(vertex) = diagonal.iter().position(|&m| !(m.is_finite() && m > 0.0)) {
         return Err(LaplaceError::ZeroMass { vertex });
     }
     if kind != MassKind::Galerkin {

@@ -1,5 +1,6 @@
 //! Properties of the cotangent Laplacian and the mass matrices, checked on
 //! random meshes (proptest) and on analytic shapes.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use faer::Mat;
 use modlat_laplace::{LaplaceError, MassKind, SparseMat, cotan_laplacian, mass_matrix};

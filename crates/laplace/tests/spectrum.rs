@@ -1,5 +1,6 @@
 //! The eigensolver against analytic spectra, the dense solver, invariances
 //! and bad input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::PathBuf;
 

@@ -151,9 +151,7 @@ pub fn boundary_loops(mesh: &TriMesh) -> Vec<Vec<usize>> {
         while next.get(&s).is_some_and(|v| !v.is_empty()) {
             let mut lp = vec![s];
             let mut cur = s;
-            loop {
-                let Some(outs) = next.get_mut(&cur) else { break };
-                let Some(b) = outs.pop() else { break };
+            while let Some(b) = next.get_mut(&cur).and_then(Vec::pop) {
                 if b == s {
                     break;
                 }

@@ -1,5 +1,6 @@
 //! Every problem the validation report names, the repairs and their vertex
 //! maps, components and boundary loops — on hand-built meshes.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use modlat_mesh::primitives::{cylinder, grid, icosphere};
 use modlat_mesh::{MeshError, Problem, RepairOptions, TriMesh, boundary_loops, connected_components, repair, validate};

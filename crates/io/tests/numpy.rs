@@ -1,0 +1,160 @@
+//! NumPy arrays: files written by NumPy itself (tests/data, see make_fixtures.py), write → read
+//! round trips, and the ZIP structure of our `.npz` parsed independently of the reader.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use modlat_io::{NpyArray, crc32, read_npy, read_npz, write_npy, write_npy_i64, write_npz};
+use proptest::prelude::*;
+
+/// `10 i + j + frac` on a `rows × cols` grid, row-major — the formula of make_fixtures.py.
+fn grid(rows: usize, cols: usize, frac: f64) -> Vec<f64> {
+    (0..rows).flat_map(|i| (0..cols).map(move |j| (10 * i + j) as f64 + frac)).collect()
+}
+
+#[test]
+fn reads_numpy_written_npy_of_every_supported_dtype() {
+    let check = |name: &str, shape: &[usize], data: Vec<f64>| {
+        let a = read_npy(&common::test_data(name)).unwrap();
+        assert_eq!(a.shape, shape, "{name}");
+        assert_eq!(a.data, data, "{name}");
+    };
+    check("f8_2x3.npy", &[2, 3], grid(2, 3, 0.5));
+    check("f4_2x3.npy", &[2, 3], grid(2, 3, 0.5));
+    check("be_f8_2x3.npy", &[2, 3], grid(2, 3, 0.5));
+    check("v2_f8_2x3.npy", &[2, 3], grid(2, 3, 0.5));
+    check("v3_f8_2x3.npy", &[2, 3], grid(2, 3, 0.5));
+    check("fortran_f8_3x4.npy", &[3, 4], grid(3, 4, 0.5));
+    check("i8_4.npy", &[4], vec![-3.0, 0.0, 7.0, (1u64 << 40) as f64]);
+    check("i4_2x3.npy", &[2, 3], grid(2, 3, -5.0));
+    check("u1_5.npy", &[5], vec![0.0, 1.0, 128.0, 254.0, 255.0]);
+    check("b1_4.npy", &[4], vec![1.0, 0.0, 0.0, 1.0]);
+    check("scalar_f8.npy", &[], vec![2.25]);
+}
+
+#[test]
+fn reads_numpy_savez() {
+    let arrays = read_npz(&common::test_data("savez.npz")).unwrap();
+    let names: Vec<&str> = arrays.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["evals", "evecs", "labels"]);
+    assert_eq!(arrays[0].1.data, vec![0.0, 1.5, 2.5]);
+    assert_eq!(arrays[1].1.shape, vec![4, 2]);
+    assert_eq!(arrays[1].1.data, grid(4, 2, 0.5));
+    assert_eq!(arrays[1].1.get(3, 1), Some(31.5));
+    assert_eq!(arrays[2].1.data, vec![1.0, 2.0, 3.0]);
+}
+
+#[test]
+fn our_npy_is_byte_identical_to_numpy_save() {
+    // numpy.save of a C-order <f8 array writes exactly this header and data.
+    let dir = common::scratch("npy-bytes");
+    let path = dir.join("a.npy");
+    write_npy(&path, &NpyArray::matrix(2, 3, grid(2, 3, 0.5)).unwrap()).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(common::test_data("f8_2x3.npy")).unwrap());
+}
+
+#[test]
+fn i64_labels_round_trip() {
+    let dir = common::scratch("npy-i64");
+    let path = dir.join("labels.npy");
+    write_npy_i64(&path, &[2, 2], &[-1, 0, 5, 1 << 50]).unwrap();
+    let a = read_npy(&path).unwrap();
+    assert_eq!((a.shape, a.data), (vec![2, 2], vec![-1.0, 0.0, 5.0, (1u64 << 50) as f64]));
+    assert!(write_npy_i64(&path, &[3], &[1, 2]).is_err());
+}
+
+#[test]
+fn mismatched_shape_is_a_write_error() {
+    let dir = common::scratch("npy-shape");
+    let bad = NpyArray { shape: vec![2, 2], data: vec![1.0; 3] };
+    assert!(write_npy(&dir.join("a.npy"), &bad).is_err());
+    assert!(write_npz(&dir.join("a.npz"), &[("a", &bad)]).is_err());
+    let ok = NpyArray::vector(vec![1.0]);
+    assert!(write_npz(&dir.join("b.npz"), &[("a", &ok), ("a", &ok)]).is_err(), "duplicate name");
+    assert!(write_npz(&dir.join("c.npz"), &[("", &ok)]).is_err(), "empty name");
+    assert!(!dir.join("b.npz").exists());
+}
+
+fn u16_at(b: &[u8], at: usize) -> usize {
+    usize::from(u16::from_le_bytes([b[at], b[at + 1]]))
+}
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+#[test]
+fn npz_zip_structure_is_valid() {
+    let dir = common::scratch("npz-structure");
+    let path = dir.join("s.npz");
+    let evals = NpyArray::vector(vec![0.0, 1.0, 2.0]);
+    let evecs = NpyArray::matrix(3, 2, grid(3, 2, 0.25)).unwrap();
+    write_npz(&path, &[("evals", &evals), ("evecs", &evecs)]).unwrap();
+    let b = std::fs::read(&path).unwrap();
+    // End of central directory: the last 22 bytes (no comment).
+    let eocd = b.len() - 22;
+    assert_eq!(u32_at(&b, eocd), 0x0605_4b50);
+    assert_eq!(u16_at(&b, eocd + 10), 2, "two entries");
+    let cd_size = u32_at(&b, eocd + 12) as usize;
+    let cd_offset = u32_at(&b, eocd + 16) as usize;
+    assert_eq!(cd_offset + cd_size, eocd);
+    let mut at = cd_offset;
+    for (name, array) in [("evals.npy", &evals), ("evecs.npy", &evecs)] {
+        assert_eq!(u32_at(&b, at), 0x0201_4b50);
+        assert_eq!(u16_at(&b, at + 10), 0, "stored");
+        let crc = u32_at(&b, at + 16);
+        let size = u32_at(&b, at + 20) as usize;
+        assert_eq!(size, u32_at(&b, at + 24) as usize);
+        let name_len = u16_at(&b, at + 28);
+        assert_eq!(&b[at + 46..at + 46 + name_len], name.as_bytes());
+        let local = u32_at(&b, at + 42) as usize;
+        assert_eq!(u32_at(&b, local), 0x0403_4b50);
+        assert_eq!(u32_at(&b, local + 14), crc, "local and central CRC agree");
+        let data_start = local + 30 + u16_at(&b, local + 26) + u16_at(&b, local + 28);
+        let data = &b[data_start..data_start + size];
+        assert_eq!(crc32(data), crc, "{name}: CRC-32 of the stored data");
+        // The entry is exactly the .npy file write_npy produces.
+        let single = dir.join("single.npy");
+        write_npy(&single, array).unwrap();
+        assert_eq!(data, std::fs::read(&single).unwrap().as_slice());
+        at += 46 + name_len + u16_at(&b, at + 30) + u16_at(&b, at + 32);
+    }
+    assert_eq!(at, eocd);
+}
+
+#[test]
+fn npz_is_deterministic() {
+    let dir = common::scratch("npz-det");
+    let a = NpyArray::vector(vec![1.0, 2.0]);
+    write_npz(&dir.join("1.npz"), &[("a", &a)]).unwrap();
+    write_npz(&dir.join("2.npz"), &[("a", &a)]).unwrap();
+    assert_eq!(std::fs::read(dir.join("1.npz")).unwrap(), std::fs::read(dir.join("2.npz")).unwrap());
+}
+
+fn arb_array() -> impl Strategy<Value = NpyArray> {
+    proptest::collection::vec(0usize..5, 0..4).prop_flat_map(|shape| {
+        let n: usize = shape.iter().product();
+        proptest::collection::vec(any::<f64>(), n).prop_map(move |data| NpyArray { shape: shape.clone(), data })
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    #[test]
+    fn npy_and_npz_round_trip_bit_exactly(a in arb_array(), b in arb_array()) {
+        let dir = common::scratch("npy-prop");
+        let bits = |x: &NpyArray| x.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        write_npy(&dir.join("a.npy"), &a).unwrap();
+        let back = read_npy(&dir.join("a.npy")).unwrap();
+        prop_assert_eq!(&back.shape, &a.shape);
+        prop_assert_eq!(bits(&back), bits(&a));
+        write_npz(&dir.join("z.npz"), &[("first", &a), ("second/b", &b)]).unwrap();
+        let z = read_npz(&dir.join("z.npz")).unwrap();
+        prop_assert_eq!(z.len(), 2);
+        prop_assert_eq!(z[0].0.as_str(), "first");
+        prop_assert_eq!(z[1].0.as_str(), "second/b");
+        prop_assert_eq!(&z[1].1.shape, &b.shape);
+        prop_assert_eq!(bits(&z[0].1), bits(&a));
+        prop_assert_eq!(bits(&z[1].1), bits(&b));
+    }
+}

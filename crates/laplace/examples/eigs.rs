@@ -1,0 +1,55 @@
+//! Solve for the k smallest eigenpairs of a mesh and print what the solver
+//! did; with `dense` as third argument also compare with the dense solver.
+//!
+//! `cargo run --release -p modlat-laplace --example eigs -- MESH K [dense]`
+//! (environment: `BS` block size, `SUB` subspace dimension,
+//! `MODLAT_EIGS_PROFILE=1` for a per-phase profile on stderr).
+
+use std::error::Error;
+use std::time::Instant;
+
+use modlat_laplace::{EigsMethod, EigsOptions, MassKind, cotan_laplacian, eigs, mass_matrix};
+
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name).ok().and_then(|s| s.parse().ok()).unwrap_or(default)
+}
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let (Some(path), Some(k)) = (args.get(1), args.get(2)) else {
+        return Err("usage: eigs MESH K [dense]".into());
+    };
+    let k: usize = k.parse()?;
+    let mesh = modlat_io::read_mesh(std::path::Path::new(path))?;
+    let l = cotan_laplacian(&mesh)?;
+    let m = mass_matrix(&mesh, MassKind::Barycentric)?;
+    let defaults = EigsOptions::default();
+    let options = EigsOptions {
+        method: EigsMethod::Lanczos,
+        block_size: env_usize("BS", defaults.block_size),
+        subspace: env_usize("SUB", defaults.subspace),
+        ..defaults
+    };
+    let t = Instant::now();
+    let (evals, _, report) = eigs(&l, &m, k, &options)?;
+    println!(
+        "lanczos: {:.3}s factor {:.3}s iter {:.3}s restarts {} solves {} factor nnz {} max residual {:.2e}",
+        t.elapsed().as_secs_f64(),
+        report.factor_seconds,
+        report.iterate_seconds,
+        report.restarts,
+        report.solves,
+        report.factor_nnz,
+        report.max_residual().unwrap_or(f64::NAN)
+    );
+    println!("eigenvalues {:.6e} .. {:.6e}", evals[0], evals[k - 1]);
+    if args.get(3).is_some_and(|s| s == "dense") {
+        let t = Instant::now();
+        let dense = EigsOptions { method: EigsMethod::Dense, ..Default::default() };
+        let (reference, _, _) = eigs(&l, &m, k, &dense)?;
+        let worst =
+            evals.iter().zip(&reference).map(|(a, b)| (a - b).abs() / b.abs().max(reference[1])).fold(0.0, f64::max);
+        println!("dense: {:.3}s, largest relative difference {worst:.2e}", t.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
