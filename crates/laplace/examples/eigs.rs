@@ -28,6 +28,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         method: EigsMethod::Lanczos,
         block_size: env_usize("BS", defaults.block_size),
         subspace: env_usize("SUB", defaults.subspace),
+        tol: std::env::var("TOL").ok().and_then(|s| s.parse().ok()).unwrap_or(defaults.tol),
         ..defaults
     };
     let t = Instant::now();

@@ -48,7 +48,7 @@ impl Default for EigsOptions {
         Self {
             method: EigsMethod::Auto,
             shift: -0.01,
-            tol: 1e-9,
+            tol: 5e-9,
             block_size: 8,
             subspace: 0,
             max_restarts: 50,

@@ -90,7 +90,10 @@ pub(crate) fn shift_invert_block_lanczos(
         let ritz = state.rayleigh_ritz(k);
         state.timing[3] += t.elapsed().as_secs_f64();
         if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
-            eprintln!("cycle {restarts}: {} of top {k} converged, {} locked, solves {solves}", ritz.n_converged_top, state.locked);
+            eprintln!(
+                "cycle {restarts}: {} of top {k} converged, {} locked, solves {solves}",
+                ritz.n_converged_top, state.locked
+            );
         }
         if ritz.n_converged_top >= k || restarts >= options.max_restarts {
             let (theta, vectors) = state.ritz_vectors(&ritz, k);
@@ -236,8 +239,8 @@ impl<'a> State<'a> {
         self.subtract(&mut x, &mut coef, step.as_ref(), local_from);
         if local_from > 0 {
             // The full pass: its coefficients are at rounding level while the
-            // basis stays orthogonal; the update is skipped when they are
-            // below `SKIP_RELATIVE` of the column norms.
+            // basis stays orthogonal; the update is skipped when all of them
+            // are below `SKIP_RELATIVE` of the column norms.
             let norms = self.block_m_norms(x.as_ref());
             let mx = apply_mass(self.mass, x.as_ref());
             let step = self.coefficients(mx.as_ref(), 0, filled);
@@ -389,54 +392,71 @@ impl<'a> State<'a> {
         Ritz { theta, order, s_active, converged, n_converged_top, coupling }
     }
 
-    /// The Ritz vector of basis-order index `i` (locked columns are their own Ritz vectors).
+    /// Ritz vectors of the given basis-order indices: locked columns are
+    /// copied (they are their own Ritz vectors), active ones are combined by
+    /// one product with the active part of the basis only.
     fn ritz_combination(&self, ritz: &Ritz, picks: &[usize]) -> Mat<f64> {
         let (m, nl) = (self.m, self.locked);
-        let mut s = Mat::zeros(m, picks.len());
+        let n = self.v.nrows();
+        let active: Vec<usize> = picks.iter().copied().filter(|&i| i >= nl).collect();
+        let mut s = Mat::zeros(m - nl, active.len());
+        for (c, &i) in active.iter().enumerate() {
+            s.as_mut().col_mut(c).copy_from(ritz.s_active.col(i - nl));
+        }
+        let mut combined = Mat::zeros(n, active.len());
+        matmul(combined.as_mut(), Accum::Replace, self.v.subcols(nl, m - nl), s.as_ref(), 1.0, Par::Seq);
+        let mut out = Mat::zeros(n, picks.len());
+        let mut next_active = 0;
         for (c, &i) in picks.iter().enumerate() {
             if i < nl {
-                s[(i, c)] = 1.0;
+                out.as_mut().col_mut(c).copy_from(self.v.col(i));
             } else {
-                for r in 0..(m - nl) {
-                    s[(nl + r, c)] = ritz.s_active[(r, i - nl)];
-                }
+                out.as_mut().col_mut(c).copy_from(combined.col(next_active));
+                next_active += 1;
             }
         }
-        s
+        out
     }
 
     /// The top-k Ritz values (descending θ) and vectors (n × k).
     fn ritz_vectors(&self, ritz: &Ritz, k: usize) -> (Vec<f64>, Mat<f64>) {
         let picks: Vec<usize> = ritz.order[..k].to_vec();
-        let s = self.ritz_combination(ritz, &picks);
-        let mut x = Mat::zeros(self.v.nrows(), k);
-        matmul(x.as_mut(), Accum::Replace, self.v.subcols(0, self.m), s.as_ref(), 1.0, Par::Seq);
+        let x = self.ritz_combination(ritz, &picks);
         (picks.iter().map(|&i| ritz.theta[i]).collect(), x)
     }
 
-    /// Thick restart: keep converged top-k pairs (locked, first), then the best
-    /// unconverged ones up to `p`, then the continuation block.
+    /// Thick restart. Locked columns stay where they are; converged top-k
+    /// Ritz vectors join them; the best unconverged ones follow up to `p`
+    /// columns; then the continuation block. Only the active part of the
+    /// basis is recombined.
     fn restart(&mut self, ritz: &Ritz, k: usize) {
-        let (m, b) = (self.m, self.b);
+        let (m, b, nl_old) = (self.m, self.b, self.locked);
         let p0 = k + (m - k) / 2;
-        let p = m - b * ((m - p0) / b);
-        let top: Vec<usize> = ritz.order[..k].to_vec();
-        let mut picks: Vec<usize> = top.iter().copied().filter(|&i| ritz.converged[i]).collect();
+        let mut p = m - b * ((m - p0) / b);
+        let mut picks: Vec<usize> = (0..nl_old).collect();
+        picks.extend(ritz.order[..k].iter().copied().filter(|&i| i >= nl_old && ritz.converged[i]));
         let new_locked = picks.len();
-        let rest: Vec<usize> = ritz.order.iter().copied().filter(|i| !picks.contains(i)).take(p - new_locked).collect();
+        // Keep room for at least one block of unconverged vectors.
+        while p < new_locked + b && p + b < m {
+            p += b;
+        }
+        let rest: Vec<usize> = ritz
+            .order
+            .iter()
+            .copied()
+            .filter(|&i| i >= nl_old && !picks.contains(&i))
+            .take(p.saturating_sub(new_locked))
+            .collect();
         picks.extend(rest);
-        let s = self.ritz_combination(ritz, &picks);
-        let n = self.v.nrows();
-        let mut kept = Mat::<f64>::zeros(n, p);
-        matmul(kept.as_mut(), Accum::Replace, self.v.subcols(0, m), s.as_ref(), 1.0, Par::Seq);
+        let p = picks.len();
+        let moved = self.ritz_combination(ritz, &picks[nl_old..]);
         let next = self.v.subcols(m, b).to_owned();
-        self.v.as_mut().subcols_mut(0, p).copy_from(kept.as_ref());
+        self.v.as_mut().subcols_mut(nl_old, p - nl_old).copy_from(moved.as_ref());
         self.v.as_mut().subcols_mut(p, b).copy_from(next.as_ref());
         self.h.fill(0.0);
-        let nl_old = self.locked;
         for (c, &i) in picks.iter().enumerate() {
             self.h[(c, c)] = ritz.theta[i];
-            if c >= new_locked && i >= nl_old {
+            if c >= new_locked {
                 for r in 0..b {
                     self.h[(p + r, c)] = ritz.coupling[(r, i - nl_old)];
                 }

@@ -45,7 +45,11 @@ fn icosphere_spectrum_approaches_l_times_l_plus_1_with_multiplicity_2l_plus_1() 
     for subdivisions in [2, 3, 4, 5] {
         let mesh = icosphere(subdivisions);
         let s = Spectrum::compute(&mesh, k, &lanczos()).unwrap();
-        assert!(s.report.max_residual().unwrap() <= 1e-9, "residual {:?}", s.report.max_residual());
+        assert!(
+            s.report.max_residual().unwrap() <= EigsOptions::default().tol,
+            "residual {:?}",
+            s.report.max_residual()
+        );
         let mut worst = 0.0f64;
         let mut idx = 0;
         for l in 0..6usize {

@@ -1,0 +1,100 @@
+//! The `modlat` binary end to end: outputs numpy can read, and one-line
+//! errors with a non-zero exit status on bad input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn modlat(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_modlat")).args(args).output().expect("modlat runs")
+}
+
+fn fixture(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name).display().to_string()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("modlat-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn stderr_line(out: &Output) -> String {
+    let text = String::from_utf8_lossy(&out.stderr);
+    text.lines().filter(|l| l.starts_with("modlat: error:")).collect::<Vec<_>>().join("\n")
+}
+
+#[test]
+fn info_reports_a_clean_fixture_as_json() {
+    let out = modlat(&["info", &fixture("wolf0.off"), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["report"]["n_vertices"], 4344);
+    assert_eq!(v["report"]["n_faces"], 8684);
+    assert_eq!(v["report"]["problems"].as_array().unwrap().len(), 0);
+}
+
+#[test]
+fn info_names_every_problem_of_a_broken_file() {
+    let path = scratch("broken.off");
+    std::fs::write(&path, "OFF\n5 3 0\n0 0 0\n1 0 0\nnan 1 0\n0 1 0\n7 7 7\n3 0 1 3\n3 0 1 9\n3 1 3 1\n").unwrap();
+    let out = modlat(&["info", path.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "info reports, it does not fail: {}", stderr_line(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let kinds: Vec<&str> =
+        v["report"]["problems"].as_array().unwrap().iter().map(|p| p["kind"].as_str().unwrap()).collect();
+    for expected in ["non_finite_coordinate", "index_out_of_range", "repeated_index", "unreferenced_vertex"] {
+        assert!(kinds.contains(&expected), "{expected} missing from {kinds:?}");
+    }
+    let strict = modlat(&["info", path.to_str().unwrap(), "--strict"]);
+    assert!(!strict.status.success());
+}
+
+#[test]
+fn spectrum_writes_an_npz_with_the_documented_arrays() {
+    let out_path = scratch("wolf0.npz");
+    let out = modlat(&["spectrum", &fixture("wolf0.off"), "--k", "12", "--out", out_path.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", stderr_line(&out));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(summary["max_residual"].as_f64().unwrap() <= 1e-8);
+    let arrays = modlat_io::read_npz(&out_path).unwrap();
+    let shape = |name: &str| arrays.iter().find(|(n, _)| n == name).map(|(_, a)| a.shape.clone());
+    assert_eq!(shape("evals"), Some(vec![12]));
+    assert_eq!(shape("evecs"), Some(vec![4344, 12]));
+    assert_eq!(shape("mass"), Some(vec![4344]));
+    assert_eq!(shape("residuals"), Some(vec![12]));
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_one_line_naming_the_problem() {
+    let missing = modlat(&["spectrum", "/definitely/not/here.off", "--k", "5", "--out", "/tmp/x.npz"]);
+    assert_eq!(missing.status.code(), Some(1));
+    let line = stderr_line(&missing);
+    assert!(line.contains("/definitely/not/here.off") && line.lines().count() == 1, "{line}");
+
+    let nan = scratch("nan.off");
+    std::fs::write(&nan, "OFF\n3 1 0\n0 0 0\n1 0 0\nnan 1 0\n3 0 1 2\n").unwrap();
+    let out = modlat(&["spectrum", nan.to_str().unwrap(), "--k", "2", "--out", scratch("nan.npz").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr_line(&out).contains("vertex 2 has a non-finite coordinate"), "{}", stderr_line(&out));
+
+    let degenerate = scratch("degenerate.off");
+    std::fs::write(&degenerate, "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n2 0 0\n3 0 1 2\n3 0 1 3\n").unwrap();
+    let out_npz = scratch("degenerate.npz");
+    let out = modlat(&["spectrum", degenerate.to_str().unwrap(), "--k", "2", "--out", out_npz.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr_line(&out).contains("face 1 has zero area"), "{}", stderr_line(&out));
+    assert!(!out_npz.exists(), "no output on failure");
+    // Asked to, the repair drops the face and the vertex, and says which vertices survive.
+    let out =
+        modlat(&["spectrum", degenerate.to_str().unwrap(), "--k", "2", "--out", out_npz.to_str().unwrap(), "--repair"]);
+    assert!(out.status.success(), "{}", stderr_line(&out));
+    let arrays = modlat_io::read_npz(&out_npz).unwrap();
+    let map = arrays.iter().find(|(n, _)| n == "vertex_map").map(|(_, a)| a.data.clone());
+    assert_eq!(map, Some(vec![0.0, 1.0, 2.0]));
+
+    let too_many =
+        modlat(&["spectrum", &fixture("wolf0.off"), "--k", "5000", "--out", scratch("k.npz").to_str().unwrap()]);
+    assert_eq!(too_many.status.code(), Some(1));
+    assert!(stderr_line(&too_many).contains("asked for 5000 eigenpairs"), "{}", stderr_line(&too_many));
+}
