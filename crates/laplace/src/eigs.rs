@@ -30,8 +30,9 @@ pub struct EigsOptions {
     pub shift: f64,
     /// Largest accepted relative residual (see [`relative_residuals`]).
     pub tol: f64,
-    /// Block size of the Lanczos iteration (≥ the largest multiplicity
-    /// expected among the wanted eigenvalues).
+    /// Block size of the Lanczos iteration (best ≥ the largest multiplicity
+    /// among the wanted eigenvalues; if the iteration fails to converge it is
+    /// retried with twice the block, up to 64, and the report says which ran).
     pub block_size: usize,
     /// Krylov subspace dimension; 0 picks `max(2k, k + 4 block)` rounded up to blocks.
     pub subspace: usize,
@@ -51,7 +52,7 @@ impl Default for EigsOptions {
             tol: 5e-9,
             block_size: 8,
             subspace: 0,
-            max_restarts: 50,
+            max_restarts: 25,
             seed: 0x5eed_1a9c_2018,
             dense_below: 1000,
         }
@@ -65,6 +66,8 @@ pub struct EigsReport {
     pub method: EigsMethod,
     /// The absolute shift σ used (0 for the dense solver).
     pub sigma: f64,
+    /// Block size of the run that succeeded (0 for dense).
+    pub block_size: usize,
     /// Restarts of the Lanczos iteration (0 for dense).
     pub restarts: usize,
     /// Applications of `(L − σM)⁻¹` to a block, counted in vectors.
@@ -87,6 +90,7 @@ impl EigsReport {
         Self {
             method: EigsMethod::Auto,
             sigma: 0.0,
+            block_size: 0,
             restarts: 0,
             solves: 0,
             factor_nnz: 0,
@@ -149,6 +153,7 @@ pub fn eigs(
         let report = EigsReport {
             method: EigsMethod::Dense,
             sigma: 0.0,
+            block_size: 0,
             restarts: 0,
             solves: 0,
             factor_nnz: 0,
@@ -158,7 +163,18 @@ pub fn eigs(
         };
         (evals, evecs, report)
     } else {
-        lanczos::shift_invert_block_lanczos(stiffness, mass, k, options)?
+        // A cluster larger than the block converges slowly: on failure, try
+        // again with twice the block (and a subspace to match), up to 64.
+        let mut attempt = options.clone();
+        loop {
+            match lanczos::shift_invert_block_lanczos(stiffness, mass, k, &attempt) {
+                Err(LaplaceError::NotConverged { .. }) if attempt.block_size < 64 && 4 * attempt.block_size < n => {
+                    attempt.block_size *= 2;
+                    attempt.subspace = 0;
+                }
+                result => break result?,
+            }
+        }
     };
     fix_signs(&mut evecs);
     if report.residuals.len() != k {

@@ -59,6 +59,7 @@ pub(crate) fn shift_invert_block_lanczos(
         let report = EigsReport {
             method: EigsMethod::Dense,
             sigma: 0.0,
+            block_size: 0,
             restarts: 0,
             solves: 0,
             factor_nnz: 0,
@@ -110,6 +111,7 @@ pub(crate) fn shift_invert_block_lanczos(
                 let report = EigsReport {
                     method: EigsMethod::Lanczos,
                     sigma,
+                    block_size: b,
                     restarts,
                     solves,
                     factor_nnz: chol.nnz(),

@@ -320,3 +320,20 @@ fn two_poses_of_a_tosca_shape_have_close_spectra() {
     let worst = (1..30).map(|i| (a.evals[i] - b.evals[i]).abs() / a.evals[i]).fold(0.0, f64::max);
     assert!(worst < 0.1, "largest relative difference {worst}");
 }
+
+#[test]
+fn more_components_than_the_block_size_still_give_every_zero_eigenvalue() {
+    let count = 30;
+    let mut positions = Vec::new();
+    let mut faces = Vec::new();
+    for c in 0..count {
+        let part = icosphere(2).map_positions(|p| [p[0] + 3.0 * c as f64, p[1], p[2]]).unwrap();
+        let offset = positions.len();
+        positions.extend_from_slice(part.positions());
+        faces.extend(part.faces().iter().map(|f| f.map(|i| i + offset)));
+    }
+    let mesh = TriMesh::new(positions, faces).unwrap();
+    let s = Spectrum::compute(&mesh, count + 4, &lanczos()).unwrap();
+    let zeros = s.evals.iter().filter(|e| e.abs() < 1e-8).count();
+    assert_eq!(zeros, count, "eigenvalues {:?}", s.evals);
+}
