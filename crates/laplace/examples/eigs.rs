@@ -2,8 +2,10 @@
 //! did; with `dense` as third argument also compare with the dense solver.
 //!
 //! `cargo run --release -p modlat-laplace --example eigs -- MESH K [dense]`
-//! (environment: `BS` block size, `SUB` subspace dimension,
-//! `MODLAT_EIGS_PROFILE=1` for a per-phase profile on stderr).
+//! (environment: `BS` block size, `SUB` subspace dimension, `TOL` tolerance,
+//! `MODLAT_EIGS_PROFILE=1` for a per-phase profile on stderr,
+//! `MODLAT_EIGS_JSON=FILE` to write seconds, residual and eigenvalues as JSON —
+//! used by `benches/python/compare_eigs.py`).
 
 use std::error::Error;
 use std::time::Instant;
@@ -33,9 +35,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let t = Instant::now();
     let (evals, _, report) = eigs(&l, &m, k, &options)?;
+    let elapsed = t.elapsed().as_secs_f64();
     println!(
         "lanczos: {:.3}s factor {:.3}s iter {:.3}s restarts {} solves {} factor nnz {} max residual {:.2e}",
-        t.elapsed().as_secs_f64(),
+        elapsed,
         report.factor_seconds,
         report.iterate_seconds,
         report.restarts,
@@ -44,6 +47,20 @@ fn main() -> Result<(), Box<dyn Error>> {
         report.max_residual().unwrap_or(f64::NAN)
     );
     println!("eigenvalues {:.6e} .. {:.6e}", evals[0], evals[k - 1]);
+    if let Some(out) = std::env::var_os("MODLAT_EIGS_JSON") {
+        let list: Vec<String> = evals.iter().map(|e| format!("{e:e}")).collect();
+        let json = format!(
+            "{{\"n\": {}, \"k\": {k}, \"seconds\": {}, \"factor_seconds\": {}, \"max_residual\": {:e}, \"restarts\": {}, \"solves\": {}, \"evals\": [{}]}}",
+            mesh.n_vertices(),
+            elapsed,
+            report.factor_seconds,
+            report.max_residual().unwrap_or(f64::NAN),
+            report.restarts,
+            report.solves,
+            list.join(", ")
+        );
+        std::fs::write(out, json)?;
+    }
     if args.get(3).is_some_and(|s| s == "dense") {
         let t = Instant::now();
         let dense = EigsOptions { method: EigsMethod::Dense, ..Default::default() };
