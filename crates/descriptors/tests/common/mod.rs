@@ -1,0 +1,172 @@
+//! Test meshes generated in code (icospheres, cylinders, noisy spheres) and
+//! the location of the real data.
+#![allow(dead_code, clippy::unwrap_used)]
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use modlat_mesh::TriMesh;
+
+/// An icosphere of radius `radius` after `level` midpoint subdivisions,
+/// faces counter-clockwise seen from outside.
+pub fn icosphere(level: usize, radius: f64) -> TriMesh {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut p: Vec<[f64; 3]> = vec![
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ];
+    let mut f: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    let unit = |v: [f64; 3]| {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / n, v[1] / n, v[2] / n]
+    };
+    for v in p.iter_mut() {
+        *v = unit(*v);
+    }
+    for _ in 0..level {
+        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut nf = Vec::with_capacity(4 * f.len());
+        for &[a, b, c] in &f {
+            let mut m = |i: usize, j: usize| {
+                let key = (i.min(j), i.max(j));
+                *mid.entry(key).or_insert_with(|| {
+                    let (pi, pj) = (p[i], p[j]);
+                    p.push(unit([(pi[0] + pj[0]) / 2.0, (pi[1] + pj[1]) / 2.0, (pi[2] + pj[2]) / 2.0]));
+                    p.len() - 1
+                })
+            };
+            let (ab, bc, ca) = (m(a, b), m(b, c), m(c, a));
+            nf.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = nf;
+    }
+    let p = p.into_iter().map(|v| v.map(|c| c * radius)).collect();
+    orient_outward(TriMesh::new(p, f).unwrap())
+}
+
+/// Flips every face if the signed volume is negative.
+pub fn orient_outward(mesh: TriMesh) -> TriMesh {
+    let mut vol = 0.0;
+    for f in 0..mesh.n_faces() {
+        let [a, b, c] = mesh.corners(f);
+        vol += a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+            + a[2] * (b[0] * c[1] - b[1] * c[0]);
+    }
+    if vol >= 0.0 {
+        return mesh;
+    }
+    let (p, f) = mesh.into_parts();
+    TriMesh::new(p, f.into_iter().map(|[a, b, c]| [a, c, b]).collect()).unwrap()
+}
+
+/// An open cylinder of radius `radius` around the z axis, `around` vertices
+/// per ring, `rings` rings over height `height`, normals pointing outward.
+/// Rings are staggered by half a step so that the triangles are nearly equilateral.
+pub fn cylinder(around: usize, rings: usize, radius: f64, height: f64) -> TriMesh {
+    let mut p = Vec::new();
+    for r in 0..rings {
+        let z = height * r as f64 / (rings - 1) as f64;
+        let shift = if r % 2 == 0 { 0.0 } else { 0.5 };
+        for a in 0..around {
+            let phi = 2.0 * std::f64::consts::PI * (a as f64 + shift) / around as f64;
+            p.push([radius * phi.cos(), radius * phi.sin(), z]);
+        }
+    }
+    let mut f = Vec::new();
+    let id = |r: usize, a: usize| r * around + a % around;
+    for r in 0..rings - 1 {
+        for a in 0..around {
+            if r % 2 == 0 {
+                f.push([id(r, a), id(r, a + 1), id(r + 1, a)]);
+                f.push([id(r, a + 1), id(r + 1, a + 1), id(r + 1, a)]);
+            } else {
+                f.push([id(r, a), id(r + 1, a + 1), id(r + 1, a)]);
+                f.push([id(r, a), id(r, a + 1), id(r + 1, a + 1)]);
+            }
+        }
+    }
+    let mesh = TriMesh::new(p, f).unwrap();
+    // Outward: the normal of the first face must point away from the axis.
+    let [a, b, c] = mesh.corners(0);
+    let n = modlat_mesh::cross(modlat_mesh::sub(b, a), modlat_mesh::sub(c, a));
+    if n[0] * a[0] + n[1] * a[1] >= 0.0 {
+        mesh
+    } else {
+        let (p, f) = mesh.into_parts();
+        TriMesh::new(p, f.into_iter().map(|[a, b, c]| [a, c, b]).collect()).unwrap()
+    }
+}
+
+/// A small deterministic pseudo-random generator (SplitMix64).
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// An icosphere with radii perturbed by up to `amount` (relative), so that
+/// its spectrum has no repeated eigenvalues.
+pub fn bumpy_sphere(level: usize, amount: f64, seed: u64) -> TriMesh {
+    let mut rng = Rng(seed);
+    let s = icosphere(level, 1.0);
+    let (p, f) = s.into_parts();
+    // A smooth, asymmetric bump field plus small noise.
+    let p = p
+        .into_iter()
+        .map(|v| {
+            let r = 1.0 + amount * (0.6 * v[0] + 0.3 * v[1] * v[1] + 0.2 * v[2] * v[0] + 0.2 * (rng.next_f64() - 0.5));
+            v.map(|c| c * r)
+        })
+        .collect();
+    TriMesh::new(p, f).unwrap()
+}
+
+/// The real-data directory, if present.
+pub fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("MODLAT_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    dir.is_dir().then_some(dir)
+}
+
+/// The workspace fixtures directory.
+pub fn fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures")
+}

@@ -1,0 +1,159 @@
+//! Curvature against analytic values (sphere, cylinder), Gauss–Bonnet, and
+#![allow(clippy::unwrap_used)]
+//! the heat solver against the spectral filter it must equal.
+
+mod common;
+
+use common::{bumpy_sphere, cylinder, icosphere};
+use faer::Mat;
+use modlat_descriptors::{
+    Descriptor, DescriptorInput, FaceLabels, GaussCurvature, Indicator, MeanCurvature, Operators, gaussian_curvature,
+    mean_curvature,
+};
+use modlat_laplace::{EigsMethod, EigsOptions, MassKind, Spectrum, SpectrumOptions};
+use modlat_mesh::TriMesh;
+
+fn curvatures(mesh: &TriMesh, kind: MassKind) -> (Vec<f64>, Vec<f64>, Operators) {
+    let ops = Operators::new(mesh, kind).unwrap();
+    let h = mean_curvature(mesh, &ops.stiffness, &ops.mass).unwrap();
+    let k = gaussian_curvature(mesh, &ops.mass).unwrap();
+    (h, k, ops)
+}
+
+#[test]
+fn sphere_mean_curvature_is_one_over_r_and_converges() {
+    let radius = 2.5;
+    let mut previous = f64::INFINITY;
+    // (Level 1 is exact by symmetry, so the sequence starts at level 2.)
+    for level in 2..=5 {
+        let mesh = icosphere(level, radius);
+        let (h, _, _) = curvatures(&mesh, MassKind::Voronoi);
+        let max_err = h.iter().map(|v| (v * radius - 1.0).abs()).fold(0.0, f64::max);
+        println!("level {level} ({} vertices): max |H R - 1| = {max_err:.3e}", mesh.n_vertices());
+        // O(h²): the error falls by ~4 per halving of h (measured 4.0).
+        assert!(max_err < previous / 3.0, "no O(h^2) convergence at level {level}");
+        previous = max_err;
+    }
+    assert!(previous < 1e-5);
+    // Inward-facing normals flip the sign.
+    let (p, f) = icosphere(2, radius).into_parts();
+    let flipped = TriMesh::new(p, f.into_iter().map(|[a, b, c]| [a, c, b]).collect()).unwrap();
+    let (h, _, _) = curvatures(&flipped, MassKind::Voronoi);
+    assert!(h.iter().all(|&v| v < 0.0));
+}
+
+#[test]
+fn cylinder_mean_curvature_is_one_over_2r_away_from_the_rims_and_converges() {
+    let (radius, height) = (1.5, 4.0);
+    let mut previous = f64::INFINITY;
+    for around in [12, 24, 48, 96] {
+        let dz = 2.0 * std::f64::consts::PI * radius / around as f64 * 3f64.sqrt() / 2.0;
+        let rings = (height / dz).round() as usize + 1;
+        let mesh = cylinder(around, rings, radius, height);
+        let (h, _, _) = curvatures(&mesh, MassKind::Voronoi);
+        let interior: Vec<f64> = (0..mesh.n_vertices())
+            .filter(|&i| (0.25 * height..=0.75 * height).contains(&mesh.positions()[i][2]))
+            .map(|i| h[i])
+            .collect();
+        let max_err = interior.iter().map(|v| (2.0 * radius * v - 1.0).abs()).fold(0.0, f64::max);
+        println!("{around} around, {rings} rings: max |2 R H - 1| in the middle half = {max_err:.3e}");
+        // O(h²): measured a factor ~4 per doubling of the resolution.
+        assert!(max_err < previous / 3.0, "no O(h^2) convergence at {around} around");
+        previous = max_err;
+    }
+    assert!(previous < 2e-4);
+}
+
+#[test]
+fn gaussian_curvature_satisfies_gauss_bonnet() {
+    for (mesh, chi) in [(icosphere(3, 1.7), 2.0), (bumpy_sphere(2, 0.3, 11), 2.0), (cylinder(20, 9, 1.0, 2.0), 0.0)] {
+        for kind in [MassKind::Barycentric, MassKind::Voronoi] {
+            let (_, k, ops) = curvatures(&mesh, kind);
+            let total: f64 = k.iter().zip(&ops.mass.diagonal).map(|(k, m)| k * m).sum();
+            assert!((total - 2.0 * std::f64::consts::PI * chi).abs() < 1e-9, "{total} vs 2π·{chi}");
+        }
+    }
+    // And pointwise on a sphere, 1/R² on average.
+    let (_, k, ops) = curvatures(&icosphere(4, 2.0), MassKind::Voronoi);
+    let mean: f64 = k.iter().zip(&ops.mass.diagonal).map(|(k, m)| k * m).sum::<f64>() / ops.mass.total_area();
+    assert!((mean * 4.0 - 1.0).abs() < 1e-2);
+}
+
+#[test]
+fn heat_solver_equals_the_spectral_filter() {
+    // (M + tL)⁻¹ M f = Σ_k φ_k (φ_kᵀ M f) / (1 + t λ_k) over the full spectrum.
+    let mesh = bumpy_sphere(2, 0.2, 5);
+    let n = mesh.n_vertices();
+    for kind in [MassKind::Barycentric, MassKind::Galerkin] {
+        let options =
+            SpectrumOptions { mass: kind, eigs: EigsOptions { method: EigsMethod::Dense, ..Default::default() } };
+        let spectrum = Spectrum::compute(&mesh, n, &options).unwrap();
+        let ops = Operators::with_mass(&mesh, spectrum.mass.clone()).unwrap();
+        let f = Mat::from_fn(n, 2, |i, j| mesh.positions()[i][j] + (i % 7) as f64 * 0.1);
+        let mf = {
+            let m = spectrum.mass.matrix.as_ref();
+            let mut out = Mat::<f64>::zeros(n, 2);
+            for c in 0..2 {
+                for j in 0..n {
+                    for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+                        out[(i, c)] += v * f[(j, c)];
+                    }
+                }
+            }
+            out
+        };
+        for t in [0.0, 0.01, 0.3] {
+            let u = ops.heat.diffuse(f.as_ref(), t).unwrap();
+            let coef = spectrum.evecs.transpose() * &mf;
+            let scaled = Mat::from_fn(n, 2, |k, c| coef[(k, c)] / (1.0 + t * spectrum.evals[k].max(0.0)));
+            let expected = &spectrum.evecs * &scaled;
+            let err = (&u - &expected).norm_max() / expected.norm_max();
+            assert!(err < 1e-8, "{kind:?}, t = {t}: relative error {err:e}");
+        }
+    }
+}
+
+#[test]
+fn multiscale_curvature_columns_and_soft_regions() {
+    let radius = 2.0;
+    let mesh = icosphere(3, radius);
+    let ops = Operators::new(&mesh, MassKind::Voronoi).unwrap();
+    let input = DescriptorInput::new().with_mesh(&mesh).with_operators(&ops);
+    let times = vec![0.0, 0.01, 0.1, 1.0];
+    let d = MeanCurvature { times: times.clone() }.compute(&input).unwrap();
+    assert_eq!(d.names()[2], "curv[t=0.1]");
+    // Diffusion preserves ∫ f dA (1ᵀ M (M + tL)⁻¹ M f = 1ᵀ M f since L 1 = 0)
+    // and flattens the (nearly constant) curvature further.
+    let mass = &ops.mass.diagonal;
+    let integral = |j: usize| (0..mesh.n_vertices()).map(|i| mass[i] * d.values[(i, j)]).sum::<f64>();
+    let spread = |j: usize| d.values.col(j).iter().fold(0.0_f64, |m, v| m.max((v * radius - 1.0).abs()));
+    for j in 1..times.len() {
+        assert!((integral(j) - integral(0)).abs() < 1e-10 * integral(0).abs());
+        assert!(spread(j) <= spread(j - 1) + 1e-15);
+    }
+    let g = GaussCurvature { times: vec![0.5] }.compute(&input).unwrap();
+    assert_eq!(g.columns[0].family, "gauss");
+    // Curvature needs operators; the message says so.
+    let err = MeanCurvature { times: vec![0.1] }.compute(&DescriptorInput::new().with_mesh(&mesh)).unwrap_err();
+    assert!(err.to_string().contains("operators"), "{err}");
+
+    // Face labels: upper / lower hemisphere.
+    let labels: Vec<usize> =
+        (0..mesh.n_faces()).map(|f| usize::from(mesh.corners(f).iter().map(|p| p[2]).sum::<f64>() > 0.0) * 3).collect();
+    for smooth in [None, Some(0.05)] {
+        let r = FaceLabels { labels: labels.clone(), smooth }.compute(&input).unwrap();
+        assert_eq!(r.names(), ["region[label=0]", "region[label=3]"]);
+        for i in 0..mesh.n_vertices() {
+            let s = r.values[(i, 0)] + r.values[(i, 1)];
+            assert!((s - 1.0).abs() < 1e-10, "soft labels must sum to 1, got {s}");
+            let z = mesh.positions()[i][2];
+            if smooth.is_none() && z.abs() > 0.5 {
+                assert_eq!(r.values[(i, usize::from(z > 0.0))], 1.0);
+            }
+        }
+    }
+    let ind = Indicator { name: "pole".into(), vertices: vec![0, 1], smooth: None }.compute(&input).unwrap();
+    assert_eq!(ind.values.col(0).iter().sum::<f64>(), 2.0);
+    let err = Indicator { name: "bad".into(), vertices: vec![100_000], smooth: None }.compute(&input).unwrap_err();
+    assert!(err.to_string().contains("vertex index 100000"), "{err}");
+}
