@@ -1,0 +1,34 @@
+//! The error type of the de-embedding crate.
+
+use modlat_embedding::EmbeddingError;
+
+/// What can go wrong in a de-embedding. A solver that merely stops early is
+/// not an error: see [`crate::Termination`].
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum DeembedError {
+    /// The embedding failed to evaluate.
+    #[error(transparent)]
+    Embedding(#[from] EmbeddingError),
+    /// An input has the wrong length.
+    #[error("{what}: expected length {expected}, found {found}")]
+    ShapeMismatch {
+        /// Which input.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length found.
+        found: usize,
+    },
+    /// A non-finite value in the target embedding vector.
+    #[error("non-finite value in the target embedding vector at index {index}")]
+    NonFinite {
+        /// Index of the value.
+        index: usize,
+    },
+    /// An option is out of range.
+    #[error("invalid de-embedding option: {what}")]
+    InvalidOption {
+        /// Which option and why.
+        what: String,
+    },
+}

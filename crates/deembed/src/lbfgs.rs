@@ -1,0 +1,170 @@
+//! argmin's L-BFGS (More–Thuente line search) on the analytic gradient.
+
+use argmin::core::{
+    CostFunction, Error as ArgminError, Executor, Gradient, State, TerminationReason, TerminationStatus,
+};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use faer::Mat;
+use modlat_embedding::Embedding;
+
+use crate::solver::check_target;
+use crate::{DeembedError, Deembedder, SolveStats, SolverOptions, Termination};
+
+/// L-BFGS from argmin 0.11 with a More–Thuente line search: the closest
+/// match to the paper's MATLAB `fminunc` (quasi-Newton). The gradient is
+/// `2 Jᵀ (e(c) − z)` (+ the proximal term's).
+#[derive(Debug, Clone)]
+pub struct Lbfgs {
+    /// Stopping rules and proximal term.
+    pub options: SolverOptions,
+    /// Number of correction pairs kept.
+    pub memory: usize,
+}
+
+impl Default for Lbfgs {
+    fn default() -> Self {
+        Self { options: SolverOptions::default(), memory: 7 }
+    }
+}
+
+struct Problem<'a> {
+    embedding: &'a dyn Embedding,
+    target: &'a [f64],
+    start: &'a [f64],
+    prox_w2: f64,
+    evaluations: std::sync::atomic::AtomicUsize,
+}
+
+impl Problem<'_> {
+    fn prox(&self, c: &[f64]) -> f64 {
+        if self.prox_w2 > 0.0 {
+            self.prox_w2 * c.iter().zip(self.start).map(|(a, b)| (a - b) * (a - b)).sum::<f64>()
+        } else {
+            0.0
+        }
+    }
+}
+
+impl CostFunction for Problem<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, c: &Self::Param) -> Result<Self::Output, ArgminError> {
+        self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let e = self.embedding.embed(c).map_err(ArgminError::new)?;
+        Ok(e.iter().zip(self.target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() + self.prox(c))
+    }
+}
+
+impl Gradient for Problem<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+
+    fn gradient(&self, c: &Self::Param) -> Result<Self::Gradient, ArgminError> {
+        self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let (n, r) = (self.embedding.embed_dim(), self.embedding.coord_dim());
+        let mut e = vec![0.0; n];
+        let mut jac = Mat::<f64>::zeros(n, r);
+        self.embedding.embed_jacobian_into(c, &mut e, jac.as_mut()).map_err(ArgminError::new)?;
+        let mut g = vec![0.0; r];
+        for j in 0..n {
+            let res = 2.0 * (e[j] - self.target[j]);
+            if res != 0.0 {
+                for (k, gk) in g.iter_mut().enumerate() {
+                    *gk += jac[(j, k)] * res;
+                }
+            }
+        }
+        if self.prox_w2 > 0.0 {
+            for k in 0..r {
+                g[k] += 2.0 * self.prox_w2 * (c[k] - self.start[k]);
+            }
+        }
+        Ok(g)
+    }
+}
+
+impl Deembedder for Lbfgs {
+    fn name(&self) -> &'static str {
+        "lbfgs"
+    }
+
+    fn options(&self) -> &SolverOptions {
+        &self.options
+    }
+
+    fn solve(
+        &self,
+        embedding: &dyn Embedding,
+        target: &[f64],
+        start: &[f64],
+        prox_scale: f64,
+    ) -> Result<(Vec<f64>, SolveStats), DeembedError> {
+        let o = &self.options;
+        o.validate()?;
+        check_target(embedding, target)?;
+        if start.len() != embedding.coord_dim() {
+            return Err(DeembedError::ShapeMismatch {
+                what: "start point",
+                expected: embedding.coord_dim(),
+                found: start.len(),
+            });
+        }
+        if self.memory == 0 {
+            return Err(DeembedError::InvalidOption { what: "L-BFGS memory must be at least 1".into() });
+        }
+        let prox_w2 = match o.proximal {
+            Some(w) if prox_scale > 0.0 => w * w / prox_scale,
+            _ => 0.0,
+        };
+        // The local-scaling rule skips an atom at distance zero from the query,
+        // so e jumps at every atom: a start exactly on one would hand the line
+        // search a gradient of the wrong branch. Start a hair (1e-6 √ε₀) off it.
+        let h = 1e-6 * prox_scale.max(0.0).sqrt() / (start.len() as f64).sqrt();
+        let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
+        let problem = Problem { embedding, target, start, prox_w2, evaluations: 0.into() };
+        let invalid = |e: ArgminError| DeembedError::InvalidOption { what: e.to_string() };
+        let solver = LBFGS::new(MoreThuenteLineSearch::new(), self.memory)
+            .with_tolerance_grad(o.gtol.max(f64::MIN_POSITIVE))
+            .map_err(invalid)?
+            .with_tolerance_cost(o.ftol)
+            .map_err(invalid)?;
+        let result = Executor::new(problem, solver)
+            .configure(|state| {
+                state.param(shifted).max_iters(o.max_iters as u64).target_cost(o.residual_tol * o.residual_tol)
+            })
+            .run();
+        match result {
+            Ok(res) => {
+                let state = res.state();
+                let evaluations = res
+                    .problem
+                    .problem
+                    .as_ref()
+                    .map_or(0, |p| p.evaluations.load(std::sync::atomic::Ordering::Relaxed));
+                let termination = match state.get_termination_status() {
+                    TerminationStatus::Terminated(TerminationReason::MaxItersReached) => Termination::MaxIterations,
+                    TerminationStatus::Terminated(TerminationReason::TargetCostReached) => {
+                        Termination::ResidualTolerance
+                    }
+                    TerminationStatus::Terminated(TerminationReason::SolverConverged) => Termination::GradientTolerance,
+                    TerminationStatus::Terminated(other) => Termination::Other(other.text().to_string()),
+                    TerminationStatus::NotTerminated => Termination::Other("not terminated".into()),
+                };
+                let best = state.get_best_param().cloned().unwrap_or_else(|| start.to_vec());
+                Ok((best, SolveStats { iterations: state.get_iter() as usize, evaluations, termination }))
+            }
+            // A line search that cannot find a decrease (e.g. at a kink) ends the
+            // solve; the start point is kept and the failure is reported as data.
+            Err(error) => Ok((
+                start.to_vec(),
+                SolveStats {
+                    iterations: 0,
+                    evaluations: 0,
+                    termination: Termination::Other(format!("stalled: {error}")),
+                },
+            )),
+        }
+    }
+}

@@ -1,0 +1,39 @@
+//! De-embedding `d(z) = argmin_c ‖e(c) − z‖²` (paper §3.5, eq. 9;
+//! method-notes §5, §9) for any [`modlat_embedding::Embedding`].
+//!
+//! * [`Deembedder`]: one solve from a start point; [`LevenbergMarquardt`]
+//!   (written here, analytic Jacobian, the default) and [`Lbfgs`] (argmin's
+//!   L-BFGS, the analogue of the paper's `fminunc`).
+//! * [`deembed`]: starts at the nearest atom `argmin_j ‖E_j − z‖` and returns
+//!   the coordinates with a [`DeembedReport`] (iterations, residual,
+//!   [`Termination`] as data, never as an error).
+//!
+//! Key decision: Levenberg–Marquardt rather than Gauss–Newton, because the
+//! local-scaling objective has kinks where a neighbour set changes; an
+//! optional proximal term `reg² ‖c − c₀‖² / ε₀` is off by default.
+//!
+//! ```
+//! use faer::Mat;
+//! use modlat_embedding::{DiffusionEmbedding, DiffusionOptions, Embedding};
+//! use modlat_deembed::{deembed, LevenbergMarquardt};
+//! let atoms = Mat::from_fn(2, 12, |k, j| ((j + 1) as f64 * (k + 1) as f64 * 0.37).sin());
+//! let emb = DiffusionEmbedding::fit(atoms.as_ref(), &DiffusionOptions { k: 4, ..Default::default() }).unwrap();
+//! let z = emb.embed(&[0.2, 0.1]).unwrap();
+//! let d = deembed(&emb, &LevenbergMarquardt::default(), &z).unwrap();
+//! assert!(d.report.residual < 1e-8);
+//! ```
+
+mod error;
+mod lbfgs;
+mod lm;
+mod report;
+mod solver;
+
+pub use error::DeembedError;
+pub use lbfgs::Lbfgs;
+pub use lm::LevenbergMarquardt;
+pub use report::{DeembedReport, Deembedding, Termination};
+pub use solver::{Deembedder, EXACT_START_RELATIVE, SolveStats, SolverOptions, StartRule, deembed, nearest_atom};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,219 @@
+//! The [`Deembedder`] trait, shared options, the nearest-atom start and
+//! [`deembed`].
+
+use modlat_embedding::Embedding;
+
+use crate::{DeembedError, DeembedReport, Deembedding, Termination};
+
+/// Stopping rules and the optional proximal term, shared by every solver.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SolverOptions {
+    /// Iteration limit.
+    pub max_iters: usize,
+    /// Absolute tolerance on the residual `‖e(c) − z‖`.
+    pub residual_tol: f64,
+    /// Relative step tolerance: stop when `‖δ‖ ≤ xtol (‖c‖ + xtol)`.
+    pub xtol: f64,
+    /// Relative cost-decrease tolerance.
+    pub ftol: f64,
+    /// Tolerance on the largest gradient entry.
+    pub gtol: f64,
+    /// Proximal weight `reg`: adds `reg² ‖c − c₀‖² / ε₀` to the cost
+    /// (c₀ the initial atom, ε₀ its [`Embedding::length_scale`]); method-notes
+    /// §9 needed it with the global bandwidth only. `None` (default) = off.
+    pub proximal: Option<f64>,
+    /// Where the solve starts.
+    pub start: StartRule,
+}
+
+/// The initial point of a de-embedding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum StartRule {
+    /// The atom whose embedding column is nearest to z (method-notes §5, the authors' code).
+    NearestAtom,
+    /// The default: start at the nearest atom; if that solve ends above the
+    /// residual tolerance, also solve from the z-weighted barycentre of the atoms `Σ_j z_j c_j / Σ_j z_j`
+    /// (z clipped at 0) and keep the solution of lower residual. On the TOSCA
+    /// wolves this took the held-out self-error from 5.8 % to 0.006 %: under
+    /// local scaling the objective is discontinuous at every atom (the atom is
+    /// skipped in its own neighbour list), so a start on an atom is often trapped.
+    #[default]
+    NearestAtomOrBarycentre,
+    /// Solve from the `atoms` nearest atoms and the barycentre; keep the lowest residual.
+    MultiStart {
+        /// How many of the nearest atoms to start from (≥ 1).
+        atoms: usize,
+    },
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self {
+            max_iters: 50,
+            residual_tol: 1e-14,
+            xtol: 1e-6,
+            ftol: 1e-8,
+            gtol: 1e-15,
+            proximal: None,
+            start: StartRule::NearestAtomOrBarycentre,
+        }
+    }
+}
+
+impl SolverOptions {
+    pub(crate) fn validate(&self) -> Result<(), DeembedError> {
+        let ok = self.max_iters >= 1
+            && [self.residual_tol, self.xtol, self.ftol, self.gtol].iter().all(|v| v.is_finite() && *v >= 0.0)
+            && self.proximal.is_none_or(|p| p.is_finite() && p >= 0.0);
+        if ok { Ok(()) } else { Err(DeembedError::InvalidOption { what: format!("{self:?}") }) }
+    }
+}
+
+/// Relative residual `‖E_j − z‖ ≤ 1e-10 ‖z‖` under which the nearest atom is
+/// taken as the exact answer (rounding of `z̃ = Ẽ E⁺ e(f)` for a training descriptor).
+pub const EXACT_START_RELATIVE: f64 = 1e-10;
+
+/// What a solver returns besides the point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolveStats {
+    /// Iterations.
+    pub iterations: usize,
+    /// Evaluations of `e`.
+    pub evaluations: usize,
+    /// Why it stopped.
+    pub termination: Termination,
+}
+
+/// A solver of `argmin_c ‖e(c) − z‖²` (+ the optional proximal term) from a
+/// given start. Object-safe; implementations: [`crate::LevenbergMarquardt`]
+/// and [`crate::Lbfgs`].
+pub trait Deembedder: Send + Sync + std::fmt::Debug {
+    /// Short name (`"lm"`, `"lbfgs"`).
+    fn name(&self) -> &'static str;
+
+    /// The shared options (proximal weight among them).
+    fn options(&self) -> &SolverOptions;
+
+    /// Minimises from `start` (length r). `prox_scale` is ε₀ of the proximal
+    /// term. Returns the best point found and what happened.
+    fn solve(
+        &self,
+        embedding: &dyn Embedding,
+        target: &[f64],
+        start: &[f64],
+        prox_scale: f64,
+    ) -> Result<(Vec<f64>, SolveStats), DeembedError>;
+}
+
+/// The atom j whose embedding column `E_j` is nearest to `target`, and `‖E_j − z‖`.
+pub fn nearest_atom(embedding: &dyn Embedding, target: &[f64]) -> Result<(usize, f64), DeembedError> {
+    check_target(embedding, target)?;
+    let e = embedding.matrix();
+    let mut best = (0, f64::INFINITY);
+    for j in 0..e.ncols() {
+        let d: f64 = e.col(j).iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum();
+        if d < best.1 {
+            best = (j, d);
+        }
+    }
+    Ok((best.0, best.1.sqrt()))
+}
+
+pub(crate) fn check_target(embedding: &dyn Embedding, target: &[f64]) -> Result<(), DeembedError> {
+    if target.len() != embedding.embed_dim() {
+        return Err(DeembedError::ShapeMismatch {
+            what: "target embedding vector",
+            expected: embedding.embed_dim(),
+            found: target.len(),
+        });
+    }
+    if let Some(index) = target.iter().position(|v| !v.is_finite()) {
+        return Err(DeembedError::NonFinite { index });
+    }
+    Ok(())
+}
+
+/// `d(z)`: de-embeds `target` (length D) with `solver`, started at the
+/// nearest atom (method-notes §5). Returns reduced coordinates (length r).
+pub fn deembed(
+    embedding: &dyn Embedding,
+    solver: &dyn Deembedder,
+    target: &[f64],
+) -> Result<Deembedding, DeembedError> {
+    solver.options().validate()?;
+    let (init_atom, initial_residual) = nearest_atom(embedding, target)?;
+    let start: Vec<f64> = embedding.atoms().col(init_atom).iter().copied().collect();
+    let report = |residual, iterations, evaluations, termination| DeembedReport {
+        solver: solver.name(),
+        init_atom,
+        iterations,
+        evaluations,
+        initial_residual,
+        residual,
+        termination,
+    };
+    let z_norm = target.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if initial_residual <= solver.options().residual_tol.max(EXACT_START_RELATIVE * z_norm) {
+        return Ok(Deembedding { coords: start, report: report(initial_residual, 0, 0, Termination::ExactAtStart) });
+    }
+    let scale = embedding.length_scale(init_atom);
+    let residual_of = |c: &[f64]| -> Result<f64, DeembedError> {
+        let e = embedding.embed(c)?;
+        Ok(e.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt())
+    };
+    let (mut coords, mut stats) = solver.solve(embedding, target, &start, scale)?;
+    let mut residual = residual_of(&coords)?;
+    let extra_atoms = match solver.options().start {
+        StartRule::NearestAtom => None,
+        StartRule::NearestAtomOrBarycentre => Some(0),
+        StartRule::MultiStart { atoms } => Some(atoms.saturating_sub(1)),
+    };
+    if let Some(extra_atoms) = extra_atoms
+        && residual > solver.options().residual_tol
+    {
+        let atoms = embedding.atoms();
+        let mut starts: Vec<Vec<f64>> = Vec::new();
+        // The barycentre start reads z as weights over the atoms, which only
+        // an embedding into R^N (one coordinate per atom, as the diffusion
+        // embedding) has; other embeddings skip it.
+        let weight: f64 = target.iter().map(|z| z.max(0.0)).sum();
+        if weight > 0.0 && target.len() == atoms.ncols() {
+            starts.push(
+                (0..atoms.nrows())
+                    .map(|k| (0..atoms.ncols()).map(|j| target[j].max(0.0) * atoms[(k, j)]).sum::<f64>() / weight)
+                    .collect(),
+            );
+        }
+        if extra_atoms > 0 {
+            let e = embedding.matrix();
+            let mut order: Vec<(f64, usize)> = (0..e.ncols())
+                .map(|j| (e.col(j).iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>(), j))
+                .collect();
+            order.sort_by(|x, y| x.0.total_cmp(&y.0));
+            for &(_, j) in order.iter().skip(1).take(extra_atoms) {
+                starts.push(atoms.col(j).iter().copied().collect());
+            }
+        }
+        let (mut iterations, mut evaluations) = (stats.iterations, stats.evaluations);
+        for s in starts {
+            let (c2, s2) = solver.solve(embedding, target, &s, scale)?;
+            let r2 = residual_of(&c2)?;
+            iterations += s2.iterations;
+            evaluations += s2.evaluations;
+            if r2 < residual {
+                (coords, residual, stats) = (c2, r2, s2);
+            }
+        }
+        stats.iterations = iterations;
+        stats.evaluations = evaluations;
+    }
+    // Never return a point worse than the initial atom (the objective jumps at atoms).
+    if residual > initial_residual {
+        let evaluations = stats.evaluations + 1;
+        return Ok(Deembedding {
+            coords: start,
+            report: report(initial_residual, stats.iterations, evaluations, Termination::StartWasBest),
+        });
+    }
+    Ok(Deembedding { coords, report: report(residual, stats.iterations, stats.evaluations + 1, stats.termination) })
+}

@@ -1,0 +1,76 @@
+//! Min-max normalisation of descriptors (method-notes §1).
+
+use faer::{Mat, MatRef};
+
+use crate::DictionaryError;
+
+/// Relative span under which a descriptor counts as constant:
+/// `max - min <= CONSTANT_TOLERANCE * max(|min|, |max|)` (or exactly zero span).
+pub const CONSTANT_TOLERANCE: f64 = 1e-12;
+
+/// Min-max normalises every column of `descriptors` (|V| × N, rows are
+/// vertices) to `[0, 1]` on its own shape.
+///
+/// A constant column (span at most [`CONSTANT_TOLERANCE`] relative to its
+/// magnitude) is an input error, [`DictionaryError::ConstantDescriptor`],
+/// never a division by zero. Non-finite values are rejected.
+pub fn min_max_normalize(descriptors: MatRef<'_, f64>) -> Result<Mat<f64>, DictionaryError> {
+    let (rows, cols) = (descriptors.nrows(), descriptors.ncols());
+    if rows == 0 || cols == 0 {
+        return Err(DictionaryError::Empty { rows, cols });
+    }
+    let mut out = descriptors.to_owned();
+    for j in 0..cols {
+        let col = out.col_as_slice_mut(j);
+        let (mut lo, mut hi, mut nan) = (f64::INFINITY, f64::NEG_INFINITY, false);
+        for &v in col.iter() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+            nan |= v.is_nan();
+        }
+        if nan || !(lo.is_finite() && hi.is_finite()) {
+            let row = col.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(DictionaryError::NonFinite { what: "descriptor", row, col: j });
+        }
+        let span = hi - lo;
+        if span <= CONSTANT_TOLERANCE * lo.abs().max(hi.abs()) || span == 0.0 {
+            return Err(DictionaryError::ConstantDescriptor { column: j, value: lo });
+        }
+        let inv = 1.0 / span;
+        for d in col.iter_mut() {
+            *d = ((*d - lo) * inv).clamp(0.0, 1.0);
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_span_zero_to_one() {
+        let f = Mat::from_fn(5, 2, |i, j| (i as f64 - 2.0).powi(2) * (j as f64 + 1.0) - 3.0);
+        let g = min_max_normalize(f.as_ref()).unwrap();
+        for j in 0..2 {
+            let col: Vec<f64> = g.col(j).iter().copied().collect();
+            let lo = col.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = col.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert_eq!((lo, hi), (0.0, 1.0));
+            // (i-2)^2 = 1 at i = 1: (1 - 0) / (4 - 0) = 0.25 whatever the affine scaling.
+            assert!((col[1] - 0.25).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn constant_column_is_a_named_error() {
+        let f = Mat::from_fn(4, 3, |i, j| if j == 1 { 7.0 } else { i as f64 });
+        assert_eq!(min_max_normalize(f.as_ref()), Err(DictionaryError::ConstantDescriptor { column: 1, value: 7.0 }));
+    }
+
+    #[test]
+    fn nan_is_rejected() {
+        let f = Mat::from_fn(3, 1, |i, _| if i == 2 { f64::NAN } else { i as f64 });
+        assert!(matches!(min_max_normalize(f.as_ref()), Err(DictionaryError::NonFinite { row: 2, .. })));
+    }
+}

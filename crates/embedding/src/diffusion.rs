@@ -1,0 +1,545 @@
+//! The diffusion embedding of paper §3.2 (eq. 2) with the bandwidth rules of
+//! method-notes §3.
+
+use std::collections::BTreeMap;
+
+use faer::{Mat, MatMut, MatRef};
+
+use crate::{Embedding, EmbeddingError, EmbeddingState};
+
+/// Default neighbour count k of the bandwidth rules, measured on TOSCA
+/// (training hks:50,wks:50,curv:50 minus every 5th, held-out cross-error):
+/// wolf0→1 k = 2: 0.51 %, k = 3: 0.51 %; centaur0→1 k = 2: 1.67 %, k = 3:
+/// 1.21 % (held-out self-error 0.66 % vs 0.001 %). Larger k widens the
+/// kernel and cond(E) explodes (2e13 at k = 10 on the wolf). With k = 3,
+/// cond(E) is 5e2–2e3, the range method-notes §9 reports. See docs/benchmarks.md.
+pub const DEFAULT_K: usize = 3;
+
+/// Kernel weights `exp(a_j − max a)` below `exp(−LOGIT_FLOOR)` (≈ 4e−18) are
+/// set to exactly 0: they are below the rounding of the normalisation sum.
+pub const LOGIT_FLOOR: f64 = 40.0;
+
+/// How the kernel bandwidth is chosen (method-notes §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Bandwidth {
+    /// The authors' code ("self-tuning"): `ε_i` = mean squared distance of
+    /// atom i to its k nearest *other* atoms, `ε_c` likewise for a query (an
+    /// atom at distance zero is the query itself and is skipped); kernel
+    /// `exp(−d²/√(ε_c ε_j))`. The default.
+    #[default]
+    LocalScaling,
+    /// The paper text: one global `ε` = mean over atoms of their mean squared
+    /// distance to their k nearest neighbours; kernel `exp(−d²/ε)`.
+    Global,
+}
+
+/// Options of [`DiffusionEmbedding::fit`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DiffusionOptions {
+    /// Bandwidth rule.
+    pub bandwidth: Bandwidth,
+    /// Neighbour count k of the bandwidth rule (the paper gives none).
+    pub k: usize,
+    /// Relative distance under which two points count as the same:
+    /// `d ≤ zero_tolerance · √(mean ε)`. Two atoms that close are an error
+    /// ([`EmbeddingError::DuplicateAtoms`]); a query that close to an atom is
+    /// that atom (skipped in its own neighbour list). Default `1e-9`.
+    pub zero_tolerance: f64,
+}
+
+impl Default for DiffusionOptions {
+    fn default() -> Self {
+        Self { bandwidth: Bandwidth::LocalScaling, k: DEFAULT_K, zero_tolerance: 1e-9 }
+    }
+}
+
+/// The diffusion embedding `e(c) = softmax_j(−‖c − c_j‖² / s_j)` over N
+/// atoms (`s_j = √(ε_c ε_j)` or `ε`), Markov-normalised to sum 1; its
+/// matrix `E` (N × N) is column-stochastic with the diagonal kept.
+///
+/// The kernel goes through log-sum-exp with distances in difference form
+/// (`Σ (c_k − c_jk)²`, never `‖c‖² + ‖c_j‖² − 2 c·c_j`), so far atoms
+/// underflow to exactly 0 instead of producing NaN.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiffusionEmbedding {
+    options: DiffusionOptions,
+    atoms: Mat<f64>,
+    eps: Vec<f64>,
+    sqrt_eps: Vec<f64>,
+    global_eps: f64,
+    zero_sq: f64,
+    matrix: Mat<f64>,
+}
+
+/// Squared distance in difference form.
+#[inline]
+fn dist2(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+/// Scratch of one evaluation.
+struct Eval {
+    logits: Vec<f64>,
+    scale: Vec<f64>,
+    knn: Vec<usize>,
+    eps_c: f64,
+}
+
+impl DiffusionEmbedding {
+    /// Fits the embedding on `atoms` (r × N, column i is the reduced coordinate `c_i`).
+    pub fn fit(atoms: MatRef<'_, f64>, options: &DiffusionOptions) -> Result<Self, EmbeddingError> {
+        let (r, n) = (atoms.nrows(), atoms.ncols());
+        if r == 0 {
+            return Err(EmbeddingError::ShapeMismatch { what: "coordinate dimension r", expected: 1, found: 0 });
+        }
+        if options.k == 0 {
+            return Err(EmbeddingError::InvalidOption { what: "k must be at least 1".into() });
+        }
+        if !(options.zero_tolerance >= 0.0 && options.zero_tolerance < 1e-2) {
+            return Err(EmbeddingError::InvalidOption {
+                what: format!("zero_tolerance {} must lie in [0, 1e-2)", options.zero_tolerance),
+            });
+        }
+        if n < options.k + 1 {
+            return Err(EmbeddingError::TooFewAtoms { n_atoms: n, k: options.k });
+        }
+        let atoms = atoms.to_owned();
+        for j in 0..n {
+            if let Some(i) = atoms.col_as_slice(j).iter().position(|v| !v.is_finite()) {
+                return Err(EmbeddingError::NonFinite { what: "training coordinates", index: j * r + i });
+            }
+        }
+        // Pairwise squared distances, difference form.
+        let mut d2 = vec![0.0; n * n];
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let d = dist2(atoms.col_as_slice(i), atoms.col_as_slice(j));
+                d2[i * n + j] = d;
+                d2[j * n + i] = d;
+            }
+        }
+        // ε_i: mean of the k smallest distances to the other atoms.
+        let mut eps = Vec::with_capacity(n);
+        let mut row = Vec::with_capacity(n - 1);
+        for i in 0..n {
+            row.clear();
+            row.extend((0..n).filter(|&j| j != i).map(|j| d2[i * n + j]));
+            row.select_nth_unstable_by(options.k - 1, f64::total_cmp);
+            let mut nearest: Vec<f64> = row[..options.k].to_vec();
+            nearest.sort_by(f64::total_cmp);
+            eps.push(nearest.iter().sum::<f64>() / options.k as f64);
+        }
+        let global_eps = eps.iter().sum::<f64>() / n as f64;
+        let zero_sq = options.zero_tolerance * options.zero_tolerance * global_eps;
+        // Duplicates (and, when every atom coincides, a zero scale).
+        for i in 0..n {
+            for j in (i + 1)..n {
+                let d = d2[i * n + j];
+                if d <= zero_sq || d == 0.0 {
+                    return Err(EmbeddingError::DuplicateAtoms { first: i, second: j, distance: d.sqrt() });
+                }
+            }
+        }
+        if let Some(i) = eps.iter().position(|e| !(*e > 0.0 && e.is_finite())) {
+            return Err(EmbeddingError::NonFinite { what: "bandwidth", index: i });
+        }
+        let sqrt_eps = eps.iter().map(|e| e.sqrt()).collect();
+        let mut embedding =
+            Self { options: *options, atoms, eps, sqrt_eps, global_eps, zero_sq, matrix: Mat::zeros(n, n) };
+        let mut matrix = Mat::<f64>::zeros(n, n);
+        for j in 0..n {
+            let c = embedding.atoms.col_as_slice(j).to_vec();
+            embedding.embed_into(&c, matrix.col_as_slice_mut(j))?;
+        }
+        embedding.matrix = matrix;
+        Ok(embedding)
+    }
+
+    /// The options it was fitted with.
+    pub fn options(&self) -> &DiffusionOptions {
+        &self.options
+    }
+
+    /// Per-atom bandwidths `ε_i` (mean squared distance to the k nearest other atoms).
+    pub fn eps(&self) -> &[f64] {
+        &self.eps
+    }
+
+    /// The global bandwidth (mean of the `ε_i`).
+    pub fn global_eps(&self) -> f64 {
+        self.global_eps
+    }
+
+    /// Rebuilds from a state written by [`Embedding::to_state`].
+    pub fn from_state(state: &EmbeddingState) -> Result<Self, EmbeddingError> {
+        if state.kind != "diffusion" {
+            return Err(EmbeddingError::BadState { what: format!("kind '{}' is not 'diffusion'", state.kind) });
+        }
+        let bandwidth = match state.param("bandwidth")? {
+            0.0 => Bandwidth::LocalScaling,
+            1.0 => Bandwidth::Global,
+            other => return Err(EmbeddingError::BadState { what: format!("bandwidth code {other}") }),
+        };
+        let k = state.param("k")?;
+        if !(k >= 1.0 && k.fract() == 0.0) {
+            return Err(EmbeddingError::BadState { what: format!("k = {k}") });
+        }
+        let options = DiffusionOptions { bandwidth, k: k as usize, zero_tolerance: state.param("zero_tolerance")? };
+        let atoms = state.array("atoms")?.clone();
+        let eps_mat = state.array("eps")?;
+        let matrix = state.array("matrix")?.clone();
+        let n = atoms.ncols();
+        if eps_mat.nrows() != n
+            || eps_mat.ncols() != 1
+            || matrix.nrows() != n
+            || matrix.ncols() != n
+            || n < options.k + 1
+        {
+            return Err(EmbeddingError::BadState {
+                what: format!(
+                    "array shapes: atoms {}x{}, eps {}x{}, matrix {}x{}",
+                    atoms.nrows(),
+                    n,
+                    eps_mat.nrows(),
+                    eps_mat.ncols(),
+                    matrix.nrows(),
+                    matrix.ncols()
+                ),
+            });
+        }
+        let eps: Vec<f64> = eps_mat.col_as_slice(0).to_vec();
+        if eps.iter().any(|e| !(*e > 0.0 && e.is_finite())) {
+            return Err(EmbeddingError::BadState { what: "non-positive bandwidth".into() });
+        }
+        let sqrt_eps = eps.iter().map(|e| e.sqrt()).collect();
+        Ok(Self {
+            options,
+            atoms,
+            eps,
+            sqrt_eps,
+            global_eps: state.param("global_eps")?,
+            zero_sq: state.param("zero_sq")?,
+            matrix,
+        })
+    }
+
+    fn check_input(&self, c: &[f64], out_len: usize) -> Result<(), EmbeddingError> {
+        if c.len() != self.atoms.nrows() {
+            return Err(EmbeddingError::ShapeMismatch {
+                what: "coordinate length",
+                expected: self.atoms.nrows(),
+                found: c.len(),
+            });
+        }
+        if out_len != self.atoms.ncols() {
+            return Err(EmbeddingError::ShapeMismatch {
+                what: "embedding output length",
+                expected: self.atoms.ncols(),
+                found: out_len,
+            });
+        }
+        if let Some(i) = c.iter().position(|v| !v.is_finite()) {
+            return Err(EmbeddingError::NonFinite { what: "coordinates", index: i });
+        }
+        Ok(())
+    }
+
+    /// Logits, scales, and (local scaling) the neighbour set of `c`; writes
+    /// the normalised embedding into `out`.
+    fn evaluate(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
+        let n = self.atoms.ncols();
+        let k = self.options.k;
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = dist2(c, self.atoms.col_as_slice(j));
+        }
+        let mut knn = Vec::new();
+        let mut scale = vec![self.global_eps; n];
+        let mut eps_c = self.global_eps;
+        if self.options.bandwidth == Bandwidth::LocalScaling {
+            // k smallest distances above the zero threshold, by insertion.
+            let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+            for (j, &d) in out.iter().enumerate() {
+                if d <= self.zero_sq {
+                    continue;
+                }
+                if best.len() < k || d < best[best.len() - 1].0 {
+                    let pos = best.partition_point(|&(b, _)| b <= d);
+                    best.insert(pos, (d, j));
+                    best.truncate(k);
+                }
+            }
+            if best.len() < k {
+                return Err(EmbeddingError::TooFewAtoms { n_atoms: best.len(), k });
+            }
+            eps_c = best.iter().map(|b| b.0).sum::<f64>() / k as f64;
+            let sqrt_c = eps_c.sqrt();
+            for (s, se) in scale.iter_mut().zip(&self.sqrt_eps) {
+                *s = sqrt_c * se;
+            }
+            knn = best.into_iter().map(|b| b.1).collect();
+        }
+        let mut logits = vec![0.0; n];
+        let mut max = f64::NEG_INFINITY;
+        for ((l, &d), &s) in logits.iter_mut().zip(out.iter()).zip(&scale) {
+            *l = -d / s;
+            max = max.max(*l);
+        }
+        let mut sum = 0.0;
+        for (o, &l) in out.iter_mut().zip(&logits) {
+            // Weights below e^−40 ≈ 4e−18 of the largest are below the rounding
+            // of the normalisation: set to exactly 0 (saves exp, sparsifies ∂e/∂c).
+            let t = l - max;
+            *o = if t < -LOGIT_FLOOR { 0.0 } else { t.exp() };
+            sum += *o;
+        }
+        if !(sum.is_finite() && sum >= 1.0) {
+            return Err(EmbeddingError::NonFinite { what: "kernel normalisation", index: 0 });
+        }
+        for o in out.iter_mut() {
+            *o /= sum;
+        }
+        Ok(Eval { logits, scale, knn, eps_c })
+    }
+}
+
+impl Embedding for DiffusionEmbedding {
+    fn kind(&self) -> &'static str {
+        "diffusion"
+    }
+
+    fn coord_dim(&self) -> usize {
+        self.atoms.nrows()
+    }
+
+    fn embed_dim(&self) -> usize {
+        self.atoms.ncols()
+    }
+
+    fn n_atoms(&self) -> usize {
+        self.atoms.ncols()
+    }
+
+    fn atoms(&self) -> MatRef<'_, f64> {
+        self.atoms.as_ref()
+    }
+
+    fn matrix(&self) -> MatRef<'_, f64> {
+        self.matrix.as_ref()
+    }
+
+    fn embed_into(&self, c: &[f64], out: &mut [f64]) -> Result<(), EmbeddingError> {
+        self.check_input(c, out.len())?;
+        self.evaluate(c, out).map(|_| ())
+    }
+
+    fn embed_jacobian_into(
+        &self,
+        c: &[f64],
+        out: &mut [f64],
+        mut jacobian: MatMut<'_, f64>,
+    ) -> Result<(), EmbeddingError> {
+        self.check_input(c, out.len())?;
+        let (n, r) = (self.atoms.ncols(), self.atoms.nrows());
+        if jacobian.nrows() != n || jacobian.ncols() != r {
+            return Err(EmbeddingError::ShapeMismatch {
+                what: "Jacobian rows x cols",
+                expected: n * r,
+                found: jacobian.nrows() * jacobian.ncols(),
+            });
+        }
+        let ev = self.evaluate(c, out)?;
+        // m = Σ_l e_l (c − c_l) / s_l ; ā = Σ_l e_l a_l ; dε = (2/k) Σ_{l ∈ knn} (c − c_l).
+        let mut m = vec![0.0; r];
+        let mut abar = 0.0;
+        for (j, &e) in out.iter().enumerate() {
+            if e == 0.0 {
+                continue;
+            }
+            abar += e * ev.logits[j];
+            let w = e / ev.scale[j];
+            for (mk, (ck, ak)) in m.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(j))) {
+                *mk += w * (ck - ak);
+            }
+        }
+        let mut deps = vec![0.0; r];
+        let local = self.options.bandwidth == Bandwidth::LocalScaling;
+        if local {
+            let f = 2.0 / self.options.k as f64;
+            for &l in &ev.knn {
+                for (dk, (ck, ak)) in deps.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(l))) {
+                    *dk += f * (ck - ak);
+                }
+            }
+        }
+        for j in 0..n {
+            let e = out[j];
+            if e == 0.0 {
+                for k in 0..r {
+                    jacobian[(j, k)] = 0.0;
+                }
+                continue;
+            }
+            let inv_s = 1.0 / ev.scale[j];
+            let t = if local { (ev.logits[j] - abar) / (2.0 * ev.eps_c) } else { 0.0 };
+            let atom = self.atoms.col_as_slice(j);
+            for k in 0..r {
+                jacobian[(j, k)] = e * (-2.0 * (c[k] - atom[k]) * inv_s + 2.0 * m[k] - t * deps[k]);
+            }
+        }
+        Ok(())
+    }
+
+    fn length_scale(&self, atom: usize) -> f64 {
+        match self.options.bandwidth {
+            Bandwidth::LocalScaling => self.eps.get(atom).copied().unwrap_or(self.global_eps),
+            Bandwidth::Global => self.global_eps,
+        }
+    }
+
+    fn to_state(&self) -> EmbeddingState {
+        let mut params = BTreeMap::new();
+        params.insert("bandwidth".to_string(), if self.options.bandwidth == Bandwidth::Global { 1.0 } else { 0.0 });
+        params.insert("k".to_string(), self.options.k as f64);
+        params.insert("zero_tolerance".to_string(), self.options.zero_tolerance);
+        params.insert("zero_sq".to_string(), self.zero_sq);
+        params.insert("global_eps".to_string(), self.global_eps);
+        let mut arrays = BTreeMap::new();
+        arrays.insert("atoms".to_string(), self.atoms.clone());
+        arrays.insert("eps".to_string(), Mat::from_fn(self.eps.len(), 1, |i, _| self.eps[i]));
+        arrays.insert("matrix".to_string(), self.matrix.clone());
+        EmbeddingState { kind: "diffusion".into(), params, arrays }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// N atoms in R^r on a smooth curve with a deterministic wiggle.
+    fn atoms(r: usize, n: usize, seed: u64) -> Mat<f64> {
+        Mat::from_fn(r, n, |k, j| {
+            let t = j as f64 / n as f64;
+            ((k + 1) as f64 * 2.1 * t + (seed % 97) as f64 * 0.01 + k as f64).sin()
+                + 0.05 * (((j * 31 + k * 17) as u64 ^ seed) % 13) as f64
+        })
+    }
+
+    fn both() -> [DiffusionOptions; 2] {
+        [
+            DiffusionOptions { k: 4, ..Default::default() },
+            DiffusionOptions { bandwidth: Bandwidth::Global, k: 4, ..Default::default() },
+        ]
+    }
+
+    #[test]
+    fn matrix_is_column_stochastic_with_diagonal_kept() {
+        for opts in both() {
+            let emb = DiffusionEmbedding::fit(atoms(3, 12, 1).as_ref(), &opts).unwrap();
+            let e = emb.matrix();
+            for j in 0..12 {
+                let s: f64 = e.col(j).iter().sum();
+                assert!((s - 1.0).abs() < 1e-14);
+                // The atom itself is its own nearest point: the largest entry of its column.
+                let max = e.col(j).iter().copied().fold(0.0, f64::max);
+                assert_eq!(e[(j, j)], max);
+                assert!(e[(j, j)] > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn local_scaling_matches_hand_computation() {
+        // Four atoms on a line at 0, 1, 3, 7; k = 2.
+        let a = Mat::from_fn(1, 4, |_, j| [0.0, 1.0, 3.0, 7.0][j]);
+        let emb = DiffusionEmbedding::fit(a.as_ref(), &DiffusionOptions { k: 2, ..Default::default() }).unwrap();
+        // ε_0 = (1 + 9)/2, ε_1 = (1 + 4)/2, ε_2 = (4 + 9)/2, ε_3 = (16 + 36)/2.
+        assert_eq!(emb.eps(), &[5.0, 2.5, 6.5, 26.0]);
+        // Query at 2: neighbours 1 and 3 (d² = 1, 1) → ε_c = 1.
+        let e = emb.embed(&[2.0]).unwrap();
+        let w: Vec<f64> =
+            [4.0f64, 1.0, 1.0, 25.0].iter().zip(emb.eps()).map(|(d2, ej)| (-d2 / (1.0 * ej).sqrt()).exp()).collect();
+        let s: f64 = w.iter().sum();
+        for (x, y) in e.iter().zip(&w) {
+            assert!((x - y / s).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn far_queries_underflow_to_zero_not_nan() {
+        for opts in both() {
+            let emb = DiffusionEmbedding::fit(atoms(2, 10, 3).as_ref(), &opts).unwrap();
+            let e = emb.embed(&[1e6, -1e6]).unwrap();
+            assert!(e.iter().all(|v| v.is_finite() && *v >= 0.0));
+            assert!((e.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn duplicates_and_too_few_atoms_are_errors() {
+        let mut a = atoms(3, 8, 2);
+        for k in 0..3 {
+            a[(k, 5)] = a[(k, 2)];
+        }
+        assert!(matches!(
+            DiffusionEmbedding::fit(a.as_ref(), &DiffusionOptions { k: 3, ..Default::default() }),
+            Err(EmbeddingError::DuplicateAtoms { first: 2, second: 5, .. })
+        ));
+        assert!(matches!(
+            DiffusionEmbedding::fit(atoms(3, 4, 2).as_ref(), &DiffusionOptions { k: 4, ..Default::default() }),
+            Err(EmbeddingError::TooFewAtoms { .. })
+        ));
+    }
+
+    #[test]
+    fn state_round_trip_is_exact() {
+        for opts in both() {
+            let emb = DiffusionEmbedding::fit(atoms(3, 9, 4).as_ref(), &opts).unwrap();
+            let back = DiffusionEmbedding::from_state(&emb.to_state()).unwrap();
+            assert_eq!(emb, back);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        /// e(c) is positive (or underflowed to 0), finite and sums to 1, for any query.
+        #[test]
+        fn embedding_is_a_probability_vector(seed in 0u64..1000, q in proptest::collection::vec(-3.0f64..3.0, 4)) {
+            for opts in both() {
+                let emb = DiffusionEmbedding::fit(atoms(4, 15, seed).as_ref(), &opts).unwrap();
+                let e = emb.embed(&q).unwrap();
+                prop_assert!(e.iter().all(|v| v.is_finite() && *v >= 0.0));
+                prop_assert!(e.iter().any(|v| *v > 0.0));
+                prop_assert!((e.iter().sum::<f64>() - 1.0).abs() < 1e-13);
+            }
+        }
+
+        /// The analytic Jacobian matches central differences (away from neighbour-set changes).
+        #[test]
+        fn jacobian_matches_finite_differences(seed in 0u64..1000, q in proptest::collection::vec(-1.0f64..1.0, 3)) {
+            for opts in both() {
+                let emb = DiffusionEmbedding::fit(atoms(3, 14, seed).as_ref(), &opts).unwrap();
+                let n = emb.n_atoms();
+                let mut e = vec![0.0; n];
+                let mut jac = Mat::<f64>::zeros(n, 3);
+                emb.embed_jacobian_into(&q, &mut e, jac.as_mut()).unwrap();
+                let h = 1e-6;
+                for k in 0..3 {
+                    let (mut qp, mut qm) = (q.clone(), q.clone());
+                    qp[k] += h;
+                    qm[k] -= h;
+                    let (ep, em) = (emb.embed(&qp).unwrap(), emb.embed(&qm).unwrap());
+                    // Skip if the neighbour set changes inside the stencil (a kink).
+                    let e0 = emb.embed(&q).unwrap();
+                    let kink = (0..n).any(|j| ((ep[j] - e0[j]) - (e0[j] - em[j])).abs() > 1e-6);
+                    if kink { continue; }
+                    for j in 0..n {
+                        let fd = (ep[j] - em[j]) / (2.0 * h);
+                        prop_assert!((fd - jac[(j, k)]).abs() < 1e-6 * (1.0 + fd.abs()), "{:?} j {} k {}: fd {} vs {}", opts.bandwidth, j, k, fd, jac[(j, k)]);
+                    }
+                }
+            }
+        }
+    }
+}

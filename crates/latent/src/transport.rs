@@ -1,0 +1,264 @@
+//! Transport between two shape modules (paper §3.3, §3.6).
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
+use modlat_deembed::{DeembedReport, Deembedder};
+use rayon::prelude::*;
+
+use crate::operator::{joint_independent_columns, matvec, pseudo_inverse};
+use crate::{LatentError, ShapeModule};
+
+/// Default relative tolerance of rank completion (see [`joint_independent_columns`]).
+pub const DEFAULT_RANK_TOL: f64 = 1e-10;
+
+/// Which transport formula.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum TransportMode {
+    /// `z̃ = X e(f)` with the pair map `X = Ẽ_S E_S⁺` (paper eq. 5), formed at set-up (O(N³) per pair).
+    #[default]
+    Plain,
+    /// §3.6: `z̃ = Ã_S (Θ̃_S W Θ_S⁻¹) (A_S⁺ e(f))`; each shape's `A⁺` is precomputed in
+    /// its module, so the pair set-up is a diagonal (O(N)) when rank completion drops nothing.
+    Efficient,
+}
+
+/// Options of [`Transporter::new`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TransportOptions {
+    /// Plain or efficient formula.
+    pub mode: TransportMode,
+    /// Rank-completion tolerance (`None`: [`DEFAULT_RANK_TOL`]).
+    pub rank_tol: Option<f64>,
+    /// Optional per-descriptor weights W (length N, efficient mode only).
+    pub weights: Option<Vec<f64>>,
+}
+
+/// One transported function.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transported {
+    /// The function on the target shape (length |Ṽ|).
+    pub values: Vec<f64>,
+    /// Its reduced coordinates on the target.
+    pub coords: Vec<f64>,
+    /// What the de-embedding did.
+    pub report: DeembedReport,
+}
+
+#[derive(Debug)]
+enum Map {
+    Plain(Mat<f64>),
+    Efficient { a_src_pinv: Option<Mat<f64>>, ratio: Vec<f64>, a_dst: Mat<f64> },
+}
+
+/// A ready-to-use transport from one module to another: rank completion done,
+/// the pair map (plain) or diagonal (efficient) formed.
+#[derive(Debug)]
+pub struct Transporter<'a> {
+    src: &'a ShapeModule,
+    dst: &'a ShapeModule,
+    kept: Vec<usize>,
+    dropped: Vec<usize>,
+    map: Map,
+}
+
+fn restrict_cols(m: MatRef<'_, f64>, cols: &[usize]) -> Mat<f64> {
+    Mat::from_fn(m.nrows(), cols.len(), |i, j| m[(i, cols[j])])
+}
+
+impl<'a> Transporter<'a> {
+    /// Prepares transport `src → dst`. Both modules must share the descriptor
+    /// spec and N. Rank completion keeps the descriptors independent in both
+    /// `E` and `Ẽ` ([`Transporter::dropped`] says which were dropped).
+    pub fn new(src: &'a ShapeModule, dst: &'a ShapeModule, options: &TransportOptions) -> Result<Self, LatentError> {
+        if src.spec != dst.spec {
+            return Err(LatentError::SpecMismatch { left: src.spec.clone(), right: dst.spec.clone() });
+        }
+        let n = src.n_descriptors();
+        if n != dst.n_descriptors() {
+            return Err(LatentError::DescriptorCountMismatch { left: n, right: dst.n_descriptors() });
+        }
+        let tol = options.rank_tol.unwrap_or(DEFAULT_RANK_TOL);
+        let (e, et) = (src.embedding.matrix(), dst.embedding.matrix());
+        // If both matrices are well conditioned (σ_min > tol · σ_max), every
+        // column is independent in both: nothing to drop, skip the O(N² D) pass.
+        let well_conditioned = |m: &ShapeModule| {
+            let s = m.operator.singular_values();
+            s.len() == m.n_descriptors() && s.last().copied().unwrap_or(0.0) > tol * s.first().copied().unwrap_or(0.0)
+        };
+        let (kept, dropped) = if well_conditioned(src) && well_conditioned(dst) {
+            ((0..n).collect(), Vec::new())
+        } else {
+            joint_independent_columns(e, et, tol)
+        };
+        if kept.is_empty() {
+            return Err(LatentError::NothingKept { tolerance: tol });
+        }
+        let cutoff = src.operator.rel_cutoff();
+        let full = dropped.is_empty();
+        let map = match options.mode {
+            TransportMode::Plain => {
+                let (e_pinv_owned, et_s);
+                let (e_pinv, et_ref) = if full {
+                    (src.operator.pinv(), et)
+                } else {
+                    e_pinv_owned = pseudo_inverse(restrict_cols(e, &kept).as_ref(), cutoff, "restricted E")?.0;
+                    et_s = restrict_cols(et, &kept);
+                    (e_pinv_owned.as_ref(), et_s.as_ref())
+                };
+                let mut x = Mat::<f64>::zeros(et.nrows(), e.nrows());
+                matmul(x.as_mut(), Accum::Replace, et_ref, e_pinv, 1.0, Par::Seq);
+                Map::Plain(x)
+            }
+            TransportMode::Efficient => {
+                if let Some(w) = &options.weights
+                    && w.len() != n
+                {
+                    return Err(LatentError::ShapeMismatch {
+                        what: "transport weights".into(),
+                        expected: n,
+                        found: w.len(),
+                    });
+                }
+                let (th, tht) = (src.operator.theta(), dst.operator.theta());
+                let ratio: Vec<f64> =
+                    kept.iter().map(|&j| tht[j] * options.weights.as_ref().map_or(1.0, |w| w[j]) / th[j]).collect();
+                let a_dst = Mat::from_fn(et.nrows(), kept.len(), |i, k| et[(i, kept[k])] / tht[kept[k]]);
+                let a_src_pinv = if full {
+                    None
+                } else {
+                    let a = Mat::from_fn(e.nrows(), kept.len(), |i, k| e[(i, kept[k])] / th[kept[k]]);
+                    Some(pseudo_inverse(a.as_ref(), cutoff, "restricted A")?.0)
+                };
+                Map::Efficient { a_src_pinv, ratio, a_dst }
+            }
+        };
+        Ok(Self { src, dst, kept, dropped, map })
+    }
+
+    /// The source module.
+    pub fn source(&self) -> &ShapeModule {
+        self.src
+    }
+
+    /// The target module.
+    pub fn target(&self) -> &ShapeModule {
+        self.dst
+    }
+
+    /// Training descriptors kept by rank completion (ascending).
+    pub fn kept(&self) -> &[usize] {
+        &self.kept
+    }
+
+    /// Training descriptors dropped by rank completion (ascending).
+    pub fn dropped(&self) -> &[usize] {
+        &self.dropped
+    }
+
+    /// `z̃`: the target-side embedding vector of a source function `f` (length |V|).
+    pub fn target_embedding(&self, f: &[f64]) -> Result<Vec<f64>, LatentError> {
+        let z = self.src.embed(f)?;
+        Ok(match &self.map {
+            Map::Plain(x) => matvec(x.as_ref(), &z),
+            Map::Efficient { a_src_pinv, ratio, a_dst } => {
+                let y = match a_src_pinv {
+                    Some(p) => matvec(p.as_ref(), &z),
+                    None => matvec(self.src.operator.a_pinv(), &z),
+                };
+                self.efficient_from_lookup_inner(&y, ratio, a_dst)
+            }
+        })
+    }
+
+    fn efficient_from_lookup_inner(&self, y: &[f64], ratio: &[f64], a_dst: &Mat<f64>) -> Vec<f64> {
+        let scaled: Vec<f64> = y.iter().zip(ratio).map(|(a, b)| a * b).collect();
+        matvec(a_dst.as_ref(), &scaled)
+    }
+
+    /// Transports one function `f` (length |V|) and decodes it on the target.
+    pub fn transport(&self, f: &[f64], solver: &dyn Deembedder) -> Result<Transported, LatentError> {
+        let zt = self.target_embedding(f)?;
+        let (values, d) = self.dst.deembed_decode(&zt, solver)?;
+        Ok(Transported { values, coords: d.coords, report: d.report })
+    }
+
+    /// Transports every column of `functions` (|V| × m) in parallel (rayon over
+    /// functions) → |Ṽ| × m and one report per function.
+    pub fn transport_batch(
+        &self,
+        functions: MatRef<'_, f64>,
+        solver: &dyn Deembedder,
+    ) -> Result<(Mat<f64>, Vec<DeembedReport>), LatentError> {
+        if functions.nrows() != self.src.n_vertices() {
+            return Err(LatentError::ShapeMismatch {
+                what: "functions to transport (rows = source vertices)".into(),
+                expected: self.src.n_vertices(),
+                found: functions.nrows(),
+            });
+        }
+        let cols: Vec<Vec<f64>> = (0..functions.ncols()).map(|j| functions.col(j).iter().copied().collect()).collect();
+        let results: Vec<Transported> = cols.par_iter().map(|f| self.transport(f, solver)).collect::<Result<_, _>>()?;
+        let mut out = Mat::<f64>::zeros(self.dst.n_vertices(), functions.ncols());
+        let mut reports = Vec::with_capacity(results.len());
+        for (j, t) in results.into_iter().enumerate() {
+            out.col_as_slice_mut(j).copy_from_slice(&t.values);
+            reports.push(t.report);
+        }
+        Ok((out, reports))
+    }
+}
+
+/// Result of [`cycle_consistency`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CycleReport {
+    /// The functions after the walk, on the last shape (|V_last| × m).
+    pub walked: Mat<f64>,
+    /// Direct transport first → last (|V_last| × m).
+    pub direct: Mat<f64>,
+    /// `‖walked_j − direct_j‖ / ‖direct_j‖` per function.
+    pub deviation: Vec<f64>,
+}
+
+impl CycleReport {
+    /// Largest relative deviation.
+    pub fn max_deviation(&self) -> f64 {
+        self.deviation.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// Transports `functions` (on `modules[walk[0]]`) along the walk of shapes
+/// `walk` (indices into `modules`, at least 2) and compares with the direct
+/// transport `walk[0] → walk[last]` (appendix A: with `e∘d = Id` they agree;
+/// a closed walk compares with the self-transport `d∘e`).
+pub fn cycle_consistency(
+    modules: &[&ShapeModule],
+    walk: &[usize],
+    functions: MatRef<'_, f64>,
+    solver: &dyn Deembedder,
+    options: &TransportOptions,
+) -> Result<CycleReport, LatentError> {
+    if walk.len() < 2 {
+        return Err(LatentError::ShapeMismatch { what: "walk length".into(), expected: 2, found: walk.len() });
+    }
+    let get = |i: usize| {
+        modules.get(i).copied().ok_or_else(|| LatentError::Collection {
+            what: format!("walk visits shape {i}, only {} given", modules.len()),
+        })
+    };
+    let mut current = functions.to_owned();
+    for pair in walk.windows(2) {
+        let t = Transporter::new(get(pair[0])?, get(pair[1])?, options)?;
+        current = t.transport_batch(current.as_ref(), solver)?.0;
+    }
+    let (first, last) = (get(walk[0])?, get(walk[walk.len() - 1])?);
+    let direct = Transporter::new(first, last, options)?.transport_batch(functions, solver)?.0;
+    let deviation = (0..direct.ncols())
+        .map(|j| {
+            let (w, d) = (current.col_as_slice(j), direct.col_as_slice(j));
+            let num: f64 = w.iter().zip(d).map(|(a, b)| (a - b) * (a - b)).sum();
+            let den: f64 = d.iter().map(|v| v * v).sum();
+            if den > 0.0 { (num / den).sqrt() } else { num.sqrt() }
+        })
+        .collect();
+    Ok(CycleReport { walked: current, direct, deviation })
+}
