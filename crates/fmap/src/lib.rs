@@ -1,0 +1,55 @@
+//! Functional maps (Ovsjanikov et al. 2012): the classical baseline of the
+//! paper's Table 1, the ground-truth floor, and point-to-point recovery.
+//!
+//! * [`FunctionalMap::fit`]: `C` (k̃ × k) from descriptor preservation and
+//!   Laplacian commutativity, `min ‖C A − B‖² + w ‖C Λ − Λ̃ C‖²` with
+//!   `A = Φᵀ M F`, `B = Φ̃ᵀ M̃ F̃`, solved in closed form one row at a time
+//!   (the problem decouples; derivation in the `fit` module docs).
+//! * [`FunctionalMap::transport`]: a source function `f` (|V| entries) goes
+//!   to `Φ̃ C Φᵀ M f` on the target (the M-orthogonal projection `Φᵀ M` is
+//!   `Φ⁺` for M-orthonormal `Φ`).
+//! * [`ground_truth_map`] / [`landmark_map`]: the best map on the same bases
+//!   given the true correspondence (a full vertex map, or `.vts` landmark
+//!   pairs by least squares): the error it leaves is basis truncation.
+//! * [`point_map`]: a target-to-source vertex map from `C` by nearest
+//!   neighbours of `Φ̃ C` among the rows of `Φ`.
+//!
+//! Conventions: rows are vertices, f64; bases are the first `k` columns of a
+//! [`modlat_laplace::Spectrum`] (`L φ = λ M φ`, eigenvalues ascending,
+//! eigenvectors M-orthonormal); `C` maps *source* coefficients to *target*
+//! coefficients; point maps are stored target → source (`Π f` pulls `f`
+//! back).
+//!
+//! Key decision: the Laplacian weight is normalised (`w = μ ‖B‖² / ‖D‖`,
+//! `Dᵢⱼ = (λ̃ᵢ − λⱼ)²`), so one `μ` serves shapes of any scale and any
+//! number of descriptors.
+//!
+//! ```
+//! use faer::Mat;
+//! use modlat_fmap::{FmapOptions, FunctionalMap};
+//! use modlat_laplace::{Spectrum, SpectrumOptions};
+//! # let n = 6;
+//! # let positions: Vec<[f64; 3]> = (0..2 * n)
+//! #     .map(|i| { let t = (i % n) as f64 / n as f64 * std::f64::consts::TAU; [t.cos(), t.sin(), (i / n) as f64] })
+//! #     .collect();
+//! # let faces: Vec<[usize; 3]> = (0..n).flat_map(|i| { let j = (i + 1) % n; [[i, j, n + i], [j, n + j, n + i]] }).collect();
+//! # let mesh = modlat_mesh::TriMesh::new(positions, faces).unwrap();
+//! let spectrum = Spectrum::compute(&mesh, 4, &SpectrumOptions::default()).unwrap();
+//! let f = Mat::from_fn(mesh.n_vertices(), 2, |i, j| mesh.positions()[i][j + 1]);
+//! let options = FmapOptions::with_k(4);
+//! let (fmap, _report) = FunctionalMap::fit(&spectrum, &spectrum, f.as_ref(), f.as_ref(), &options).unwrap();
+//! let moved = fmap.transport(&spectrum, &spectrum, f.as_ref()).unwrap();
+//! assert_eq!(moved.nrows(), mesh.n_vertices());
+//! ```
+
+mod basis;
+mod error;
+mod fit;
+mod pointmap;
+mod truth;
+
+pub use basis::{project, reconstruct};
+pub use error::FmapError;
+pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};
+pub use pointmap::{nearest_rows, point_map, pull_back};
+pub use truth::{ground_truth_map, landmark_map};
