@@ -7,6 +7,7 @@
 
 mod cmd;
 mod progress;
+mod spectrum_file;
 
 use clap::{Parser, Subcommand};
 
@@ -24,8 +25,18 @@ enum Command {
     Info(cmd::info::Args),
     /// Compute the k smallest Laplace–Beltrami eigenpairs and write them as .npz.
     Spectrum(cmd::spectrum::Args),
+    /// Compute descriptor functions (HKS, WKS, SI-HKS, curvature) and write them as .npy.
+    Descriptors(cmd::descriptors::Args),
     /// Run the main job on two meshes (by default the fixture wolves).
     Demo(cmd::demo::Args),
+    /// Build one shape's module (.mlsm) from its mesh and a training descriptor spec.
+    Build(cmd::build::Args),
+    /// Add shapes to / list a collection of modules sharing one descriptor spec.
+    Collection(cmd::collection::Args),
+    /// Transport functions (.npy, |V_A| x m) from one module's shape to another's.
+    Transfer(cmd::transfer::Args),
+    /// Self- and cross-errors of descriptor transfer between two meshes (in-pool, held-out, baseline).
+    EvalTransfer(cmd::eval_transfer::Args),
 }
 
 fn main() {
@@ -33,12 +44,27 @@ fn main() {
     let result = match cli.command {
         Command::Info(args) => cmd::info::run(args),
         Command::Spectrum(args) => cmd::spectrum::run(args),
+        Command::Descriptors(args) => cmd::descriptors::run(args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::Build(args) => cmd::build::run(args),
+        Command::Collection(args) => cmd::collection::run(args),
+        Command::Transfer(args) => cmd::transfer::run(args),
+        Command::EvalTransfer(args) => cmd::eval_transfer::run(args),
     };
     if let Err(error) = result {
-        // One line: the chain of causes joined by ": ".
-        let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();
-        eprintln!("modlat: error: {}", chain.join(": "));
+        // One line: the chain of causes joined by ": ", skipping causes that
+        // an outer message already spells out.
+        let mut line = String::new();
+        for cause in error.chain() {
+            let text = cause.to_string();
+            if !line.contains(&text) {
+                if !line.is_empty() {
+                    line.push_str(": ");
+                }
+                line.push_str(&text);
+            }
+        }
+        eprintln!("modlat: error: {line}");
         std::process::exit(1);
     }
 }

@@ -85,7 +85,7 @@ pub fn read_spectrum(path: &Path) -> anyhow::Result<Spectrum> {
             diagonal.len()
         );
     }
-    if let Some(i) = diagonal.iter().position(|m| !(*m > 0.0) || !m.is_finite()) {
+    if let Some(i) = diagonal.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
         bail!("{}: mass of vertex {i} is {} (must be positive)", path.display(), diagonal[i]);
     }
     let code = arrays.iter().find(|(n, _)| n == "mass_kind").and_then(|(_, a)| a.data.first().copied()).unwrap_or(0.0);

@@ -70,12 +70,94 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     transfer_demo(&args, &source, &target, &spectra)
 }
 
-/// The transfer part of the demo: filled in by the method crates.
+/// The transfer part of the demo (issue 4, item 8): builds both shape
+/// modules from `hks:50,wks:50,curv:50` minus every 5th column, prints the
+/// SE / CE table (in-pool, held-out, identity baseline), transports a held-out
+/// descriptor and a soft region function from source to target, and writes
+/// coloured PLYs (source function, transported function, ground truth) and
+/// `transfer.json` to the output folder.
 fn transfer_demo(
-    _args: &Args,
-    _source: &Path,
-    _target: &Path,
-    _spectra: &[(modlat_mesh::TriMesh, modlat_laplace::Spectrum)],
+    args: &Args,
+    source: &Path,
+    target: &Path,
+    spectra: &[(modlat_mesh::TriMesh, modlat_laplace::Spectrum)],
 ) -> anyhow::Result<()> {
+    use crate::cmd::build::{MethodArgs, Shape};
+    use crate::cmd::eval_transfer::{correspondence, evaluate, print_table};
+    use modlat_io::{Colormap, PlyOptions, write_ply};
+    use modlat_latent::{TransportOptions, Transporter};
+
+    let [(ma, sa), (mb, sb)] = spectra else { anyhow::bail!("the demo needs exactly two shapes") };
+    let src = Shape::from_parts(source, ma.clone(), sa.clone())?;
+    let dst = Shape::from_parts(target, mb.clone(), sb.clone())?;
+    let (map, baseline) = correspondence(&src, &dst, None, None).context("the demo meshes must share connectivity")?;
+    let method = MethodArgs::default();
+    println!("== transfer {} -> {}", source.display(), target.display());
+    let (evaluation, a, b) =
+        evaluate(&src, &dst, "hks:50,wks:50,curv:50", "holdout:5", (&map, &baseline), &method, false)?;
+    print_table(&evaluation);
+
+    // A soft region function: a Gaussian bump around the vertex of largest y
+    // (σ = 15 % of the bounding-box diagonal); its ground truth on the target
+    // is the same values (shared connectivity).
+    let p = src.mesh.positions();
+    let (lo, hi) = p.iter().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), v| {
+        ([lo[0].min(v[0]), lo[1].min(v[1]), lo[2].min(v[2])], [hi[0].max(v[0]), hi[1].max(v[1]), hi[2].max(v[2])])
+    });
+    let diag = ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+    let centre = p.iter().enumerate().max_by(|x, y| x.1[1].total_cmp(&y.1[1])).map_or(0, |(i, _)| i);
+    let sigma = 0.15 * diag;
+    let region: Vec<f64> = p
+        .iter()
+        .map(|v| {
+            let d2: f64 = (0..3).map(|k| (v[k] - p[centre][k]).powi(2)).sum();
+            (-d2 / (2.0 * sigma * sigma)).exp()
+        })
+        .collect();
+    // The first held-out descriptor (a WKS or HKS between training scales).
+    let resolved = crate::cmd::build::parse_spec("hks:50,wks:50,curv:50")?.resolve(&src.input())?;
+    let (da, db) = (src.descriptors(&resolved)?, dst.descriptors(&resolved)?);
+    let split = modlat_descriptors::holdout_every(&da.columns, 5, 2)?;
+    let pick = split.test.get(split.test.len() / 3).copied().unwrap_or(0);
+    let norm = |d: &modlat_descriptors::Descriptors| -> anyhow::Result<Vec<f64>> {
+        let m = faer::Mat::from_fn(d.n_vertices(), 1, |i, _| d.values[(i, pick)]);
+        Ok(modlat_dictionary::min_max_normalize(m.as_ref())?.col_as_slice(0).to_vec())
+    };
+    let (held_a, held_b) = (norm(&da)?, norm(&db)?);
+
+    let t = Transporter::new(&a, &b, &TransportOptions::default())?;
+    let solver = method.solver()?;
+    for (label, f, truth) in [("region", &region, &region), ("heldout", &held_a, &held_b)] {
+        let out = t.transport(f, solver.as_ref())?;
+        let err: f64 = out.values.iter().zip(truth.iter()).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+            / f.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let range = f.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+        for (suffix, mesh, values) in
+            [("source", &src.mesh, f), ("transported", &dst.mesh, &out.values), ("truth", &dst.mesh, truth)]
+        {
+            let path = args.out.join(format!("{label}_{suffix}.ply"));
+            let options =
+                PlyOptions { binary: true, scalar: Some(values), colormap: Colormap::Viridis, range: Some(range) };
+            write_ply(&path, mesh, &options)?;
+        }
+        let name = if label == "region" { "soft region".to_string() } else { da.columns[pick].name.clone() };
+        let loss = a.dictionary().projection_loss(f)?;
+        println!(
+            "{name}: dictionary projection loss {:.2} %, cross-error {:.3} % ({} iterations, {:?}); PLYs {}/{label}_{{source,transported,truth}}.ply",
+            100.0 * loss,
+            100.0 * err,
+            out.report.iterations,
+            out.report.termination,
+            args.out.display()
+        );
+    }
+    println!(
+        "note: the soft region is a function of another kind than the training descriptors; the latent \
+         space of hks/wks/curv does not carry it (method-notes §9), the held-out descriptor it does."
+    );
+    let json = args.out.join("transfer.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&evaluation)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    println!("error table: {}", json.display());
     Ok(())
 }

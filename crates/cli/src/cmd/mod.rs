@@ -1,5 +1,10 @@
 //! One module per subcommand.
 
+pub mod build;
+pub mod collection;
 pub mod demo;
+pub mod descriptors;
+pub mod eval_transfer;
 pub mod info;
 pub mod spectrum;
+pub mod transfer;

@@ -1,0 +1,108 @@
+//! Module build and transport (issue 4): `ShapeModule::build` from a
+//! descriptor matrix, pair set-up and one-function transport, plain and
+//! efficient (§3.6), on the TOSCA wolves and cats.
+//!
+//! Inputs are the |V| × 150 descriptor matrices (`hks:50,wks:50,curv:50`,
+//! scales resolved on shape 0) saved as `.npy` in `target/modlat-bench/`
+//! (or `$MODLAT_BENCH_DATA`), the same files `benches/python/method_numpy.py`
+//! reads, e.g.:
+//! `modlat descriptors wolf0.off --spec hks:50,wks:50,curv:50 --out target/modlat-bench/wolf0.npy --names w0.json`
+//! `modlat descriptors wolf1.off --resolved w0.json --out target/modlat-bench/wolf1.npy`.
+//! Training = every column except every 5th of each family (offset 2); the 30
+//! held-out columns are the transported functions. A missing pair is skipped.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use faer::Mat;
+use modlat_deembed::{Lbfgs, LevenbergMarquardt};
+use modlat_dictionary::min_max_normalize;
+use modlat_io::read_npy;
+use modlat_latent::{ModuleOptions, ShapeModule, TransportMode, TransportOptions, Transporter};
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("MODLAT_BENCH_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/modlat-bench"))
+}
+
+fn load(name: &str) -> Option<Mat<f64>> {
+    let path = data_dir().join(format!("{name}.npy"));
+    let a = read_npy(&path).ok()?;
+    let [n, m] = a.shape[..] else { return None };
+    Some(Mat::from_fn(n, m, |i, j| a.data[i * m + j]))
+}
+
+fn split(m: usize) -> (Vec<usize>, Vec<usize>) {
+    (0..m).partition(|i| (i % 50) % 5 != 2)
+}
+
+fn cols(f: &Mat<f64>, idx: &[usize]) -> Mat<f64> {
+    Mat::from_fn(f.nrows(), idx.len(), |i, j| f[(i, idx[j])])
+}
+
+fn bench(c: &mut Criterion) {
+    for (a_name, b_name) in [("wolf0", "wolf1"), ("cat0", "cat1")] {
+        let (Some(fa), Some(fb)) = (load(a_name), load(b_name)) else {
+            eprintln!("transport bench: {a_name}/{b_name} .npy not found in {}, skipped", data_dir().display());
+            continue;
+        };
+        let (train, test) = split(fa.ncols());
+        let (ta, tb) = (cols(&fa, &train), cols(&fb, &train));
+        let opts = ModuleOptions::default();
+        let nv = fa.nrows();
+        let mut group = c.benchmark_group("module_build");
+        group.sample_size(10);
+        group.bench_function(format!("{a_name}/{nv}v/n{}", train.len()), |bch| {
+            bch.iter(|| {
+                ShapeModule::build(a_name, "bench", vec![], black_box(ta.as_ref()), &opts).map(|m| m.0.n_vertices())
+            })
+        });
+        group.finish();
+        let Ok((a, _)) = ShapeModule::build(a_name, "bench", vec![], ta.as_ref(), &opts) else { continue };
+        let Ok((b, _)) = ShapeModule::build(b_name, "bench", vec![], tb.as_ref(), &opts) else { continue };
+        let Ok(held) = min_max_normalize(cols(&fa, &test).as_ref()) else { continue };
+        let functions: Vec<Vec<f64>> = (0..held.ncols()).map(|j| held.col_as_slice(j).to_vec()).collect();
+        let solver = LevenbergMarquardt::default();
+        let pair = format!("{a_name}-{b_name}");
+        for (label, mode) in [("plain", TransportMode::Plain), ("efficient", TransportMode::Efficient)] {
+            let topts = TransportOptions { mode, ..Default::default() };
+            let mut group = c.benchmark_group("pair_setup");
+            group.bench_function(format!("{label}/{pair}/n{}", train.len()), |bch| {
+                bch.iter(|| Transporter::new(black_box(&a), &b, &topts).map(|t| t.kept().len()))
+            });
+            group.finish();
+            let Ok(t) = Transporter::new(&a, &b, &topts) else { continue };
+            let mut group = c.benchmark_group("transport");
+            group.sample_size(10);
+            group.throughput(Throughput::Elements(functions.len() as u64));
+            group.bench_function(format!("{label}/{pair}/held_out{}/seq", functions.len()), |bch| {
+                bch.iter(|| {
+                    functions
+                        .iter()
+                        .map(|f| t.transport(black_box(f), &solver).map(|o| o.values[0]).unwrap_or(0.0))
+                        .sum::<f64>()
+                })
+            });
+            if mode == TransportMode::Plain {
+                group.bench_function(format!("{label}/{pair}/held_out{}/rayon", functions.len()), |bch| {
+                    bch.iter(|| t.transport_batch(black_box(held.as_ref()), &solver).map(|o| o.0.nrows()))
+                });
+                let lbfgs = Lbfgs::default();
+                group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/seq", functions.len()), |bch| {
+                    bch.iter(|| {
+                        functions
+                            .iter()
+                            .map(|f| t.transport(black_box(f), &lbfgs).map(|o| o.values[0]).unwrap_or(0.0))
+                            .sum::<f64>()
+                    })
+                });
+            }
+            group.finish();
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

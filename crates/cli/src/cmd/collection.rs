@@ -1,0 +1,123 @@
+//! `modlat collection add|list`: a directory of shape modules sharing one
+//! descriptor spec: `collection.json` (the [`Collection`] manifest) and one
+//! `<name>.mlsm` per member.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use modlat_latent::{Collection, MANIFEST};
+
+use super::build::{MethodArgs, Shape, build_module, parse_spec, resolved_of, spec_key};
+
+/// Arguments of `modlat collection`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    action: Action,
+}
+
+#[derive(clap::Subcommand)]
+enum Action {
+    /// Build the modules of new meshes and add them (creates the collection with `--spec`).
+    Add {
+        /// The collection directory.
+        dir: PathBuf,
+        /// Meshes to add (the name of each is its file stem).
+        #[arg(required = true)]
+        meshes: Vec<PathBuf>,
+        /// Training spec for a new collection (scales resolved on the first mesh).
+        #[arg(long)]
+        spec: Option<String>,
+        #[command(flatten)]
+        method: MethodArgs,
+    },
+    /// List the members.
+    List {
+        /// The collection directory.
+        dir: PathBuf,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Reads the manifest of the collection in `dir`.
+fn open(dir: &Path) -> anyhow::Result<Collection> {
+    let path = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    Collection::from_json(&text).with_context(|| format!("in {}", path.display()))
+}
+
+/// Writes the manifest atomically.
+fn write_manifest(dir: &Path, collection: &Collection) -> anyhow::Result<()> {
+    let (path, tmp) = (dir.join(MANIFEST), dir.join(format!("{MANIFEST}.tmp")));
+    std::fs::write(&tmp, collection.to_json()).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Runs `modlat collection`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.action {
+        Action::Add { dir, meshes, spec, method } => {
+            let manifest = dir.join(MANIFEST);
+            let mut first: Option<Shape> = None;
+            let mut collection = if manifest.exists() {
+                anyhow::ensure!(spec.is_none(), "{} exists; its spec is fixed, drop --spec", manifest.display());
+                open(&dir)?
+            } else {
+                let Some(spec) = spec else {
+                    anyhow::bail!("{} has no collection yet: give --spec to create one", dir.display());
+                };
+                let shape = Shape::load(&meshes[0], method.eigs, false)?;
+                let resolved = parse_spec(&spec)?.resolve(&shape.input())?;
+                first = Some(shape);
+                std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+                let collection = Collection::new(&spec_key(&resolved)?, &method.module_options());
+                write_manifest(&dir, &collection)?;
+                collection
+            };
+            let resolved = resolved_of(collection.spec())?;
+            let options = *collection.options();
+            for (i, path) in meshes.iter().enumerate() {
+                let shape = match (i, first.take()) {
+                    (0, Some(s)) => s,
+                    _ => Shape::load(path, method.eigs, false)?,
+                };
+                let d = shape.descriptors(&resolved)?;
+                let all: Vec<usize> = (0..d.len()).collect();
+                let (module, report) = build_module(&shape.name(), collection.spec(), &d, &all, &options)?;
+                let (member, bytes) = collection.add(&module, &path.display().to_string())?;
+                let file = dir.join(&member.file);
+                std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
+                write_manifest(&dir, &collection)?;
+                println!(
+                    "added {}: {} vertices, rank {}, cond(E) {:.3e} ({:.3} s build)",
+                    module.name(),
+                    report.n_vertices,
+                    report.rank,
+                    report.cond,
+                    report.timings.normalize
+                        + report.timings.dictionary
+                        + report.timings.embedding
+                        + report.timings.factorize
+                );
+            }
+            Ok(())
+        }
+        Action::List { dir, json } => {
+            let collection = open(&dir)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(collection.members())?);
+            } else {
+                println!("{}: {} shapes", dir.display(), collection.members().len());
+                for m in collection.members() {
+                    println!(
+                        "  {:<20} {:>7} vertices  rank {:>3}  cond(E) {:.3e}  {}",
+                        m.name, m.n_vertices, m.rank, m.cond, m.source
+                    );
+                }
+            }
+            Ok(())
+        }
+    }
+}
