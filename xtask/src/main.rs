@@ -1,1 +1,74 @@
-fn main() {}
+//! `cargo xtask`: the experiment runner of the modlat workspace.
+//!
+//! One subcommand per experiment of the paper, one module each; every
+//! experiment reads shapes from a data directory (default `../shared/data`),
+//! its parameters from a TOML file (default `xtask/config/<name>.toml`,
+//! `[full]` or, with `--quick`, `[quick]`), reports progress on stderr and
+//! writes `docs/experiments/<name>.md` and `<name>.json` (plus plots;
+//! `--quick` writes to `target/experiments-quick/` instead).
+//!
+//! ```text
+//! cargo xtask table1 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask fig2   [--data DIR] [--config FILE] [--quick]
+//! cargo xtask table3 [--data DIR] [--config FILE] [--quick]
+//! ```
+
+mod common;
+mod fig2;
+mod method;
+mod paper;
+mod table1;
+mod table3;
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Experiment runner: regenerates the paper's tables and figures.
+#[derive(Parser)]
+#[command(name = "xtask")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Options shared by every experiment.
+#[derive(Args, Clone, Debug)]
+pub struct ExperimentArgs {
+    /// Data directory (default: `$MODLAT_DATA`, else `<workspace>/../shared/data`).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Parameter file (default: `xtask/config/<experiment>.toml`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Run the small subset (the `[quick]` table of the config), about a minute.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output directory (default: `docs/experiments`; with `--quick`, `target/experiments-quick`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Table 1: self- and cross-errors on TOSCA, ours vs functional maps, floor and identity.
+    Table1(ExperimentArgs),
+    /// Figure 2: errors against the number of training HKS for diffusion / PCA / MDS / LLE.
+    Fig2(ExperimentArgs),
+    /// Table 3: time to build maps among n shapes, plain and efficient transport.
+    Table3(ExperimentArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Table1(args) => table1::run(&args),
+        Command::Fig2(args) => fig2::run(&args),
+        Command::Table3(args) => table3::run(&args),
+    };
+    if let Err(error) = result {
+        let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();
+        eprintln!("xtask: error: {}", chain.join(": "));
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,238 @@
+//! Plumbing shared by the experiments: locating data and config, progress
+//! on stderr, loading shapes with their spectra and descriptors, errors in
+//! the paper's sense, and writing the outputs.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use faer::{Mat, MatRef};
+use modlat_descriptors::{DescriptorInput, Descriptors, Operators, ResolvedSpec};
+use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
+use modlat_mesh::TriMesh;
+use serde::de::DeserializeOwned;
+
+use crate::ExperimentArgs;
+
+/// The workspace root (the parent of `xtask/`).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// A running experiment: where its data, config and outputs are.
+pub struct Experiment {
+    /// Experiment name (`table1`, …), the stem of its outputs.
+    pub name: &'static str,
+    /// Data directory.
+    pub data: PathBuf,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Whether the quick subset runs.
+    pub quick: bool,
+    start: Instant,
+}
+
+impl Experiment {
+    /// Locates the data; `None` (after printing why) when it is absent, so
+    /// callers skip cleanly.
+    pub fn start(name: &'static str, args: &ExperimentArgs) -> Result<Option<Self>> {
+        let data = match &args.data {
+            Some(d) => d.clone(),
+            None => match std::env::var_os("MODLAT_DATA") {
+                Some(d) => PathBuf::from(d),
+                None => workspace_root().join("..").join("shared").join("data"),
+            },
+        };
+        if !data.is_dir() {
+            eprintln!(
+                "xtask {name}: data directory {} not found: skipping (pass --data DIR or set MODLAT_DATA)",
+                data.display()
+            );
+            return Ok(None);
+        }
+        // A quick run must not overwrite the committed full outputs.
+        let default_out = if args.quick {
+            workspace_root().join("target").join("experiments-quick")
+        } else {
+            workspace_root().join("docs").join("experiments")
+        };
+        let out = args.out.clone().unwrap_or(default_out);
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let exp = Self { name, data, out, quick: args.quick, start: Instant::now() };
+        exp.progress(&format!("data {}, {} run", exp.data.display(), if exp.quick { "quick" } else { "full" }));
+        Ok(Some(exp))
+    }
+
+    /// Reads the `[full]` or (with `--quick`) `[quick]` table of the config file.
+    pub fn config<T: DeserializeOwned>(&self, args: &ExperimentArgs) -> Result<T> {
+        let path = args
+            .config
+            .clone()
+            .unwrap_or_else(|| workspace_root().join("xtask").join("config").join(format!("{}.toml", self.name)));
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading config {}", path.display()))?;
+        let mut table: toml::Table = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let key = if self.quick { "quick" } else { "full" };
+        let Some(section) = table.remove(key) else {
+            bail!("config {} has no [{key}] table", path.display());
+        };
+        section.try_into().with_context(|| format!("config {} [{key}]", path.display()))
+    }
+
+    /// A progress line on stderr with the elapsed time.
+    pub fn progress(&self, message: &str) {
+        eprintln!("[{} {:7.1}s] {message}", self.name, self.start.elapsed().as_secs_f64());
+    }
+
+    /// Seconds since the start.
+    pub fn elapsed(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Writes `<name>.md` and `<name>.json` and prints where.
+    pub fn write(&self, markdown: &str, json: &serde_json::Value) -> Result<()> {
+        let md = self.out.join(format!("{}.md", self.name));
+        let js = self.out.join(format!("{}.json", self.name));
+        std::fs::write(&md, markdown).with_context(|| format!("writing {}", md.display()))?;
+        let text = serde_json::to_string_pretty(json)?;
+        std::fs::write(&js, text + "\n").with_context(|| format!("writing {}", js.display()))?;
+        println!("wrote {}", md.display());
+        println!("wrote {}", js.display());
+        Ok(())
+    }
+}
+
+/// A loaded shape: mesh, spectrum and differential operators.
+pub struct Shape {
+    /// File stem, e.g. `wolf0`.
+    pub name: String,
+    /// The mesh.
+    pub mesh: TriMesh,
+    /// The first `k` Laplace–Beltrami eigenpairs.
+    pub spectrum: Spectrum,
+    /// `L`, `M` and the heat solver (curvature descriptors).
+    pub operators: Operators,
+    /// Seconds spent on the eigensolve.
+    pub eigensolve_seconds: f64,
+}
+
+impl Shape {
+    /// Reads `path` and computes `k` eigenpairs (barycentric mass).
+    pub fn load(path: &Path, k: usize) -> Result<Self> {
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let mesh = modlat_io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
+        let (spectrum, timings) = Spectrum::compute_timed(&mesh, k, &SpectrumOptions::default())
+            .with_context(|| format!("spectrum of {name}"))?;
+        let operators = Operators::new(&mesh, MassKind::Barycentric).with_context(|| format!("operators of {name}"))?;
+        Ok(Self { name, mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve })
+    }
+
+    /// The descriptor input of this shape.
+    pub fn input(&self) -> DescriptorInput<'_> {
+        DescriptorInput::new().with_mesh(&self.mesh).with_spectrum(&self.spectrum).with_operators(&self.operators)
+    }
+
+    /// Computes `spec` here and min-max normalises every column to [0, 1].
+    pub fn descriptors(&self, spec: &ResolvedSpec) -> Result<Descriptors> {
+        let d = spec.compute(&self.input()).with_context(|| format!("descriptors of {}", self.name))?;
+        d.normalized_min_max().with_context(|| format!("normalising descriptors of {}", self.name))
+    }
+}
+
+/// Loads several shapes in parallel (rayon), in order.
+pub fn load_shapes(exp: &Experiment, paths: &[PathBuf], k: usize) -> Result<Vec<Shape>> {
+    use rayon::prelude::*;
+    let shapes: Vec<Shape> = paths
+        .par_iter()
+        .map(|p| {
+            let t = Instant::now();
+            let s = Shape::load(p, k)?;
+            exp.progress(&format!(
+                "loaded {} ({} vertices, eigensolve {:.1} s, total {:.1} s)",
+                s.name,
+                s.mesh.n_vertices(),
+                s.eigensolve_seconds,
+                t.elapsed().as_secs_f64()
+            ));
+            Ok(s)
+        })
+        .collect::<Result<_>>()?;
+    Ok(shapes)
+}
+
+/// Columns `indices` of `m` as a new matrix.
+pub fn columns(m: MatRef<'_, f64>, indices: &[usize]) -> Mat<f64> {
+    Mat::from_fn(m.nrows(), indices.len(), |i, j| m[(i, indices[j])])
+}
+
+/// Rows `indices` of `m` as a new matrix.
+pub fn rows(m: MatRef<'_, f64>, indices: &[usize]) -> Mat<f64> {
+    Mat::from_fn(indices.len(), m.ncols(), |i, j| m[(indices[i], j)])
+}
+
+/// Per column `‖got_k − want_k‖₂ / ‖reference_k‖₂`, in % (the paper's SE /
+/// CE terms, section 4.1). `reference` is the source descriptor.
+pub fn relative_errors(got: MatRef<'_, f64>, want: MatRef<'_, f64>, reference: MatRef<'_, f64>) -> Result<Vec<f64>> {
+    if got.ncols() != want.ncols() || got.nrows() != want.nrows() || reference.ncols() != got.ncols() {
+        bail!("error of {}x{} against {}x{}", got.nrows(), got.ncols(), want.nrows(), want.ncols());
+    }
+    if got.ncols() == 0 {
+        bail!("no test functions");
+    }
+    (0..got.ncols())
+        .map(|k| {
+            let num = (got.col(k) - want.col(k)).norm_l2();
+            let den = reference.col(k).norm_l2();
+            if den.is_nan() || den <= 0.0 {
+                bail!("test function {k} is zero");
+            }
+            let e = 100.0 * num / den;
+            if !e.is_finite() {
+                bail!("non-finite error on test function {k}");
+            }
+            Ok(e)
+        })
+        .collect()
+}
+
+/// Mean of [`relative_errors`] (the paper's SE / CE, in %).
+pub fn mean_relative_error(got: MatRef<'_, f64>, want: MatRef<'_, f64>, reference: MatRef<'_, f64>) -> Result<f64> {
+    Ok(mean(&relative_errors(got, want, reference)?))
+}
+
+/// Arithmetic mean (0 for an empty slice).
+pub fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+/// Formats an error in % for a table cell (`–` when absent).
+pub fn cell(v: Option<f64>) -> String {
+    match v {
+        None => "–".to_string(),
+        Some(v) if v >= 100.0 => format!("{v:.0}"),
+        Some(v) if v >= 10.0 => format!("{v:.1}"),
+        Some(v) if v >= 0.01 => format!("{v:.2}"),
+        Some(v) => format!("{v:.3}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_errors_match_a_hand_computation() {
+        // Column 0: got (1, 2), want (1, 0), reference (3, 4): |(0, 2)| / 5 = 40 %.
+        // Column 1: exact: 0 %.
+        let got = Mat::from_fn(2, 2, |i, j| [[1.0, 7.0], [2.0, -1.0]][i][j]);
+        let want = Mat::from_fn(2, 2, |i, j| [[1.0, 7.0], [0.0, -1.0]][i][j]);
+        let reference = Mat::from_fn(2, 2, |i, j| [[3.0, 1.0], [4.0, 0.0]][i][j]);
+        let e = relative_errors(got.as_ref(), want.as_ref(), reference.as_ref()).expect("errors");
+        assert!((e[0] - 40.0).abs() < 1e-12 && e[1] == 0.0, "{e:?}");
+        assert!(
+            (mean_relative_error(got.as_ref(), want.as_ref(), reference.as_ref()).expect("mean") - 20.0).abs() < 1e-12
+        );
+        // A zero reference is an error, not a NaN.
+        let zero = Mat::<f64>::zeros(2, 2);
+        assert!(relative_errors(got.as_ref(), want.as_ref(), zero.as_ref()).is_err());
+    }
+}
