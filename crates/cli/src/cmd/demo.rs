@@ -18,8 +18,8 @@ pub struct Args {
     /// Target mesh, in vertex correspondence with the source (default: fixtures/wolf1.off).
     #[arg(long)]
     pub target: Option<PathBuf>,
-    /// Eigenpairs per shape.
-    #[arg(long, default_value_t = 100)]
+    /// Eigenpairs per shape (the same default as `modlat eval-transfer --eigs`).
+    #[arg(long, default_value_t = 200)]
     pub k: usize,
     /// Output folder for the spectra, tables and coloured PLYs.
     #[arg(long, default_value = "out/demo")]
