@@ -100,6 +100,11 @@ impl EigsReport {
         }
     }
 
+    /// The report of a dense solve that took `seconds` (residuals filled in by [`eigs`]).
+    pub(crate) fn dense(seconds: f64) -> Self {
+        Self { method: EigsMethod::Dense, iterate_seconds: seconds, ..Self::unknown() }
+    }
+
     /// The largest relative residual, `None` when residuals are unknown.
     pub fn max_residual(&self) -> Option<f64> {
         (!self.residuals.is_empty()).then(|| self.residuals.iter().copied().fold(0.0, f64::max))
@@ -150,18 +155,7 @@ pub fn eigs(
     let t0 = Instant::now();
     let (evals, mut evecs, mut report) = if use_dense {
         let (evals, evecs) = dense::generalized_eigen(stiffness, mass, k)?;
-        let report = EigsReport {
-            method: EigsMethod::Dense,
-            sigma: 0.0,
-            block_size: 0,
-            restarts: 0,
-            solves: 0,
-            factor_nnz: 0,
-            residuals: Vec::new(),
-            factor_seconds: 0.0,
-            iterate_seconds: t0.elapsed().as_secs_f64(),
-        };
-        (evals, evecs, report)
+        (evals, evecs, EigsReport::dense(t0.elapsed().as_secs_f64()))
     } else {
         // A cluster larger than the block converges slowly: on failure, try
         // again with twice the block (and a subspace to match), up to 64.

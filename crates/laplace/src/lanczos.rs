@@ -56,17 +56,7 @@ pub(crate) fn shift_invert_block_lanczos(
         // The problem is too small for a Krylov method with this block: solve it densely.
         let t0 = Instant::now();
         let (evals, evecs) = dense::generalized_eigen(l, mass, k)?;
-        let report = EigsReport {
-            method: EigsMethod::Dense,
-            sigma: 0.0,
-            block_size: 0,
-            restarts: 0,
-            solves: 0,
-            factor_nnz: 0,
-            residuals: Vec::new(),
-            factor_seconds: 0.0,
-            iterate_seconds: t0.elapsed().as_secs_f64(),
-        };
+        let report = EigsReport::dense(t0.elapsed().as_secs_f64());
         return Ok((evals, evecs, report));
     }
 

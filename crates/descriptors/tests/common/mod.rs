@@ -2,7 +2,6 @@
 //! the location of the real data.
 #![allow(dead_code, clippy::unwrap_used)]
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 
 use modlat_mesh::TriMesh;
@@ -10,69 +9,8 @@ use modlat_mesh::TriMesh;
 /// An icosphere of radius `radius` after `level` midpoint subdivisions,
 /// faces counter-clockwise seen from outside.
 pub fn icosphere(level: usize, radius: f64) -> TriMesh {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut p: Vec<[f64; 3]> = vec![
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ];
-    let mut f: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    let unit = |v: [f64; 3]| {
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        [v[0] / n, v[1] / n, v[2] / n]
-    };
-    for v in p.iter_mut() {
-        *v = unit(*v);
-    }
-    for _ in 0..level {
-        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut nf = Vec::with_capacity(4 * f.len());
-        for &[a, b, c] in &f {
-            let mut m = |i: usize, j: usize| {
-                let key = (i.min(j), i.max(j));
-                *mid.entry(key).or_insert_with(|| {
-                    let (pi, pj) = (p[i], p[j]);
-                    p.push(unit([(pi[0] + pj[0]) / 2.0, (pi[1] + pj[1]) / 2.0, (pi[2] + pj[2]) / 2.0]));
-                    p.len() - 1
-                })
-            };
-            let (ab, bc, ca) = (m(a, b), m(b, c), m(c, a));
-            nf.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        f = nf;
-    }
-    let p = p.into_iter().map(|v| v.map(|c| c * radius)).collect();
-    orient_outward(TriMesh::new(p, f).unwrap())
+    let unit = modlat_mesh::primitives::icosphere(level);
+    orient_outward(unit.map_positions(|v| v.map(|c| c * radius)).unwrap())
 }
 
 /// Flips every face if the signed volume is negative.
