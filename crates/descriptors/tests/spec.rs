@@ -100,6 +100,11 @@ fn family_strategy() -> impl Strategy<Value = FamilySpec> {
                 FamilyKind::Wks => {
                     f.e = t.map(|[a, b]| [a.ln(), b.ln() + 1.0]);
                     f.sigma = sigma;
+                    // One energy in an explicit range has no step for the
+                    // variance rule: the parser rightly asks for a σ then.
+                    if count == 1 && f.e.is_some() && f.sigma.is_none() {
+                        f.sigma = Some(0.5);
+                    }
                 }
                 FamilyKind::Hks => {
                     f.t = t;
