@@ -6,21 +6,14 @@
 //! pyFM's HKS / WKS and scipy heat diffusion on exactly the same inputs.
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use faer::Mat;
+use modlat_benches::data_dir;
 use modlat_descriptors::{DescriptorInput, DescriptorSpec, Operators, ResolvedFamily};
 use modlat_io::{NpyArray, read_mesh, write_npz};
 use modlat_laplace::{Spectrum, SpectrumOptions};
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = match std::env::var_os("MODLAT_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"),
-    };
-    dir.is_dir().then_some(dir)
-}
 
 fn matrix(m: &Mat<f64>) -> NpyArray {
     let (r, c) = (m.nrows(), m.ncols());

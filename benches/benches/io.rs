@@ -2,18 +2,9 @@
 //! `.npz` of a 27894 × 100 eigenvector matrix. Python side: benches/python/io_bench.py.
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
-
 use criterion::{Criterion, criterion_group, criterion_main};
+use modlat_benches::data_dir;
 use modlat_io::{NpyArray, PlyOptions, read_mesh, read_npz, write_npz, write_off, write_ply};
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = match std::env::var_os("MODLAT_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"),
-    };
-    dir.is_dir().then_some(dir)
-}
 
 fn io(c: &mut Criterion) {
     let Some(data) = data_dir() else {
