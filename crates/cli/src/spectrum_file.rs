@@ -101,11 +101,11 @@ pub fn read_spectrum(path: &Path) -> anyhow::Result<Spectrum> {
             bail!("{}: mass_rows, mass_cols and mass_vals differ in length", path.display());
         }
         let mut triplets = Vec::with_capacity(vals.data.len());
+        let index = |x: f64| (x >= 0.0 && x.fract() == 0.0 && x < n as f64).then_some(x as usize);
         for ((r, c), v) in rows.data.iter().zip(&cols.data).zip(&vals.data) {
-            let (r, c) = (*r as usize, *c as usize);
-            if r >= n || c >= n || !v.is_finite() {
-                bail!("{}: mass triplet ({r}, {c}, {v}) out of range or not finite", path.display());
-            }
+            let (Some(r), Some(c), true) = (index(*r), index(*c), v.is_finite()) else {
+                bail!("{}: mass triplet ({r}, {c}, {v}) is out of range or not finite", path.display());
+            };
             triplets.push(faer::sparse::Triplet::new(r, c, *v));
         }
         SparseMat::try_new_from_triplets(n, n, &triplets)

@@ -98,3 +98,41 @@ fn bad_input_exits_non_zero_with_one_line_naming_the_problem() {
     assert_eq!(too_many.status.code(), Some(1));
     assert!(stderr_line(&too_many).contains("asked for 5000 eigenpairs"), "{}", stderr_line(&too_many));
 }
+
+#[test]
+fn a_spectrum_file_with_a_bad_mass_triplet_is_refused() {
+    use modlat_io::{NpyArray, write_npz};
+    let path = scratch("bad_spectrum.npz");
+    let evals = NpyArray::vector(vec![0.0, 1.0]);
+    let evecs = NpyArray::matrix(3, 2, vec![0.5; 6]).unwrap();
+    let mass = NpyArray::vector(vec![1.0; 3]);
+    let kind = NpyArray::vector(vec![2.0]);
+    let rows = NpyArray::vector(vec![-1.0]);
+    let cols = NpyArray::vector(vec![0.0]);
+    let vals = NpyArray::vector(vec![1.0]);
+    write_npz(
+        &path,
+        &[
+            ("evals", &evals),
+            ("evecs", &evecs),
+            ("mass", &mass),
+            ("mass_kind", &kind),
+            ("mass_rows", &rows),
+            ("mass_cols", &cols),
+            ("mass_vals", &vals),
+        ],
+    )
+    .unwrap();
+    let out = modlat(&[
+        "descriptors",
+        &fixture("wolf0.off"),
+        "--spec",
+        "hks:5",
+        "--spectrum",
+        path.to_str().unwrap(),
+        "--out",
+        scratch("never.npy").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr_line(&out).contains("mass triplet (-1, 0, 1) is out of range"), "{}", stderr_line(&out));
+}
