@@ -110,3 +110,24 @@ fn every_source_file_opens_with_a_module_doc() {
         .collect();
     assert!(missing.is_empty(), "files without a leading //! doc:\n{}", missing.join("\n"));
 }
+
+#[test]
+fn only_the_io_crate_and_the_binaries_open_files() {
+    let mut offenders = Vec::new();
+    let Ok(entries) = std::fs::read_dir(root().join("crates")) else { panic!("crates/ is readable") };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name == "io" || name == "cli" {
+            continue;
+        }
+        let mut files = Vec::new();
+        rust_files(&entry.path().join("src"), &mut files);
+        for file in files {
+            let text = std::fs::read_to_string(&file).unwrap_or_default();
+            if ["std::fs", "File::open", "File::create"].iter().any(|needle| text.contains(needle)) {
+                offenders.push(file.strip_prefix(root()).unwrap_or(&file).display().to_string());
+            }
+        }
+    }
+    assert!(offenders.is_empty(), "library sources outside modlat-io touching files:\n{}", offenders.join("\n"));
+}
