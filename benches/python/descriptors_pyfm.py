@@ -25,16 +25,8 @@ import scipy.sparse.linalg as sla
 from pyFM.mesh.laplacian import cotangent_weights
 from pyFM.signatures.HKS_functions import HKS
 from pyFM.signatures.WKS_functions import WKS
+from offmesh import read_off
 
-
-def read_off(path):
-    with open(path) as fh:
-        tokens = [t for line in fh for t in line.split("#")[0].split()]
-    assert tokens[0] == "OFF"
-    nv, nf = int(tokens[1]), int(tokens[2])
-    pos = np.array(tokens[4 : 4 + 3 * nv], dtype=float).reshape(nv, 3)
-    faces = np.array(tokens[4 + 3 * nv : 4 + 3 * nv + 4 * nf], dtype=np.int64).reshape(nf, 4)[:, 1:]
-    return pos, faces
 
 
 def curvature(pos, faces, mass, times):
