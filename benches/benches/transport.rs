@@ -63,6 +63,22 @@ fn bench(c: &mut Criterion) {
         let Ok((a, _)) = ShapeModule::build(a_name, "bench", vec![], ta.as_ref(), &opts) else { continue };
         let Ok((b, _)) = ShapeModule::build(b_name, "bench", vec![], tb.as_ref(), &opts) else { continue };
         let Ok(held) = min_max_normalize(cols(&fa, &test).as_ref()) else { continue };
+        {
+            // One evaluation of e(c) and ∂e/∂c at a point between two atoms.
+            let emb = b.embedding();
+            let (n, r) = (emb.embed_dim(), emb.coord_dim());
+            let point: Vec<f64> = (0..r).map(|k| 0.7 * emb.atoms()[(k, 0)] + 0.3 * emb.atoms()[(k, 1)]).collect();
+            let mut e = vec![0.0; n];
+            let mut jac = Mat::<f64>::zeros(n, r);
+            let mut group = c.benchmark_group("embedding_eval");
+            group.bench_function(format!("{b_name}/embed"), |bch| {
+                bch.iter(|| emb.embed_into(black_box(&point), &mut e).map(|_| e[0]))
+            });
+            group.bench_function(format!("{b_name}/embed_jacobian"), |bch| {
+                bch.iter(|| emb.embed_jacobian_into(black_box(&point), &mut e, jac.as_mut()).map(|_| e[0]))
+            });
+            group.finish();
+        }
         let functions: Vec<Vec<f64>> = (0..held.ncols()).map(|j| held.col_as_slice(j).to_vec()).collect();
         let solver = LevenbergMarquardt::default();
         let pair = format!("{a_name}-{b_name}");
@@ -74,6 +90,7 @@ fn bench(c: &mut Criterion) {
             });
             group.finish();
             let Ok(t) = Transporter::new(&a, &b, &topts) else { continue };
+
             let mut group = c.benchmark_group("transport");
             group.sample_size(10);
             group.throughput(Throughput::Elements(functions.len() as u64));
@@ -89,6 +106,16 @@ fn bench(c: &mut Criterion) {
                 group.bench_function(format!("{label}/{pair}/held_out{}/rayon", functions.len()), |bch| {
                     bch.iter(|| t.transport_batch(black_box(held.as_ref()), &solver).map(|o| o.0.nrows()))
                 });
+                // The batch path on one thread: encode and decode as one matrix
+                // product each instead of one matrix–vector product per function.
+                let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().ok();
+                if let Some(pool) = &one {
+                    group.bench_function(format!("{label}/{pair}/held_out{}/batch1", functions.len()), |bch| {
+                        bch.iter(|| {
+                            pool.install(|| t.transport_batch(black_box(held.as_ref()), &solver).map(|o| o.0.nrows()))
+                        })
+                    });
+                }
                 let lbfgs = Lbfgs::default();
                 group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/seq", functions.len()), |bch| {
                     bch.iter(|| {

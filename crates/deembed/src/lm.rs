@@ -1,6 +1,7 @@
-//! Levenberg–Marquardt (Householder-QR least-squares steps) with the analytic Jacobian.
+//! Levenberg–Marquardt on the normal equations of the analytic Jacobian.
 
-use faer::Mat;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatMut, MatRef, Par};
 use modlat_embedding::Embedding;
 
 use crate::solver::check_target;
@@ -11,14 +12,34 @@ use crate::{DeembedError, Deembedder, SolveStats, SolverOptions, Termination};
 ///
 /// Method-notes §9: with local scaling the objective has kinks where the
 /// neighbour set changes; plain Gauss–Newton stalls there, the damped step
-/// does not. Each step is a damped least-squares solve by QR (r ≤ 60
-/// columns); rows of the Jacobian that underflowed to zero are skipped.
+/// does not. Each accepted point forms `JᵀJ` once (an N × r by r × N
+/// product, r ≤ 60); every damping trial is then an r × r Cholesky solve, and
+/// the predicted decrease comes from the same Gram matrix. Squaring the
+/// conditioning of J is harmless here: the damping keeps the system at
+/// `cond ≤ 1/μ`, and a step whose actual decrease disagrees with the model is
+/// rejected by the gain ratio like any other.
 #[derive(Debug, Clone, Default)]
 pub struct LevenbergMarquardt {
     /// Stopping rules and proximal term.
     pub options: SolverOptions,
 }
 
+/// Dot product with four partial sums: the r × r kernels here are short
+/// dependency chains, and a single running sum would be latency-bound.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// One evaluated point: coordinates, embedding, Jacobian.
 struct Point {
     c: Vec<f64>,
     e: Vec<f64>,
@@ -26,165 +47,152 @@ struct Point {
     cost: f64,
 }
 
-fn cost_of(e: &[f64], target: &[f64], c: &[f64], start: &[f64], prox_w2: f64) -> f64 {
-    let data: f64 = e.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum();
-    let prox: f64 =
-        if prox_w2 > 0.0 { c.iter().zip(start).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() * prox_w2 } else { 0.0 };
-    data + prox
+/// The quadratic model of the cost at a point: `H = JᵀJ (+ w² I)` (r × r,
+/// dense, symmetric), the half gradient `g = Jᵀ(e − z) (+ w² (c − c₀))`.
+struct Model {
+    gram: Vec<f64>,
+    grad: Vec<f64>,
+    max_diag: f64,
+    // Scratch reused across points: squared row norms of J, the kept rows,
+    // those rows of J (column-major) and of the residual.
+    row_norm: Vec<f64>,
+    rows: Vec<usize>,
+    compact: Vec<f64>,
+    res: Vec<f64>,
 }
 
-/// The damped Gauss–Newton step: least-squares solution of
-/// `[J_act; w I; √λ I] δ ≈ −[r_act; w (c − c₀); 0]` by Householder QR, so the
-/// conditioning of J is not squared as in the normal equations.
-/// `J_act`, `r_act`: the rows of the Jacobian that did not underflow to zero.
-fn damped_step(
-    p: &Point,
-    target: &[f64],
-    start: &[f64],
-    prox_w: f64,
-    lambda: f64,
-    active: &[usize],
-) -> Option<Vec<f64>> {
-    let r = p.jac.ncols();
-    let extra = if prox_w > 0.0 { r } else { 0 };
-    let rows = active.len() + extra + r;
-    // Column-major rows × r matrix and right-hand side.
-    let mut m = vec![0.0; rows * r];
-    let mut b = vec![0.0; rows];
-    for (i, &j) in active.iter().enumerate() {
-        for k in 0..r {
-            m[k * rows + i] = p.jac[(j, k)];
-        }
-        b[i] = -(p.e[j] - target[j]);
-    }
-    let sl = lambda.sqrt();
-    for k in 0..r {
-        if extra > 0 {
-            m[k * rows + active.len() + k] = prox_w;
-            b[active.len() + k] = -prox_w * (p.c[k] - start[k]);
-        }
-        m[k * rows + active.len() + extra + k] = sl;
-    }
-    householder_lstsq(&mut m, &mut b, rows, r)
-}
-
-/// Least squares `min ‖M x − b‖` for a column-major `rows × cols` M of full
-/// column rank (rows ≥ cols), by Householder QR in place. Returns `x`.
-fn householder_lstsq(m: &mut [f64], b: &mut [f64], rows: usize, cols: usize) -> Option<Vec<f64>> {
-    for k in 0..cols {
-        let col = &mut m[k * rows..(k + 1) * rows];
-        let norm = col[k..].iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm.is_nan() || norm <= 0.0 || !norm.is_finite() {
-            return None;
-        }
-        let alpha = if col[k] > 0.0 { -norm } else { norm };
-        // v = x − α e_k, stored in place of column k below the diagonal.
-        col[k] -= alpha;
-        let vnorm2 = col[k..].iter().map(|v| v * v).sum::<f64>();
-        if vnorm2.is_nan() || vnorm2 <= 0.0 {
-            return None;
-        }
-        // Apply H = I − 2 v vᵀ / ‖v‖² to the later columns and to b (v lives in column k).
-        let (head, tail) = m.split_at_mut((k + 1) * rows);
-        let v = &head[k * rows + k..(k + 1) * rows];
-        for j in 0..(cols - k - 1) {
-            let cj = &mut tail[j * rows + k..(j + 1) * rows];
-            let d: f64 = cj.iter().zip(v).map(|(a, b)| a * b).sum::<f64>() * 2.0 / vnorm2;
-            for (a, vv) in cj.iter_mut().zip(v) {
-                *a -= d * vv;
-            }
-        }
-        let bk = &mut b[k..];
-        let d: f64 = bk.iter().zip(v).map(|(a, b)| a * b).sum::<f64>() * 2.0 / vnorm2;
-        for (a, vv) in bk.iter_mut().zip(v) {
-            *a -= d * vv;
-        }
-        // R's diagonal entry; the rest of column k (v) is no longer needed.
-        let col = &mut head[k * rows..(k + 1) * rows];
-        col[k] = alpha;
-    }
-    // Back substitution R x = (Qᵀ b)[..cols].
-    let mut x = vec![0.0; cols];
-    for i in (0..cols).rev() {
-        let mut s = b[i];
-        for j in (i + 1)..cols {
-            s -= m[j * rows + i] * x[j];
-        }
-        let d = m[i * rows + i];
-        if d == 0.0 {
-            return None;
-        }
-        x[i] = s / d;
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
-}
-
-/// Cost of the linearised model at step δ: `‖r + Jδ‖² + w² ‖c + δ − c₀‖²`.
-fn model_cost(p: &Point, target: &[f64], start: &[f64], prox_w2: f64, delta: &[f64]) -> f64 {
-    let (n, r) = (p.jac.nrows(), p.jac.ncols());
-    let mut cost = 0.0;
-    for (j, (e, t)) in p.e.iter().zip(target).enumerate().take(n) {
-        let mut v = e - t;
-        for (k, d) in delta.iter().enumerate().take(r) {
-            v += p.jac[(j, k)] * d;
-        }
-        cost += v * v;
-    }
-    if prox_w2 > 0.0 {
-        cost += prox_w2 * (0..r).map(|k| (p.c[k] + delta[k] - start[k]).powi(2)).sum::<f64>();
-    }
-    cost
-}
-
-impl LevenbergMarquardt {
+impl Point {
     fn evaluate(
         embedding: &dyn Embedding,
         c: Vec<f64>,
         target: &[f64],
         start: &[f64],
         prox_w2: f64,
-    ) -> Result<Point, DeembedError> {
+        spare: Option<Point>,
+    ) -> Result<Self, DeembedError> {
         let (n, r) = (embedding.embed_dim(), embedding.coord_dim());
-        let mut e = vec![0.0; n];
-        let mut jac = Mat::<f64>::zeros(n, r);
+        let (mut e, mut jac) = match spare {
+            Some(p) => (p.e, p.jac),
+            None => (vec![0.0; n], Mat::<f64>::zeros(n, r)),
+        };
         embedding.embed_jacobian_into(&c, &mut e, jac.as_mut())?;
-        let cost = cost_of(&e, target, &c, start, prox_w2);
-        Ok(Point { c, e, jac, cost })
+        let data: f64 = e.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum();
+        let prox: f64 = if prox_w2 > 0.0 {
+            c.iter().zip(start).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() * prox_w2
+        } else {
+            0.0
+        };
+        Ok(Self { c, e, jac, cost: data + prox })
     }
 
-    /// Gradient `Jᵀ r (+ w² (c − c₀))`, the largest squared column norm of J,
-    /// and the rows of J that matter: rows whose largest entry is below
-    /// `1e-12 ×` the largest entry of J (kernel weights that underflowed or
-    /// nearly so) contribute below 1e-24 relative to `JᵀJ` and are left out of
-    /// the step (not of the cost).
-    fn gradient(p: &Point, target: &[f64], start: &[f64], prox_w2: f64) -> (Vec<f64>, f64, Vec<usize>) {
-        let (n, r) = (p.jac.nrows(), p.jac.ncols());
-        let mut g = vec![0.0; r];
-        let mut col2 = vec![0.0; r];
-        let row_max: Vec<f64> = (0..n).map(|j| (0..r).fold(0.0f64, |m, k| m.max(p.jac[(j, k)].abs()))).collect();
-        let global = row_max.iter().copied().fold(0.0f64, f64::max);
-        let mut active = Vec::new();
-        for j in 0..n {
-            let res = p.e[j] - target[j];
-            if row_max[j] == 0.0 {
-                continue;
-            }
-            for k in 0..r {
-                let v = p.jac[(j, k)];
-                g[k] += v * res;
-                col2[k] += v * v;
-            }
-            if row_max[j] >= 1e-12 * global {
-                active.push(j);
+    fn model(&self, target: &[f64], start: &[f64], prox_w2: f64, into: &mut Model) {
+        let (n, r) = (self.jac.nrows(), self.jac.ncols());
+        // Rows of J whose squared norm is 0 (in the diffusion embedding, every
+        // atom whose kernel weight underflowed: all but a few tens of the N)
+        // are left out of the Gram product; the others are gathered.
+        into.row_norm.clear();
+        into.row_norm.resize(n, 0.0);
+        for k in 0..r {
+            for (s, v) in into.row_norm.iter_mut().zip(self.jac.col_as_slice(k)) {
+                *s += v * v;
             }
         }
-        if prox_w2 > 0.0 {
-            for k in 0..r {
-                g[k] += prox_w2 * (p.c[k] - start[k]);
-                col2[k] += prox_w2;
+        into.rows.clear();
+        into.rows.extend((0..n).filter(|&j| into.row_norm[j] > 0.0));
+        let m = into.rows.len();
+        into.compact.clear();
+        into.compact.resize(m * r, 0.0);
+        for k in 0..r {
+            let src = self.jac.col_as_slice(k);
+            for (d, &j) in into.compact[k * m..(k + 1) * m].iter_mut().zip(&into.rows) {
+                *d = src[j];
             }
         }
-        (g, col2.iter().copied().fold(0.0, f64::max), active)
+        let compact = MatRef::from_column_major_slice(&into.compact, m, r);
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut into.gram, r, r),
+            Accum::Replace,
+            compact.transpose(),
+            compact,
+            1.0,
+            Par::Seq,
+        );
+        into.res.clear();
+        into.res.extend(into.rows.iter().map(|&j| self.e[j] - target[j]));
+        for (k, (g, (c, c0))) in into.grad.iter_mut().zip(self.c.iter().zip(start)).enumerate() {
+            *g = dot(&into.compact[k * m..(k + 1) * m], &into.res);
+            if prox_w2 > 0.0 {
+                *g += prox_w2 * (c - c0);
+                into.gram[k * r + k] += prox_w2;
+            }
+        }
+        into.max_diag = (0..r).map(|k| into.gram[k * r + k]).fold(0.0, f64::max);
+    }
+}
+
+impl Model {
+    fn new(r: usize) -> Self {
+        Self {
+            gram: vec![0.0; r * r],
+            grad: vec![0.0; r],
+            max_diag: 0.0,
+            row_norm: Vec::new(),
+            rows: Vec::new(),
+            compact: Vec::new(),
+            res: Vec::new(),
+        }
+    }
+
+    /// The damped step `(H + λI) δ = −g` by a right-looking Cholesky
+    /// factorisation `H + λI = L Lᵀ` into `factor` (r × r, column-major, lower
+    /// triangle used; every inner loop is a contiguous axpy or dot); `None`
+    /// when `H + λI` is not numerically positive definite.
+    fn step(&self, lambda: f64, factor: &mut [f64]) -> Option<Vec<f64>> {
+        let r = self.grad.len();
+        factor.copy_from_slice(&self.gram);
+        for j in 0..r {
+            let d = factor[j * r + j] + lambda;
+            if !(d > 0.0 && d.is_finite()) {
+                return None;
+            }
+            let ljj = d.sqrt();
+            factor[j * r + j] = ljj;
+            let inv = 1.0 / ljj;
+            for v in &mut factor[j * r + j + 1..(j + 1) * r] {
+                *v *= inv;
+            }
+            let (head, tail) = factor.split_at_mut((j + 1) * r);
+            let col_j = &head[j * r..];
+            for k in (j + 1)..r {
+                let lkj = col_j[k];
+                let col_k = &mut tail[(k - j - 1) * r..(k - j) * r];
+                for (a, &l) in col_k[k..].iter_mut().zip(&col_j[k..]) {
+                    *a -= lkj * l;
+                }
+            }
+        }
+        // L y = −g (column axpys), then Lᵀ δ = y (column dots).
+        let mut x: Vec<f64> = self.grad.iter().map(|g| -g).collect();
+        for j in 0..r {
+            x[j] /= factor[j * r + j];
+            let xj = x[j];
+            for (xi, &l) in x[j + 1..].iter_mut().zip(&factor[j * r + j + 1..(j + 1) * r]) {
+                *xi -= l * xj;
+            }
+        }
+        for i in (0..r).rev() {
+            let s = dot(&factor[i * r + i + 1..(i + 1) * r], &x[i + 1..]);
+            x[i] = (x[i] - s) / factor[i * r + i];
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+
+    /// Decrease of the quadratic model at step δ: `−(2 gᵀδ + δᵀHδ)`.
+    fn predicted_decrease(&self, delta: &[f64]) -> f64 {
+        let r = delta.len();
+        let quad: f64 = (0..r).map(|i| delta[i] * dot(&self.gram[i * r..(i + 1) * r], delta)).sum();
+        let lin = dot(&self.grad, delta);
+        -(2.0 * lin + quad)
     }
 }
 
@@ -221,9 +229,11 @@ impl Deembedder for LevenbergMarquardt {
         // off the atom, so the model and the trial points live on one branch.
         let h = 1e-6 * prox_scale.max(0.0).sqrt() / (r as f64).sqrt();
         let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
-        let mut p = Self::evaluate(embedding, shifted, target, start, prox_w2)?;
-        let (mut g, mut max_diag, mut active) = Self::gradient(&p, target, start, prox_w2);
-        let prox_w = prox_w2.sqrt();
+        let mut p = Point::evaluate(embedding, shifted, target, start, prox_w2, None)?;
+        let mut model = Model::new(r);
+        p.model(target, start, prox_w2, &mut model);
+        let mut factor = vec![0.0; r * r];
+        let mut spare: Option<Point> = None;
         let mut mu = 1e-3;
         let mut nu = 2.0;
         let mut iterations = 0;
@@ -231,7 +241,7 @@ impl Deembedder for LevenbergMarquardt {
             if p.cost.sqrt() <= o.residual_tol {
                 break Termination::ResidualTolerance;
             }
-            if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= o.gtol {
+            if model.grad.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= o.gtol {
                 break Termination::GradientTolerance;
             }
             if iterations >= o.max_iters {
@@ -240,8 +250,8 @@ impl Deembedder for LevenbergMarquardt {
             iterations += 1;
             // Isotropic (Levenberg) damping λ = μ · max ‖J_k‖²: the kernel depends
             // on Euclidean distances in c, so no coordinate direction is preferred.
-            let lambda = mu * max_diag.max(f64::MIN_POSITIVE);
-            let Some(delta) = damped_step(&p, target, start, prox_w, lambda, &active) else {
+            let lambda = mu * model.max_diag.max(f64::MIN_POSITIVE);
+            let Some(delta) = model.step(lambda, &mut factor) else {
                 mu *= nu;
                 nu *= 2.0;
                 if mu > 1e20 {
@@ -254,23 +264,24 @@ impl Deembedder for LevenbergMarquardt {
             if d_norm <= o.xtol * (c_norm + o.xtol) {
                 break Termination::StepTolerance;
             }
-            let pred = p.cost - model_cost(&p, target, start, prox_w2, &delta);
+            let pred = model.predicted_decrease(&delta);
             let trial_c: Vec<f64> = p.c.iter().zip(&delta).map(|(c, d)| c + d).collect();
             evaluations += 1;
-            let trial = Self::evaluate(embedding, trial_c, target, start, prox_w2)?;
+            let trial = Point::evaluate(embedding, trial_c, target, start, prox_w2, spare.take())?;
             let actual = p.cost - trial.cost;
             let rho = if pred > 0.0 { actual / pred } else { -1.0 };
             if rho > 0.0 && actual > 0.0 {
                 let rel = actual / p.cost.max(f64::MIN_POSITIVE);
                 let rel_pred = pred / p.cost.max(f64::MIN_POSITIVE);
-                p = trial;
-                (g, max_diag, active) = Self::gradient(&p, target, start, prox_w2);
+                spare = Some(std::mem::replace(&mut p, trial));
+                p.model(target, start, prox_w2, &mut model);
                 mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
                 if rel <= o.ftol && rel_pred <= o.ftol {
                     break Termination::CostTolerance;
                 }
             } else {
+                spare = Some(trial);
                 mu *= nu;
                 nu *= 2.0;
                 if mu > 1e20 {
@@ -284,14 +295,28 @@ impl Deembedder for LevenbergMarquardt {
 
 #[cfg(test)]
 mod tests {
-    use super::householder_lstsq;
+    use super::Model;
 
     #[test]
-    fn householder_least_squares_matches_normal_equations() {
-        // M = [[1, 0], [1, 1], [1, 2]], b = (1, 2, 2): x = (7/6, 1/2).
-        let mut m = vec![1.0, 1.0, 1.0, 0.0, 1.0, 2.0];
-        let mut b = vec![1.0, 2.0, 2.0];
-        let x = householder_lstsq(&mut m, &mut b, 3, 2).unwrap();
-        assert!((x[0] - 7.0 / 6.0).abs() < 1e-14 && (x[1] - 0.5).abs() < 1e-14, "{x:?}");
+    fn damped_step_solves_the_normal_equations() {
+        // J = [[1, 0], [1, 1], [1, 2]], r = (−1, −2, −2): H = JᵀJ = [[3, 3], [3, 5]],
+        // g = Jᵀr = (−5, −6); the undamped step is (7/6, 1/2) (least squares of J δ = −r).
+        let mut model = Model::new(2);
+        model.gram = vec![3.0, 3.0, 3.0, 5.0];
+        model.grad = vec![-5.0, -6.0];
+        let mut factor = vec![0.0; 4];
+        let d = model.step(0.0, &mut factor).unwrap();
+        assert!((d[0] - 7.0 / 6.0).abs() < 1e-14 && (d[1] - 0.5).abs() < 1e-14, "{d:?}");
+        // Damped by λ = 1: (H + I) δ = −g → δ = (4·5 − 3·6, 3·6 − ... ) / det, det = 4·6 − 9 = 15.
+        let d = model.step(1.0, &mut factor).unwrap();
+        assert!((d[0] - (6.0 * 5.0 - 3.0 * 6.0) / 15.0).abs() < 1e-14, "{d:?}");
+        assert!((d[1] - (4.0 * 6.0 - 3.0 * 5.0) / 15.0).abs() < 1e-14, "{d:?}");
+        // The model's predicted decrease of the exact Gauss–Newton step is gᵀH⁻¹g = −gᵀδ.
+        let d = model.step(0.0, &mut factor).unwrap();
+        let expect = 5.0 * d[0] + 6.0 * d[1];
+        assert!((model.predicted_decrease(&d) - expect).abs() < 1e-12);
+        // An indefinite H is refused, not factored.
+        model.gram = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(model.step(0.0, &mut factor).is_none());
     }
 }

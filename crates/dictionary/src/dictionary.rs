@@ -2,7 +2,7 @@
 
 use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::BlockStructure;
-use faer::{Accum, Mat, MatRef, Par, Side};
+use faer::{Accum, Mat, MatMut, MatRef, Par, Side};
 
 use crate::DictionaryError;
 
@@ -76,24 +76,6 @@ impl DictionaryReport {
 
 fn par_of(parallel: bool) -> Par {
     if parallel { Par::rayon(0) } else { Par::Seq }
-}
-
-/// Dot product with four accumulators (the encode of one vector).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let chunks = a.len() / 4;
-    for c in 0..chunks {
-        let i = 4 * c;
-        acc[0] += a[i] * b[i];
-        acc[1] += a[i + 1] * b[i + 1];
-        acc[2] += a[i + 2] * b[i + 2];
-        acc[3] += a[i + 3] * b[i + 3];
-    }
-    let mut tail = 0.0;
-    for i in 4 * chunks..a.len() {
-        tail += a[i] * b[i];
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 impl Dictionary {
@@ -213,7 +195,17 @@ impl Dictionary {
         if let Some(i) = f.iter().position(|v| !v.is_finite()) {
             return Err(DictionaryError::NonFinite { what: "function to encode", row: i, col: 0 });
         }
-        Ok((0..self.rank()).map(|k| dot(self.basis.col_as_slice(k), f)).collect())
+        // One matrix–vector product Uᵀ f through faer's SIMD kernels.
+        let mut out = vec![0.0; self.rank()];
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut out, self.rank(), 1),
+            Accum::Replace,
+            self.basis.transpose(),
+            MatRef::from_column_major_slice(f, f.len(), 1),
+            1.0,
+            Par::Seq,
+        );
+        Ok(out)
     }
 
     /// Encodes every column of `functions` (|V| × m) → r × m, as one matrix
@@ -249,11 +241,14 @@ impl Dictionary {
             });
         }
         let mut out = vec![0.0; self.n_vertices()];
-        for (k, &ck) in c.iter().enumerate() {
-            for (o, u) in out.iter_mut().zip(self.basis.col_as_slice(k)) {
-                *o += u * ck;
-            }
-        }
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut out, self.n_vertices(), 1),
+            Accum::Replace,
+            self.basis.as_ref(),
+            MatRef::from_column_major_slice(c, c.len(), 1),
+            1.0,
+            Par::Seq,
+        );
         Ok(out)
     }
 
@@ -314,8 +309,19 @@ fn gram_svd(
         1.0,
         par,
     );
-    let eig = gram.self_adjoint_eigen(Side::Lower).map_err(|_| DictionaryError::SvdFailed)?;
-    let evals: Vec<f64> = eig.S().column_vector().iter().copied().collect();
+    // The N × N eigenproblem on one thread (`Mat::self_adjoint_eigen` follows
+    // faer's global parallelism; its rayon default was slower at this size).
+    let (evals, v) = {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
+        let (mut u, mut s) = (Mat::<f64>::zeros(n, n), faer::diag::Diag::<f64>::zeros(n));
+        let scratch = self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, Default::default());
+        let mut buffer = MemBuffer::new(scratch);
+        let stack = MemStack::new(&mut buffer);
+        self_adjoint_evd(gram.as_ref(), s.as_mut(), Some(u.as_mut()), Par::Seq, stack, Default::default())
+            .map_err(|_| DictionaryError::SvdFailed)?;
+        (s.column_vector().iter().copied().collect::<Vec<f64>>(), u)
+    };
     // Descending singular values.
     let s: Vec<f64> = evals.iter().rev().map(|&l| l.max(0.0).sqrt()).collect();
     let r = kept_rank(&s, options, n).min(f.nrows());
@@ -323,7 +329,6 @@ fn gram_svd(
         return Ok((Mat::zeros(f.nrows(), 0), s));
     }
     // V_r S_r^{-1}: eigenvectors of the r largest eigenvalues, scaled.
-    let v = eig.U();
     let scaled = Mat::from_fn(n, r, |i, k| v[(i, n - 1 - k)] / s[k]);
     let mut w = Mat::<f64>::zeros(f.nrows(), r);
     matmul(w.as_mut(), Accum::Replace, f, scaled.as_ref(), 1.0, par);

@@ -19,17 +19,38 @@ pub fn min_max_normalize(descriptors: MatRef<'_, f64>) -> Result<Mat<f64>, Dicti
     if rows == 0 || cols == 0 {
         return Err(DictionaryError::Empty { rows, cols });
     }
-    let mut out = descriptors.to_owned();
+    let mut out = Mat::<f64>::zeros(rows, cols);
     for j in 0..cols {
-        let col = out.col_as_slice_mut(j);
-        let (mut lo, mut hi, mut nan) = (f64::INFINITY, f64::NEG_INFINITY, false);
-        for &v in col.iter() {
-            lo = lo.min(v);
-            hi = hi.max(v);
+        let col = descriptors.col(j).try_as_col_major();
+        let owned;
+        let src: &[f64] = match col {
+            Some(c) => c.as_slice(),
+            None => {
+                owned = descriptors.col(j).iter().copied().collect::<Vec<f64>>();
+                &owned
+            }
+        };
+        // Four independent lanes so that the loop vectorises (one running
+        // min/max is a dependency chain); a NaN fails both comparisons and is
+        // caught by `nan`.
+        let (mut lo4, mut hi4, mut nan) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4], false);
+        let chunks = src.chunks_exact(4);
+        for &v in chunks.remainder() {
+            lo4[0] = if v < lo4[0] { v } else { lo4[0] };
+            hi4[0] = if v > hi4[0] { v } else { hi4[0] };
             nan |= v.is_nan();
         }
+        for c in chunks {
+            for l in 0..4 {
+                lo4[l] = if c[l] < lo4[l] { c[l] } else { lo4[l] };
+                hi4[l] = if c[l] > hi4[l] { c[l] } else { hi4[l] };
+                nan |= c[l].is_nan();
+            }
+        }
+        let lo = lo4.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = hi4.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         if nan || !(lo.is_finite() && hi.is_finite()) {
-            let row = col.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            let row = src.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(DictionaryError::NonFinite { what: "descriptor", row, col: j });
         }
         let span = hi - lo;
@@ -37,8 +58,8 @@ pub fn min_max_normalize(descriptors: MatRef<'_, f64>) -> Result<Mat<f64>, Dicti
             return Err(DictionaryError::ConstantDescriptor { column: j, value: lo });
         }
         let inv = 1.0 / span;
-        for d in col.iter_mut() {
-            *d = ((*d - lo) * inv).clamp(0.0, 1.0);
+        for (d, &v) in out.col_as_slice_mut(j).iter_mut().zip(src) {
+            *d = ((v - lo) * inv).clamp(0.0, 1.0);
         }
     }
     Ok(out)

@@ -1,7 +1,7 @@
 //! The factorised embedding matrix of one shape: `E⁺`, cond(E) and the §3.6
 //! diagonal form `E = A Θ`.
 
-use faer::{Mat, MatRef};
+use faer::{Mat, MatRef, Par};
 
 use crate::LatentError;
 
@@ -12,19 +12,34 @@ pub fn pseudo_inverse(
     rel_cutoff: f64,
     what: &'static str,
 ) -> Result<(Mat<f64>, Vec<f64>, usize), LatentError> {
-    let svd = m.thin_svd().map_err(|_| LatentError::SvdFailed { what })?;
-    let s: Vec<f64> = svd.S().column_vector().iter().copied().collect();
+    let (u, s, v) = thin_svd_seq(m).ok_or(LatentError::SvdFailed { what })?;
     let smax = s.iter().copied().fold(0.0, f64::max);
     let keep: Vec<usize> = (0..s.len()).filter(|&i| s[i] > rel_cutoff * smax && s[i] > 0.0).collect();
-    let (u, v) = (svd.U(), svd.V());
     // pinv = V_k diag(1/σ_k) U_kᵀ, N × D.
     let vk = Mat::from_fn(m.ncols(), keep.len(), |r, k| v[(r, keep[k])] / s[keep[k]]);
     let uk = Mat::from_fn(m.nrows(), keep.len(), |c, k| u[(c, keep[k])]);
     let mut pinv = Mat::<f64>::zeros(m.ncols(), m.nrows());
-    faer::linalg::matmul::matmul(pinv.as_mut(), faer::Accum::Replace, vk.as_ref(), uk.transpose(), 1.0, faer::Par::Seq);
+    faer::linalg::matmul::matmul(pinv.as_mut(), faer::Accum::Replace, vk.as_ref(), uk.transpose(), 1.0, Par::Seq);
     let mut sorted = s;
     sorted.sort_by(|a, b| b.total_cmp(a));
     Ok((pinv, sorted, keep.len()))
+}
+
+/// Thin SVD `m = U diag(s) Vᵀ` on one thread (`Mat::thin_svd` follows faer's
+/// global parallelism, whose rayon default made the N × N factorisation of a
+/// module build 1.7x slower here; the crate parallelises across shapes instead).
+fn thin_svd_seq(m: MatRef<'_, f64>) -> Option<(Mat<f64>, Vec<f64>, Mat<f64>)> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::svd::{ComputeSvdVectors, svd, svd_scratch};
+    let (rows, cols) = m.shape();
+    let size = rows.min(cols);
+    let (mut u, mut v, mut s) = (Mat::zeros(rows, size), Mat::zeros(cols, size), faer::diag::Diag::zeros(size));
+    let thin = ComputeSvdVectors::Thin;
+    let scratch = svd_scratch::<f64>(rows, cols, thin, thin, Par::Seq, Default::default());
+    let mut buffer = MemBuffer::new(scratch);
+    let stack = MemStack::new(&mut buffer);
+    svd(m, s.as_mut(), Some(u.as_mut()), Some(v.as_mut()), Par::Seq, stack, Default::default()).ok()?;
+    Some((u, s.column_vector().iter().copied().collect(), v))
 }
 
 /// The default relative pseudo-inverse cut-off for a D × N matrix:

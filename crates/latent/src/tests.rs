@@ -139,6 +139,11 @@ fn held_out_descriptor_beats_the_identity_map() {
         ce += rel(out.col_as_slice(j), &col(&gb, j)) / ga.ncols() as f64;
         id += rel(&col(&ga, j), &col(&gb, j)) / ga.ncols() as f64;
         assert!(report.residual <= report.initial_residual);
+        // The batch path (one encode / decode product for all columns) is the
+        // per-function path up to rounding of the products.
+        let single = t.transport(&col(&ga, j), &lm()).unwrap();
+        assert!(rel(&single.values, out.col_as_slice(j)) < 1e-9, "column {j}");
+        assert_eq!(single.report.termination, report.termination);
     }
     assert!(ce < 0.75 * id, "cross-error {ce} vs identity {id}");
 }

@@ -2,7 +2,7 @@
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
-use modlat_deembed::{DeembedReport, Deembedder};
+use modlat_deembed::{DeembedReport, Deembedder, Deembedding, deembed};
 use rayon::prelude::*;
 
 use crate::operator::{joint_independent_columns, matvec, pseudo_inverse};
@@ -158,16 +158,21 @@ impl<'a> Transporter<'a> {
     /// `z̃`: the target-side embedding vector of a source function `f` (length |V|).
     pub fn target_embedding(&self, f: &[f64]) -> Result<Vec<f64>, LatentError> {
         let z = self.src.embed(f)?;
-        Ok(match &self.map {
-            Map::Plain(x) => matvec(x.as_ref(), &z),
+        Ok(self.map_embedding(&z))
+    }
+
+    /// `z̃` from the source-side embedding vector `z = e(f)` (length N).
+    fn map_embedding(&self, z: &[f64]) -> Vec<f64> {
+        match &self.map {
+            Map::Plain(x) => matvec(x.as_ref(), z),
             Map::Efficient { a_src_pinv, ratio, a_dst } => {
                 let y = match a_src_pinv {
-                    Some(p) => matvec(p.as_ref(), &z),
-                    None => matvec(self.src.operator.a_pinv(), &z),
+                    Some(p) => matvec(p.as_ref(), z),
+                    None => matvec(self.src.operator.a_pinv(), z),
                 };
                 self.efficient_from_lookup_inner(&y, ratio, a_dst)
             }
-        })
+        }
     }
 
     fn efficient_from_lookup_inner(&self, y: &[f64], ratio: &[f64], a_dst: &Mat<f64>) -> Vec<f64> {
@@ -182,8 +187,11 @@ impl<'a> Transporter<'a> {
         Ok(Transported { values, coords: d.coords, report: d.report })
     }
 
-    /// Transports every column of `functions` (|V| × m) in parallel (rayon over
-    /// functions) → |Ṽ| × m and one report per function.
+    /// Transports every column of `functions` (|V| × m) → |Ṽ| × m and one
+    /// report per function. The dictionary encode (r × |V| by |V| × m) and
+    /// decode are one matrix product each; the embedding, map and
+    /// de-embedding run per function in parallel (rayon over functions).
+    /// Equal to [`Transporter::transport`] per column up to rounding.
     pub fn transport_batch(
         &self,
         functions: MatRef<'_, f64>,
@@ -196,15 +204,21 @@ impl<'a> Transporter<'a> {
                 found: functions.nrows(),
             });
         }
-        let cols: Vec<Vec<f64>> = (0..functions.ncols()).map(|j| functions.col(j).iter().copied().collect()).collect();
-        let results: Vec<Transported> = cols.par_iter().map(|f| self.transport(f, solver)).collect::<Result<_, _>>()?;
-        let mut out = Mat::<f64>::zeros(self.dst.n_vertices(), functions.ncols());
+        let coords = self.src.dictionary.encode_mat(functions)?;
+        let results: Vec<Deembedding> = (0..coords.ncols())
+            .into_par_iter()
+            .map(|j| -> Result<Deembedding, LatentError> {
+                let z = self.src.embedding.embed(coords.col_as_slice(j))?;
+                Ok(deembed(self.dst.embedding.as_ref(), solver, &self.map_embedding(&z))?)
+            })
+            .collect::<Result<_, _>>()?;
+        let mut target_coords = Mat::<f64>::zeros(self.dst.dictionary.rank(), results.len());
         let mut reports = Vec::with_capacity(results.len());
-        for (j, t) in results.into_iter().enumerate() {
-            out.col_as_slice_mut(j).copy_from_slice(&t.values);
-            reports.push(t.report);
+        for (j, d) in results.into_iter().enumerate() {
+            target_coords.col_as_slice_mut(j).copy_from_slice(&d.coords);
+            reports.push(d.report);
         }
-        Ok((out, reports))
+        Ok((self.dst.dictionary.decode_mat(target_coords.as_ref(), Par::Seq)?, reports))
     }
 }
 
