@@ -3,6 +3,7 @@
 //!
 //! `cargo run --release -p modlat-laplace --example eigs -- MESH K [dense]`
 //! (environment: `BS` block size, `SUB` subspace dimension, `TOL` tolerance,
+//! `INTERIOR` the interior-shift fraction, 0 to shift below the spectrum,
 //! `MODLAT_EIGS_PROFILE=1` for a per-phase profile on stderr,
 //! `MODLAT_EIGS_JSON=FILE` to write seconds, residual and eigenvalues as JSON —
 //! used by `benches/python/compare_eigs.py`).
@@ -31,14 +32,22 @@ fn main() -> Result<(), Box<dyn Error>> {
         block_size: env_usize("BS", defaults.block_size),
         subspace: env_usize("SUB", defaults.subspace),
         tol: std::env::var("TOL").ok().and_then(|s| s.parse().ok()).unwrap_or(defaults.tol),
+        interior_shift: match std::env::var("INTERIOR").ok().and_then(|s| s.parse::<f64>().ok()) {
+            Some(f) if f > 0.0 => Some(f),
+            Some(_) => None,
+            None => defaults.interior_shift,
+        },
         ..defaults
     };
     let t = Instant::now();
     let (evals, _, report) = eigs(&l, &m, k, &options)?;
     let elapsed = t.elapsed().as_secs_f64();
     println!(
-        "lanczos: {:.3}s factor {:.3}s iter {:.3}s restarts {} solves {} factor nnz {} max residual {:.2e}",
+        "lanczos: {:.3}s sigma {:.4e} below {:?} fallback {} factor {:.3}s iter {:.3}s restarts {} solves {} factor nnz {} max residual {:.2e}",
         elapsed,
+        report.sigma,
+        report.below_sigma,
+        report.interior_fallback,
         report.factor_seconds,
         report.iterate_seconds,
         report.restarts,

@@ -25,9 +25,22 @@ pub enum EigsMethod {
 pub struct EigsOptions {
     /// Algorithm choice.
     pub method: EigsMethod,
-    /// Shift σ, in units of `1 / total_area`: the solver factors `L − σM`
-    /// with σ = `shift / area`. Must be negative for a PSD `L` (default −0.01).
+    /// Shift σ below the spectrum, in units of `1 / total_area`: the solver
+    /// factors `L − σM` (Cholesky) with σ = `shift / area`. Must be negative
+    /// for a PSD `L` (default −0.01). Used when `interior_shift` is `None`,
+    /// and as the fallback when the interior shift was placed too high.
     pub shift: f64,
+    /// Place σ inside the spectrum so that about this fraction (in (0, 0.5],
+    /// default 0.45), and at most half, of the k wanted eigenvalues lies
+    /// below it; `L − σM` is
+    /// then factored by `LDLᵀ`, whose inertia counts the eigenvalues below σ
+    /// (see `place_interior_shift`). The k eigenvalues nearest σ are the k
+    /// smallest while σ ≤ λ_k / 2, and the Lanczos gap at the far end of the
+    /// wanted range widens by `λ_k / (λ_k − σ)` (TOSCA cat0: 25–35 % fewer
+    /// solves). The result is checked against the inertia; should it miss an
+    /// eigenvalue below σ, the solve is repeated with `shift` below the
+    /// spectrum and the report says so. `None`: always shift below.
+    pub interior_shift: Option<f64>,
     /// Largest accepted relative residual (see [`relative_residuals`]).
     pub tol: f64,
     /// Block size of the Lanczos iteration (best ≥ the largest multiplicity
@@ -49,8 +62,9 @@ impl Default for EigsOptions {
         Self {
             method: EigsMethod::Auto,
             shift: -0.01,
+            interior_shift: Some(0.45),
             tol: 5e-9,
-            block_size: 8,
+            block_size: 4,
             subspace: 0,
             max_restarts: 25,
             seed: 0x5eed_1a9c_2018,
@@ -75,7 +89,13 @@ pub struct EigsReport {
     /// Relative residual of every returned pair (see [`relative_residuals`]);
     /// empty for a spectrum read back from a file.
     pub residuals: Vec<f64>,
-    /// Stored entries of the Cholesky factor of `L − σM` (0 for dense).
+    /// With σ inside the spectrum: the number of eigenvalues below σ (the
+    /// inertia of `L − σM`), which the returned pairs were checked to contain.
+    pub below_sigma: Option<usize>,
+    /// The interior shift was too high (its pairs missed an eigenvalue below
+    /// σ) and the solve was repeated with σ below the spectrum.
+    pub interior_fallback: bool,
+    /// Stored entries of the factor of `L − σM` (0 for dense).
     pub factor_nnz: usize,
     /// Seconds spent factoring `L − σM`.
     pub factor_seconds: f64,
@@ -93,6 +113,8 @@ impl EigsReport {
             block_size: 0,
             restarts: 0,
             solves: 0,
+            below_sigma: None,
+            interior_fallback: false,
             factor_nnz: 0,
             residuals: Vec::new(),
             factor_seconds: 0.0,
@@ -157,17 +179,37 @@ pub fn eigs(
         let (evals, evecs) = dense::generalized_eigen(stiffness, mass, k)?;
         (evals, evecs, EigsReport::dense(t0.elapsed().as_secs_f64()))
     } else {
-        // A cluster larger than the block converges slowly: on failure, try
-        // again with twice the block (and a subspace to match), up to 64.
-        let mut attempt = options.clone();
-        loop {
-            match lanczos::shift_invert_block_lanczos(stiffness, mass, k, &attempt) {
-                Err(LaplaceError::NotConverged { .. }) if attempt.block_size < 64 && 4 * attempt.block_size < n => {
-                    attempt.block_size *= 2;
-                    attempt.subspace = 0;
-                }
-                result => break result?,
+        if !(options.shift < 0.0 && options.shift.is_finite()) {
+            return Err(LaplaceError::InvalidOption {
+                what: format!(
+                    "shift {} must be negative (below the spectrum); a shift inside it is `interior_shift`",
+                    options.shift
+                ),
+            });
+        }
+        let below = options.shift / mass.total_area();
+        let pencil = lanczos::Pencil::new(stiffness, mass)?;
+        let interior = match options.interior_shift {
+            Some(fraction) if !(fraction > 0.0 && fraction <= 0.5) => {
+                return Err(LaplaceError::InvalidOption {
+                    what: format!("interior_shift {fraction} must lie in (0, 0.5]"),
+                });
             }
+            Some(fraction) => place_interior_shift(&pencil, mass, k, fraction)?,
+            None => None,
+        };
+        let from_below = |fallback: bool| -> Result<_, LaplaceError> {
+            let shifted = pencil.factor(below)?;
+            let (evals, evecs, mut report) = lanczos_with_retries(stiffness, mass, k, &pencil, &shifted, options)?;
+            report.interior_fallback = fallback;
+            Ok((evals, evecs, report))
+        };
+        match interior {
+            Some(shifted) => match lanczos_with_retries(stiffness, mass, k, &pencil, &shifted, options) {
+                Err(LaplaceError::IncompleteSpectrum { .. }) => from_below(true)?,
+                result => result?,
+            },
+            None => from_below(options.interior_shift.is_some())?,
         }
     };
     fix_signs(&mut evecs);
@@ -178,6 +220,69 @@ pub fn eigs(
         return Err(LaplaceError::NonFinite { matrix: "eigenvalues" });
     }
     Ok((evals, evecs, report))
+}
+
+/// Places σ inside the spectrum so that about `fraction · k`, and at most
+/// k/2, of the k smallest eigenvalues lie below it, and factors `L − σM`.
+///
+/// σ starts at `fraction` of Weyl's estimate `λ_k ≈ 4πk / area`; the inertia
+/// ν of the factorisation counts the eigenvalues below σ, and while ν exceeds
+/// k/2 σ is lowered to `σ · fraction k / ν` (up to 4 factorisations, ~0.05 s
+/// each on 28k vertices). For a counting function N(λ) that is
+/// concave (Weyl's `aλ + b√λ`, with b ≥ 0 for free boundaries),
+/// `N(σ) ≤ k/2` implies `N(2σ) ≤ k`, i.e. σ ≤ λ_k / 2: the k eigenvalues
+/// nearest σ are then the k smallest (checked again on the result).
+/// `None` if no such σ was found (the caller shifts below the spectrum).
+fn place_interior_shift(
+    pencil: &lanczos::Pencil,
+    mass: &Mass,
+    k: usize,
+    fraction: f64,
+) -> Result<Option<lanczos::Shifted>, LaplaceError> {
+    let aim = fraction * k as f64;
+    let mut sigma = fraction * 4.0 * std::f64::consts::PI * k as f64 / mass.total_area();
+    for _ in 0..4 {
+        match pencil.factor(sigma) {
+            Ok(shifted) => {
+                let below = shifted.below().unwrap_or(0);
+                if 2 * below <= k {
+                    return Ok((below > 0).then_some(shifted));
+                }
+                sigma *= aim / below as f64;
+            }
+            // An exactly singular L − σM: move off the eigenvalue.
+            Err(LaplaceError::NotPositiveDefinite { .. }) => sigma *= 0.99,
+            Err(other) => return Err(other),
+        }
+    }
+    Ok(None)
+}
+
+/// The Lanczos solve on a factored `L − σM`. A cluster larger than the block
+/// converges slowly or loses a copy: when the iteration does not converge or
+/// the inertia shows a missed eigenvalue, try again with twice the block (and
+/// a subspace to match), up to 64.
+fn lanczos_with_retries(
+    stiffness: &SparseMat,
+    mass: &Mass,
+    k: usize,
+    pencil: &lanczos::Pencil,
+    shifted: &lanczos::Shifted,
+    options: &EigsOptions,
+) -> Result<(Vec<f64>, Mat<f64>, EigsReport), LaplaceError> {
+    let n = stiffness.nrows();
+    let mut attempt = options.clone();
+    loop {
+        match lanczos::shift_invert_block_lanczos(stiffness, mass, k, pencil, shifted, &attempt) {
+            Err(LaplaceError::NotConverged { .. } | LaplaceError::MissedEigenvalues { .. })
+                if attempt.block_size < 64 && 4 * attempt.block_size < n =>
+            {
+                attempt.block_size *= 2;
+                attempt.subspace = 0;
+            }
+            result => break result,
+        }
+    }
 }
 
 /// Flips each column so that its entry of largest magnitude is positive.

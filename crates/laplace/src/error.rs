@@ -38,9 +38,9 @@ pub enum LaplaceError {
         /// Which matrix.
         matrix: &'static str,
     },
-    /// `L − σM` was not positive definite (σ above the smallest eigenvalue,
-    /// or `L` not positive semi-definite).
-    #[error("L - sigma M is not positive definite for sigma = {sigma:e}: {reason}")]
+    /// `L − σM` could not be factored: not positive definite for σ < 0 (`L`
+    /// not positive semi-definite), a zero pivot of `LDLᵀ` for σ > 0.
+    #[error("L - sigma M could not be factored for sigma = {sigma:e}: {reason}")]
     NotPositiveDefinite {
         /// The shift used.
         sigma: f64,
@@ -56,6 +56,37 @@ pub enum LaplaceError {
         k: usize,
         /// Restarts performed.
         restarts: usize,
+    },
+    /// With a shift inside the spectrum, the pairs found near σ did not
+    /// include every eigenvalue below σ that the inertia of `L − σM` counts
+    /// (σ above λ_k / 2): they are not the k smallest.
+    #[error(
+        "the {found} eigenvalues found below sigma = {sigma:e} are not the {below} the inertia of L - sigma M counts"
+    )]
+    IncompleteSpectrum {
+        /// The shift used.
+        sigma: f64,
+        /// Eigenvalues below σ (negative pivots of `LDLᵀ`).
+        below: usize,
+        /// Of the returned pairs, how many lie below σ.
+        found: usize,
+    },
+    /// The inertia of `L − tM` counts more eigenvalues below `t` than were
+    /// found: a cluster had more copies than the block could hold.
+    #[error("{found} eigenvalues found below {threshold:e}, the inertia of L - t M counts {counted}")]
+    MissedEigenvalues {
+        /// The threshold t (inside the returned range).
+        threshold: f64,
+        /// Eigenvalues below t by the inertia.
+        counted: usize,
+        /// Returned eigenvalues below t.
+        found: usize,
+    },
+    /// An option out of its range.
+    #[error("invalid eigensolver option: {what}")]
+    InvalidOption {
+        /// What was wrong.
+        what: String,
     },
     /// A dense decomposition failed.
     #[error("dense eigendecomposition failed: {0}")]

@@ -31,23 +31,84 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par, Side};
 
 use crate::eigs::{relative_residuals, spmm};
-use crate::factor::{Cholesky, SolveScratch};
+use std::sync::Arc;
+
+use faer::sparse::linalg::cholesky::SymbolicCholesky;
+
+use crate::factor::{Factor, SolveScratch, analyse};
 use crate::{EigsMethod, EigsOptions, EigsReport, LaplaceError, Mass, SparseMat, dense};
 
 /// Relative size below which the coefficients of the full reorthogonalisation
 /// pass are not applied (they are rounding noise while the basis is orthogonal).
 const SKIP_RELATIVE: f64 = 1e-10;
 
-/// Runs the iteration; see the module documentation.
+/// The pencil `L − σM` on the union of both patterns, analysed once: every
+/// shift (placement, iteration, completeness check) reuses the ordering and
+/// symbolic factorisation and only refills the values.
+pub(crate) struct Pencil {
+    /// `L` on the union pattern.
+    l_part: SparseMat,
+    /// `M`'s values on the same pattern.
+    m_values: Vec<f64>,
+    symbolic: Arc<SymbolicCholesky<usize>>,
+}
+
+impl Pencil {
+    pub(crate) fn new(l: &SparseMat, mass: &Mass) -> Result<Self, LaplaceError> {
+        let l_part = add_scaled(l, &mass.matrix, 1.0, 0.0)?;
+        let m_part = add_scaled(l, &mass.matrix, 0.0, 1.0)?;
+        if l_part.symbolic().col_ptr() != m_part.symbolic().col_ptr()
+            || l_part.symbolic().row_idx() != m_part.symbolic().row_idx()
+        {
+            return Err(LaplaceError::ShapeMismatch { what: "patterns of L and M could not be merged".into() });
+        }
+        let symbolic = analyse(&l_part).map_err(|reason| LaplaceError::NotPositiveDefinite { sigma: 0.0, reason })?;
+        Ok(Self { l_part, m_values: m_part.val().to_vec(), symbolic })
+    }
+
+    /// `L − σM` factored: by Cholesky for σ below the spectrum (σ ≤ 0), by
+    /// `LDLᵀ` (with its inertia) inside it.
+    pub(crate) fn factor(&self, sigma: f64) -> Result<Shifted, LaplaceError> {
+        let t0 = Instant::now();
+        let mut a = self.l_part.clone();
+        for (v, m) in a.val_mut().iter_mut().zip(&self.m_values) {
+            *v -= sigma * m;
+        }
+        let factor = if sigma > 0.0 { Factor::ldlt(&a, &self.symbolic) } else { Factor::llt(&a, &self.symbolic) }
+            .map_err(|reason| LaplaceError::NotPositiveDefinite { sigma, reason })?;
+        Ok(Shifted { sigma, factor, seconds: t0.elapsed().as_secs_f64() })
+    }
+}
+
+/// `L − σM` factored (see [`Pencil::factor`]).
+pub(crate) struct Shifted {
+    pub(crate) sigma: f64,
+    pub(crate) factor: Factor,
+    pub(crate) seconds: f64,
+}
+
+impl Shifted {
+    /// Eigenvalues below σ (`None` below the spectrum, where it is 0 by construction).
+    pub(crate) fn below(&self) -> Option<usize> {
+        self.factor.negative_pivots()
+    }
+}
+
+/// Runs the iteration on the factored `L − σM`; see the module
+/// documentation. With σ inside the spectrum the result is checked against
+/// the inertia ([`LaplaceError::IncompleteSpectrum`] if an eigenvalue below σ
+/// is missing, i.e. the pairs nearest σ are not the k smallest).
 pub(crate) fn shift_invert_block_lanczos(
     l: &SparseMat,
     mass: &Mass,
     k: usize,
+    pencil: &Pencil,
+    shifted: &Shifted,
     options: &EigsOptions,
 ) -> Result<(Vec<f64>, Mat<f64>, EigsReport), LaplaceError> {
     let n = l.nrows();
     let b = options.block_size.max(1);
-    let mut m = if options.subspace > 0 { options.subspace } else { (2 * k).max(k + 4 * b) };
+    let mut m = if options.subspace > 0 { options.subspace } else { (5 * k / 2).max(k + 4 * b) };
     m = m.div_ceil(b) * b;
     while m + b > n && m >= b {
         m -= b;
@@ -60,25 +121,46 @@ pub(crate) fn shift_invert_block_lanczos(
         return Ok((evals, evecs, report));
     }
 
-    let sigma = options.shift / mass.total_area();
-    let t0 = Instant::now();
-    let shifted = add_scaled(l, &mass.matrix, -sigma)?;
-    let chol = Cholesky::new(&shifted).map_err(|reason| LaplaceError::NotPositiveDefinite { sigma, reason })?;
-    let factor_seconds = t0.elapsed().as_secs_f64();
+    let (sigma, chol, factor_seconds) = (shifted.sigma, &shifted.factor, shifted.seconds);
+    let below_sigma = shifted.below();
+    if let Some(below) = below_sigma
+        && below > k
+    {
+        return Err(LaplaceError::IncompleteSpectrum { sigma, below, found: k });
+    }
     let t1 = Instant::now();
 
     let mut state = State::new(n, m, b, mass, options.seed, options.tol);
     let mut scratch = SolveScratch::new();
     let mut solves = 0;
     let mut restarts = 0;
+    // Rayleigh–Ritz also runs part-way, from 2k basis vectors on and every
+    // k/8 after: the iteration stops as soon as the top k have converged,
+    // without filling (and restarting) a subspace sized for the slow cases.
+    let check_step = (k / 8).max(b).div_ceil(b) * b;
+    let mut next_check = (2 * k).div_ceil(b) * b;
     loop {
         // Expand the basis block by block until it holds m vectors (plus the next block).
+        let mut early = None;
         while state.expanded + b <= m {
-            state.expand(&chol, &mut scratch);
+            state.expand(chol, &mut scratch);
             solves += b;
+            if state.expanded >= next_check && state.expanded + b <= m {
+                next_check = state.expanded + check_step;
+                let t = Instant::now();
+                let ritz = state.rayleigh_ritz(k);
+                state.timing[3] += t.elapsed().as_secs_f64();
+                if ritz.n_converged_top >= k {
+                    early = Some(ritz);
+                    break;
+                }
+            }
         }
         let t = Instant::now();
-        let ritz = state.rayleigh_ritz(k);
+        let ritz = match early {
+            Some(ritz) => ritz,
+            None => state.rayleigh_ritz(k),
+        };
         state.timing[3] += t.elapsed().as_secs_f64();
         if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
             eprintln!(
@@ -98,6 +180,15 @@ pub(crate) fn shift_invert_block_lanczos(
                 );
             }
             if worst <= options.tol {
+                // The k Ritz values nearest σ are the k smallest eigenvalues iff
+                // they include every eigenvalue below σ (counted by the inertia).
+                let found = evals.iter().filter(|&&e| e < sigma).count();
+                if let Some(below) = below_sigma
+                    && found != below
+                {
+                    return Err(LaplaceError::IncompleteSpectrum { sigma, below, found });
+                }
+                check_completeness(pencil, &evals)?;
                 let report = EigsReport {
                     method: EigsMethod::Lanczos,
                     sigma,
@@ -105,6 +196,8 @@ pub(crate) fn shift_invert_block_lanczos(
                     restarts,
                     solves,
                     factor_nnz: chol.nnz(),
+                    below_sigma,
+                    interior_fallback: false,
                     residuals,
                     factor_seconds,
                     iterate_seconds: t1.elapsed().as_secs_f64(),
@@ -117,6 +210,9 @@ pub(crate) fn shift_invert_block_lanczos(
             }
             // The cheap estimate was too optimistic: demand more of it.
             state.tol_estimate *= 0.1;
+            if state.expanded + b <= m {
+                continue; // stopped part-way: expand further before any restart
+            }
         }
         let t = Instant::now();
         state.restart(&ritz, k);
@@ -125,11 +221,33 @@ pub(crate) fn shift_invert_block_lanczos(
     }
 }
 
-/// `a + alpha * c` for two square sparse matrices of the same size.
-fn add_scaled(a: &SparseMat, c: &SparseMat, alpha: f64) -> Result<SparseMat, LaplaceError> {
+/// Certifies that no eigenvalue below the top of the returned range was
+/// missed (a cluster with more copies than the block can lose one): with
+/// `t` halfway between the largest returned eigenvalue and the next distinct
+/// one below it, the inertia of `L − tM` must count exactly the returned
+/// eigenvalues below `t` ([`LaplaceError::MissedEigenvalues`] otherwise).
+/// One more `LDLᵀ` factorisation.
+fn check_completeness(pencil: &Pencil, evals: &[f64]) -> Result<(), LaplaceError> {
+    let Some(&top) = evals.last() else { return Ok(()) };
+    let Some(&lower) = evals.iter().rev().find(|&&e| e < top - 1e-6 * top.abs()) else { return Ok(()) };
+    let t = 0.5 * (lower + top);
+    if t <= 0.0 {
+        return Ok(()); // only the kernel below t: nothing an inertia count could add
+    }
+    let counted = pencil.factor(t)?.below().unwrap_or(0);
+    let found = evals.iter().filter(|&&e| e < t).count();
+    if counted != found {
+        return Err(LaplaceError::MissedEigenvalues { threshold: t, counted, found });
+    }
+    Ok(())
+}
+
+/// `alpha a + gamma c` for two square sparse matrices of the same size, on
+/// the union of their patterns (explicit zeros kept).
+fn add_scaled(a: &SparseMat, c: &SparseMat, alpha: f64, gamma: f64) -> Result<SparseMat, LaplaceError> {
     let n = a.nrows();
     let mut triplets = Vec::with_capacity(a.val().len() + c.val().len());
-    for (mat, scale) in [(a, 1.0), (c, alpha)] {
+    for (mat, scale) in [(a, alpha), (c, gamma)] {
         let r = mat.as_ref();
         for j in 0..r.ncols() {
             for (i, v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
@@ -213,7 +331,7 @@ impl<'a> State<'a> {
     }
 
     /// Takes the image of the block at `expanded`, orthogonalises it and appends it.
-    fn expand(&mut self, chol: &Cholesky, scratch: &mut SolveScratch) {
+    fn expand(&mut self, chol: &Factor, scratch: &mut SolveScratch) {
         let (c, b) = (self.expanded, self.b);
         let filled = c + b;
         let t = Instant::now();
@@ -356,7 +474,7 @@ impl<'a> State<'a> {
 
     /// Rayleigh–Ritz on the active part of the basis (columns `locked..m`).
     fn rayleigh_ritz(&mut self, k: usize) -> Ritz {
-        let (m, b, nl) = (self.m, self.b, self.locked);
+        let (m, b, nl) = (self.expanded, self.b, self.locked);
         let na = m - nl;
         let mut hs = Mat::zeros(na, na);
         for j in 0..na {
@@ -376,8 +494,9 @@ impl<'a> State<'a> {
         for j in 0..na {
             residual[nl + j] = (0..b).map(|i| coupling[(i, j)] * coupling[(i, j)]).sum::<f64>().sqrt();
         }
+        // Wanted: the eigenvalues nearest σ, i.e. the largest |θ| (θ < 0 for λ < σ).
         let mut order: Vec<usize> = (0..m).collect();
-        order.sort_by(|&x, &y| theta[y].total_cmp(&theta[x]));
+        order.sort_by(|&x, &y| theta[y].abs().total_cmp(&theta[x].abs()));
         let converged: Vec<bool> =
             (0..m).map(|i| i < nl || residual[i] <= self.tol_estimate * theta[i].abs()).collect();
         let n_converged_top = order.iter().take(k).filter(|&&i| converged[i]).count();
@@ -388,7 +507,7 @@ impl<'a> State<'a> {
     /// copied (they are their own Ritz vectors), active ones are combined by
     /// one product with the active part of the basis only.
     fn ritz_combination(&self, ritz: &Ritz, picks: &[usize]) -> Mat<f64> {
-        let (m, nl) = (self.m, self.locked);
+        let (m, nl) = (self.expanded, self.locked);
         let n = self.v.nrows();
         let active: Vec<usize> = picks.iter().copied().filter(|&i| i >= nl).collect();
         let mut s = Mat::zeros(m - nl, active.len());
@@ -410,9 +529,11 @@ impl<'a> State<'a> {
         out
     }
 
-    /// The top-k Ritz values (descending θ) and vectors (n × k).
+    /// The top-k Ritz values (the k largest |θ|) in ascending order of
+    /// `λ = σ + 1/θ`, i.e. of `1/θ`, and their vectors (n × k).
     fn ritz_vectors(&self, ritz: &Ritz, k: usize) -> (Vec<f64>, Mat<f64>) {
-        let picks: Vec<usize> = ritz.order[..k].to_vec();
+        let mut picks: Vec<usize> = ritz.order[..k].to_vec();
+        picks.sort_by(|&x, &y| (1.0 / ritz.theta[x]).total_cmp(&(1.0 / ritz.theta[y])));
         let x = self.ritz_combination(ritz, &picks);
         (picks.iter().map(|&i| ritz.theta[i]).collect(), x)
     }
@@ -523,5 +644,49 @@ impl SplitMix64 {
     /// Uniform in [-0.5, 0.5).
     fn next_centered(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{MassKind, cotan_laplacian, dense, mass_matrix};
+    use modlat_mesh::primitives;
+
+    #[test]
+    fn a_shift_above_half_of_lambda_k_is_caught_by_the_inertia() {
+        // Icosphere (642 vertices), k = 9: λ ≈ 0, 2 (×3), 6 (×5), 12 (×7).
+        // With σ = 7 (> λ_9 / 2 ≈ 3) the 9 pairs nearest σ are the five near 6
+        // and four of the ten at distance ≈ 5 (near 2 and 12): λ₁ = 0, at
+        // distance 7, is not among them, while the inertia counts 9 below σ.
+        let mesh = primitives::icosphere(3);
+        let l = cotan_laplacian(&mesh).unwrap();
+        let mass = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
+        let options = EigsOptions::default();
+        let exact = dense::generalized_eigen(&l, &mass, 16).unwrap().0;
+        let pencil = Pencil::new(&l, &mass).unwrap();
+        let shifted = pencil.factor(7.0).unwrap();
+        assert_eq!(shifted.below(), Some(exact.iter().filter(|&&e| e < 7.0).count()));
+        assert_eq!(shifted.below(), Some(9));
+        match shift_invert_block_lanczos(&l, &mass, 9, &pencil, &shifted, &options) {
+            Err(LaplaceError::IncompleteSpectrum { below: 9, found, .. }) => assert!(found < 9, "found {found}"),
+            other => panic!("expected the inertia check to refuse, got {:?}", other.map(|r| r.0)),
+        }
+        // The completeness certificate: a list with a copy of λ ≈ 2 missing is
+        // refused (the inertia below t ≈ 4 counts 4, the list has 3), the full list is not.
+        let missing = [exact[0], exact[1], exact[2], exact[4]];
+        assert!(matches!(
+            check_completeness(&pencil, &missing),
+            Err(LaplaceError::MissedEigenvalues { counted: 4, found: 3, .. })
+        ));
+        check_completeness(&pencil, &exact[..4]).unwrap();
+        check_completeness(&pencil, &exact[..9]).unwrap();
+        // σ = 1 (< λ_9 / 2): accepted, and equal to the dense eigenvalues.
+        let shifted = pencil.factor(1.0).unwrap();
+        let (evals, _, report) = shift_invert_block_lanczos(&l, &mass, 9, &pencil, &shifted, &options).unwrap();
+        assert_eq!(report.below_sigma, Some(1));
+        for (a, b) in evals.iter().zip(&exact) {
+            assert!((a - b).abs() < 1e-8, "{evals:?} vs {exact:?}");
+        }
     }
 }

@@ -263,12 +263,48 @@ fn bad_requests_are_errors() {
     );
     let other = mass_matrix(&bumpy(6), MassKind::Barycentric).unwrap();
     assert!(matches!(eigs(&l, &other, 3, &EigsOptions::default()), Err(LaplaceError::ShapeMismatch { .. })));
-    // A positive shift above λ₁ makes L − σM indefinite: a clear error, not garbage.
-    let bad = EigsOptions { method: EigsMethod::Lanczos, shift: 1e6, ..Default::default() };
+    // The shift below the spectrum must be below it; the interior fraction positive.
     let big = bumpy(40);
     let lb = cotan_laplacian(&big).unwrap();
     let mb = mass_matrix(&big, MassKind::Barycentric).unwrap();
-    assert!(matches!(eigs(&lb, &mb, 5, &bad), Err(LaplaceError::NotPositiveDefinite { .. })));
+    for bad in [
+        EigsOptions { method: EigsMethod::Lanczos, shift: 1e6, interior_shift: None, ..Default::default() },
+        EigsOptions { method: EigsMethod::Lanczos, shift: f64::NAN, ..Default::default() },
+        EigsOptions { method: EigsMethod::Lanczos, interior_shift: Some(-0.5), ..Default::default() },
+        EigsOptions { method: EigsMethod::Lanczos, interior_shift: Some(f64::NAN), ..Default::default() },
+    ] {
+        assert!(matches!(eigs(&lb, &mb, 5, &bad), Err(LaplaceError::InvalidOption { .. })), "{bad:?}");
+    }
+}
+
+#[test]
+fn interior_shift_gives_the_smallest_pairs() {
+    // A 40 x 40 bumpy grid (1681 vertices, free boundary: Weyl's area term
+    // overestimates λ_k, so the first σ is lowered by the inertia count), 30
+    // pairs: the shift below the spectrum and interior shifts with 45 % and
+    // 50 % of the wanted eigenvalues below σ return the same eigenvalues.
+    let mesh = bumpy(40);
+    let l = cotan_laplacian(&mesh).unwrap();
+    let m = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
+    let k = 30;
+    let lanczos =
+        |interior| EigsOptions { method: EigsMethod::Lanczos, interior_shift: interior, ..Default::default() };
+    let (below, _, rb) = eigs(&l, &m, k, &lanczos(None)).unwrap();
+    assert!(rb.sigma < 0.0 && rb.below_sigma.is_none() && !rb.interior_fallback);
+    let scale = below[k - 1];
+    for fraction in [0.45, 0.5] {
+        let (inside, _, ri) = eigs(&l, &m, k, &lanczos(Some(fraction))).unwrap();
+        assert!(ri.sigma > 0.0 && !ri.interior_fallback, "{ri:?}");
+        let counted = ri.below_sigma.unwrap();
+        assert!(counted >= 1 && 2 * counted <= k, "eigenvalues below σ: {counted}");
+        assert_eq!(inside.iter().filter(|&&e| e < ri.sigma).count(), counted);
+        for j in 0..k {
+            assert!((inside[j] - below[j]).abs() <= 1e-9 * scale, "pair {j}: {} vs {}", inside[j], below[j]);
+        }
+        assert!(inside.windows(2).all(|w| w[0] <= w[1]), "ascending");
+    }
+    let bad = lanczos(Some(0.6));
+    assert!(matches!(eigs(&l, &m, k, &bad), Err(LaplaceError::InvalidOption { .. })));
 }
 
 fn data_dir() -> Option<PathBuf> {
