@@ -12,7 +12,9 @@ Jacobian) from the nearest atom, then from the z-weighted atom barycentre. Writt
 
 Usage:
   method_numpy.py SRC.npy DST.npy [--k 10] [--rel-cutoff 1e-6] [--holdout 5]
-                  [--repeat 5] [--json OUT.json]   (defaults: k = 3, as modlat)
+                  [--repeat 5] [--solver lm|lbfgs] [--json OUT.json]
+  (defaults: k = 3, as modlat; lm = least_squares(method="lm"), lbfgs =
+  minimize(method="L-BFGS-B"), the counterparts of modlat's two de-embedders)
 SRC/DST are |V| x 150 descriptor matrices (hks:50,wks:50,curv:50, the same
 resolved scales on both), e.g. from `modlat descriptors`.
 """
@@ -22,7 +24,7 @@ import sys
 import time
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize
 
 
 def normalize(f):
@@ -36,7 +38,8 @@ def normalize(f):
 class Module:
     """One shape: dictionary, diffusion embedding, E and its pseudo-inverse."""
 
-    def __init__(self, f, k=10, max_rank=60, rel_cutoff=1e-6):
+    def __init__(self, f, k=10, max_rank=60, rel_cutoff=1e-6, solver="lm"):
+        self.solver = solver
         f = normalize(f)
         u, s, _ = np.linalg.svd(f, full_matrices=False)
         r = min(f.shape[1], max_rank, int(np.sum(s > rel_cutoff * s[0])))
@@ -72,8 +75,21 @@ class Module:
         return e[:, None] * (g - e @ g)
 
     def _solve(self, z, c0):
-        return least_squares(lambda c: self.embed(c) - z, c0, jac=self.jacobian, method="lm",
-                             xtol=1e-6, ftol=1e-8, gtol=1e-15, max_nfev=100)
+        if self.solver == "lbfgs":
+            # L-BFGS on ||e(c) - z||^2 with the analytic gradient 2 J^T (e - z),
+            # memory 7 and the iteration / tolerance settings of modlat's Lbfgs.
+            def fun(c):
+                r = self.embed(c) - z
+                return r @ r, 2.0 * self.jacobian(c).T @ r
+            res = minimize(fun, c0, jac=True, method="L-BFGS-B",
+                           options={"maxiter": 50, "maxcor": 7, "ftol": 1e-8, "gtol": 1e-15})
+            res.cost = 0.5 * res.fun
+            res.resid = np.sqrt(res.fun)
+            return res
+        res = least_squares(lambda c: self.embed(c) - z, c0, jac=self.jacobian, method="lm",
+                            xtol=1e-6, ftol=1e-8, gtol=1e-15, max_nfev=100)
+        res.resid = np.linalg.norm(res.fun)
+        return res
 
     def deembed(self, z):
         # Nearest atom (nudged off it: e jumps at atoms), then, if that does not
@@ -83,7 +99,7 @@ class Module:
         if np.linalg.norm(self.e[:, j] - z) <= 1e-14:
             return c0
         best = self._solve(z, c0 + 1e-6 * np.sqrt(self.eps[j] / c0.size))
-        if np.linalg.norm(best.fun) > 1e-14:
+        if best.resid > 1e-14:
             w = np.clip(z, 0, None)
             other = self._solve(z, (w @ self.atoms) / w.sum())
             if other.cost < best.cost:
@@ -108,6 +124,7 @@ def main():
     p.add_argument("--rel-cutoff", type=float, default=1e-6)
     p.add_argument("--holdout", type=int, default=5)
     p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--solver", choices=["lm", "lbfgs"], default="lm")
     p.add_argument("--json")
     args = p.parse_args()
     fa, fb = np.load(args.src), np.load(args.dst)
@@ -119,7 +136,8 @@ def main():
     for _ in range(args.repeat):
         a = Module(fa[:, train], args.k, rel_cutoff=args.rel_cutoff)
     build_s = (time.perf_counter() - t) / args.repeat
-    b = Module(fb[:, train], args.k, rel_cutoff=args.rel_cutoff)
+    b = Module(fb[:, train], args.k, rel_cutoff=args.rel_cutoff, solver=args.solver)
+    a.solver = args.solver
     ga, gb = normalize(fa[:, test]), normalize(fb[:, test])
 
     t = time.perf_counter()
@@ -127,7 +145,7 @@ def main():
     per_fn = (time.perf_counter() - t) / ga.shape[1]
     selfo = np.stack([transport(a, a, ga[:, j]) for j in range(ga.shape[1])], axis=1)
     result = {
-        "n_vertices": fa.shape[0], "n_train": len(train), "n_test": len(test), "rank": a.u.shape[1],
+        "solver": args.solver, "n_vertices": fa.shape[0], "n_train": len(train), "n_test": len(test), "rank": a.u.shape[1],
         "cond_E": float(np.linalg.cond(a.e)), "build_seconds": build_s, "transport_seconds_per_function": per_fn,
         "held_out_se": float(rel_errors(selfo, ga, ga).mean()), "held_out_ce": float(rel_errors(out, gb, ga).mean()),
         "identity_ce": float(rel_errors(ga, gb, ga).mean()),

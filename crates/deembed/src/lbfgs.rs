@@ -5,7 +5,6 @@ use argmin::core::{
 };
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
-use faer::Mat;
 use modlat_embedding::Embedding;
 
 use crate::solver::check_target;
@@ -34,6 +33,17 @@ struct Problem<'a> {
     start: &'a [f64],
     prox_w2: f64,
     evaluations: std::sync::atomic::AtomicUsize,
+    /// The last point evaluated, with its cost and gradient: the line search
+    /// asks for the cost and then the gradient of the same point, and one
+    /// fused evaluation gives both.
+    last: std::sync::Mutex<Option<Evaluated>>,
+}
+
+/// A point with its cost and gradient.
+struct Evaluated {
+    point: Vec<f64>,
+    cost: f64,
+    grad: Vec<f64>,
 }
 
 impl Problem<'_> {
@@ -44,6 +54,30 @@ impl Problem<'_> {
             0.0
         }
     }
+
+    /// Cost and gradient at `c`, from the cache when `c` was the last point.
+    fn evaluate(&self, c: &[f64]) -> Result<(f64, Vec<f64>), ArgminError> {
+        let mut last = self.last.lock().map_err(|_| ArgminError::msg("poisoned evaluation cache"))?;
+        if let Some(hit) = last.as_ref()
+            && hit.point.as_slice() == c
+        {
+            return Ok((hit.cost, hit.grad.clone()));
+        }
+        self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let (n, r) = (self.embedding.embed_dim(), self.embedding.coord_dim());
+        let mut e = vec![0.0; n];
+        let mut g = vec![0.0; r];
+        let data = self.embedding.embed_residual_gradient(c, self.target, &mut e, &mut g).map_err(ArgminError::new)?;
+        for (k, gk) in g.iter_mut().enumerate() {
+            *gk *= 2.0;
+            if self.prox_w2 > 0.0 {
+                *gk += 2.0 * self.prox_w2 * (c[k] - self.start[k]);
+            }
+        }
+        let cost = data + self.prox(c);
+        *last = Some(Evaluated { point: c.to_vec(), cost, grad: g.clone() });
+        Ok((cost, g))
+    }
 }
 
 impl CostFunction for Problem<'_> {
@@ -51,9 +85,7 @@ impl CostFunction for Problem<'_> {
     type Output = f64;
 
     fn cost(&self, c: &Self::Param) -> Result<Self::Output, ArgminError> {
-        self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let e = self.embedding.embed(c).map_err(ArgminError::new)?;
-        Ok(e.iter().zip(self.target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() + self.prox(c))
+        Ok(self.evaluate(c)?.0)
     }
 }
 
@@ -62,26 +94,7 @@ impl Gradient for Problem<'_> {
     type Gradient = Vec<f64>;
 
     fn gradient(&self, c: &Self::Param) -> Result<Self::Gradient, ArgminError> {
-        self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let (n, r) = (self.embedding.embed_dim(), self.embedding.coord_dim());
-        let mut e = vec![0.0; n];
-        let mut jac = Mat::<f64>::zeros(n, r);
-        self.embedding.embed_jacobian_into(c, &mut e, jac.as_mut()).map_err(ArgminError::new)?;
-        let mut g = vec![0.0; r];
-        for j in 0..n {
-            let res = 2.0 * (e[j] - self.target[j]);
-            if res != 0.0 {
-                for (k, gk) in g.iter_mut().enumerate() {
-                    *gk += jac[(j, k)] * res;
-                }
-            }
-        }
-        if self.prox_w2 > 0.0 {
-            for k in 0..r {
-                g[k] += 2.0 * self.prox_w2 * (c[k] - self.start[k]);
-            }
-        }
-        Ok(g)
+        Ok(self.evaluate(c)?.1)
     }
 }
 
@@ -123,7 +136,7 @@ impl Deembedder for Lbfgs {
         // search a gradient of the wrong branch. Start a hair (1e-6 √ε₀) off it.
         let h = 1e-6 * prox_scale.max(0.0).sqrt() / (start.len() as f64).sqrt();
         let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
-        let problem = Problem { embedding, target, start, prox_w2, evaluations: 0.into() };
+        let problem = Problem { embedding, target, start, prox_w2, evaluations: 0.into(), last: None.into() };
         let invalid = |e: ArgminError| DeembedError::InvalidOption { what: e.to_string() };
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), self.memory)
             .with_tolerance_grad(o.gtol.max(f64::MIN_POSITIVE))
@@ -153,13 +166,16 @@ impl Deembedder for Lbfgs {
                     TerminationStatus::NotTerminated => Termination::Other("not terminated".into()),
                 };
                 let best = state.get_best_param().cloned().unwrap_or_else(|| start.to_vec());
-                Ok((best, SolveStats { iterations: state.get_iter() as usize, evaluations, termination }))
+                let stats =
+                    SolveStats { iterations: state.get_iter() as usize, evaluations, termination, residual: None };
+                Ok((best, stats))
             }
             // A line search that cannot find a decrease (e.g. at a kink) ends the
             // solve; the start point is kept and the failure is reported as data.
             Err(error) => Ok((
                 start.to_vec(),
                 SolveStats {
+                    residual: None,
                     iterations: 0,
                     evaluations: 0,
                     termination: Termination::Other(format!("stalled: {error}")),

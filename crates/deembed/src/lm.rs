@@ -44,6 +44,9 @@ struct Point {
     c: Vec<f64>,
     e: Vec<f64>,
     jac: Mat<f64>,
+    /// `‖e(c) − z‖²`.
+    data: f64,
+    /// `data` plus the proximal term.
     cost: f64,
 }
 
@@ -82,23 +85,28 @@ impl Point {
         } else {
             0.0
         };
-        Ok(Self { c, e, jac, cost: data + prox })
+        Ok(Self { c, e, jac, data, cost: data + prox })
     }
 
-    fn model(&self, target: &[f64], start: &[f64], prox_w2: f64, into: &mut Model) {
+    fn model(&self, target: &[f64], start: &[f64], prox_w2: f64, rows_follow_e: bool, into: &mut Model) {
         let (n, r) = (self.jac.nrows(), self.jac.ncols());
-        // Rows of J whose squared norm is 0 (in the diffusion embedding, every
-        // atom whose kernel weight underflowed: all but a few tens of the N)
-        // are left out of the Gram product; the others are gathered.
-        into.row_norm.clear();
-        into.row_norm.resize(n, 0.0);
-        for k in 0..r {
-            for (s, v) in into.row_norm.iter_mut().zip(self.jac.col_as_slice(k)) {
-                *s += v * v;
-            }
-        }
+        // Rows of J that vanish (in the diffusion embedding, every atom whose
+        // kernel weight underflowed: all but a few tens of the N) are left out
+        // of the Gram product; the others are gathered. They are read off `e`
+        // when the embedding guarantees it, else found from the row norms.
         into.rows.clear();
-        into.rows.extend((0..n).filter(|&j| into.row_norm[j] > 0.0));
+        if rows_follow_e {
+            into.rows.extend((0..n).filter(|&j| self.e[j] != 0.0));
+        } else {
+            into.row_norm.clear();
+            into.row_norm.resize(n, 0.0);
+            for k in 0..r {
+                for (s, v) in into.row_norm.iter_mut().zip(self.jac.col_as_slice(k)) {
+                    *s += v * v;
+                }
+            }
+            into.rows.extend((0..n).filter(|&j| into.row_norm[j] > 0.0));
+        }
         let m = into.rows.len();
         into.compact.clear();
         into.compact.resize(m * r, 0.0);
@@ -230,8 +238,9 @@ impl Deembedder for LevenbergMarquardt {
         let h = 1e-6 * prox_scale.max(0.0).sqrt() / (r as f64).sqrt();
         let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
         let mut p = Point::evaluate(embedding, shifted, target, start, prox_w2, None)?;
+        let rows_follow_e = embedding.jacobian_rows_follow_embedding();
         let mut model = Model::new(r);
-        p.model(target, start, prox_w2, &mut model);
+        p.model(target, start, prox_w2, rows_follow_e, &mut model);
         let mut factor = vec![0.0; r * r];
         let mut spare: Option<Point> = None;
         let mut mu = 1e-3;
@@ -274,7 +283,7 @@ impl Deembedder for LevenbergMarquardt {
                 let rel = actual / p.cost.max(f64::MIN_POSITIVE);
                 let rel_pred = pred / p.cost.max(f64::MIN_POSITIVE);
                 spare = Some(std::mem::replace(&mut p, trial));
-                p.model(target, start, prox_w2, &mut model);
+                p.model(target, start, prox_w2, rows_follow_e, &mut model);
                 mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
                 if rel <= o.ftol && rel_pred <= o.ftol {
@@ -289,7 +298,8 @@ impl Deembedder for LevenbergMarquardt {
                 }
             }
         };
-        Ok((p.c, SolveStats { iterations, evaluations, termination }))
+        let residual = Some(p.data.sqrt());
+        Ok((p.c, SolveStats { iterations, evaluations, termination, residual }))
     }
 }
 

@@ -82,6 +82,9 @@ pub struct SolveStats {
     pub evaluations: usize,
     /// Why it stopped.
     pub termination: Termination,
+    /// `‖e(c) − z‖` at the returned point, if the solver has it at hand
+    /// (else [`deembed`] evaluates it).
+    pub residual: Option<f64>,
 }
 
 /// A solver of `argmin_c ‖e(c) − z‖²` (+ the optional proximal term) from a
@@ -157,12 +160,18 @@ pub fn deembed(
         return Ok(Deembedding { coords: start, report: report(initial_residual, 0, 0, Termination::ExactAtStart) });
     }
     let scale = embedding.length_scale(init_atom);
+    // Evaluations of e outside the solvers (residuals they did not report).
+    let extra = std::cell::Cell::new(0usize);
     let residual_of = |c: &[f64]| -> Result<f64, DeembedError> {
+        extra.set(extra.get() + 1);
         let e = embedding.embed(c)?;
         Ok(e.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt())
     };
     let (mut coords, mut stats) = solver.solve(embedding, target, &start, scale)?;
-    let mut residual = residual_of(&coords)?;
+    let mut residual = match stats.residual {
+        Some(r) => r,
+        None => residual_of(&coords)?,
+    };
     let extra_atoms = match solver.options().start {
         StartRule::NearestAtom => None,
         StartRule::NearestAtomOrBarycentre => Some(0),
@@ -197,7 +206,10 @@ pub fn deembed(
         let (mut iterations, mut evaluations) = (stats.iterations, stats.evaluations);
         for s in starts {
             let (c2, s2) = solver.solve(embedding, target, &s, scale)?;
-            let r2 = residual_of(&c2)?;
+            let r2 = match s2.residual {
+                Some(r) => r,
+                None => residual_of(&c2)?,
+            };
             iterations += s2.iterations;
             evaluations += s2.evaluations;
             if r2 < residual {
@@ -209,11 +221,12 @@ pub fn deembed(
     }
     // Never return a point worse than the initial atom (the objective jumps at atoms).
     if residual > initial_residual {
-        let evaluations = stats.evaluations + 1;
+        let evaluations = stats.evaluations + extra.get();
         return Ok(Deembedding {
             coords: start,
             report: report(initial_residual, stats.iterations, evaluations, Termination::StartWasBest),
         });
     }
-    Ok(Deembedding { coords, report: report(residual, stats.iterations, stats.evaluations + 1, stats.termination) })
+    let evaluations = stats.evaluations + extra.get();
+    Ok(Deembedding { coords, report: report(residual, stats.iterations, evaluations, stats.termination) })
 }

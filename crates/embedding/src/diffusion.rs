@@ -293,6 +293,35 @@ impl DiffusionEmbedding {
         Ok(())
     }
 
+    /// The shared parts of the Jacobian at an evaluated point:
+    /// `m = Σ_l e_l (c − c_l) / s_l`, `ā = Σ_l e_l a_l` (a the logits) and
+    /// `dε = (2/k) Σ_{l ∈ knn} (c − c_l)` (zero under the global bandwidth).
+    fn jacobian_parts(&self, c: &[f64], e: &[f64], ev: &Eval) -> (Vec<f64>, f64, Vec<f64>) {
+        let r = self.atoms.nrows();
+        let mut m = vec![0.0; r];
+        let mut abar = 0.0;
+        for (j, &ej) in e.iter().enumerate() {
+            if ej == 0.0 {
+                continue;
+            }
+            abar += ej * ev.logits[j];
+            let w = ej / ev.scale[j];
+            for (mk, (ck, ak)) in m.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(j))) {
+                *mk += w * (ck - ak);
+            }
+        }
+        let mut deps = vec![0.0; r];
+        if self.options.bandwidth == Bandwidth::LocalScaling {
+            let f = 2.0 / self.options.k as f64;
+            for &l in &ev.knn {
+                for (dk, (ck, ak)) in deps.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(l))) {
+                    *dk += f * (ck - ak);
+                }
+            }
+        }
+        (m, abar, deps)
+    }
+
     /// Logits, scales, and (local scaling) the neighbour set of `c`; writes
     /// the normalised embedding into `out`.
     fn evaluate(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
@@ -396,29 +425,8 @@ impl Embedding for DiffusionEmbedding {
             });
         }
         let ev = self.evaluate(c, out)?;
-        // m = Σ_l e_l (c − c_l) / s_l ; ā = Σ_l e_l a_l ; dε = (2/k) Σ_{l ∈ knn} (c − c_l).
-        let mut m = vec![0.0; r];
-        let mut abar = 0.0;
-        for (j, &e) in out.iter().enumerate() {
-            if e == 0.0 {
-                continue;
-            }
-            abar += e * ev.logits[j];
-            let w = e / ev.scale[j];
-            for (mk, (ck, ak)) in m.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(j))) {
-                *mk += w * (ck - ak);
-            }
-        }
-        let mut deps = vec![0.0; r];
+        let (m, abar, deps) = self.jacobian_parts(c, out, &ev);
         let local = self.options.bandwidth == Bandwidth::LocalScaling;
-        if local {
-            let f = 2.0 / self.options.k as f64;
-            for &l in &ev.knn {
-                for (dk, (ck, ak)) in deps.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(l))) {
-                    *dk += f * (ck - ak);
-                }
-            }
-        }
         // Most kernel weights underflow to 0 (their rows stay 0): clear the
         // matrix in one pass, then fill the rows of the others.
         jacobian.fill(0.0);
@@ -435,6 +443,60 @@ impl Embedding for DiffusionEmbedding {
             }
         }
         Ok(())
+    }
+
+    /// Every row of `∂e/∂c` carries the factor `e_j` (see `embed_jacobian_into`).
+    fn jacobian_rows_follow_embedding(&self) -> bool {
+        true
+    }
+
+    /// The Jacobian-free product: with `w = e − z`, `u_j = w_j e_j / s_j`,
+    /// `g = −2 (Σ_j u_j) c + 2 A u + 2 m Σ_j w_j e_j − dε Σ_j w_j e_j t_j`
+    /// (A the atoms, m, dε, t_j as in `embed_jacobian_into`): O(N r), no N × r matrix.
+    fn embed_residual_gradient(
+        &self,
+        c: &[f64],
+        target: &[f64],
+        out: &mut [f64],
+        grad: &mut [f64],
+    ) -> Result<f64, EmbeddingError> {
+        self.check_input(c, out.len())?;
+        let (n, r) = (self.atoms.ncols(), self.atoms.nrows());
+        if target.len() != n || grad.len() != r {
+            return Err(EmbeddingError::ShapeMismatch {
+                what: "target and gradient lengths",
+                expected: n + r,
+                found: target.len() + grad.len(),
+            });
+        }
+        let ev = self.evaluate(c, out)?;
+        let (m, abar, deps) = self.jacobian_parts(c, out, &ev);
+        let local = self.options.bandwidth == Bandwidth::LocalScaling;
+        let (mut u_sum, mut we_sum, mut wet_sum, mut cost) = (0.0, 0.0, 0.0, 0.0);
+        grad.fill(0.0);
+        for j in 0..n {
+            let w = out[j] - target[j];
+            cost += w * w;
+            let e = out[j];
+            if e == 0.0 {
+                continue;
+            }
+            let we = w * e;
+            let u = we / ev.scale[j];
+            u_sum += u;
+            we_sum += we;
+            if local {
+                wet_sum += we * (ev.logits[j] - abar) / (2.0 * ev.eps_c);
+            }
+            // + 2 u_j a_j
+            for (g, a) in grad.iter_mut().zip(self.atoms.col_as_slice(j)) {
+                *g += 2.0 * u * a;
+            }
+        }
+        for k in 0..r {
+            grad[k] += -2.0 * u_sum * c[k] + 2.0 * m[k] * we_sum - deps[k] * wet_sum;
+        }
+        Ok(cost)
     }
 
     fn length_scale(&self, atom: usize) -> f64 {
@@ -492,6 +554,74 @@ mod tests {
             DiffusionOptions { k: 4, ..Default::default() },
             DiffusionOptions { bandwidth: Bandwidth::Global, k: 4, ..Default::default() },
         ]
+    }
+
+    #[test]
+    fn fused_residual_gradient_equals_the_jacobian_product() {
+        // Against Jᵀ(e − z) through the trait's default (the full Jacobian),
+        // at points between atoms, for both bandwidth rules.
+        struct Plain<'a>(&'a DiffusionEmbedding);
+        impl std::fmt::Debug for Plain<'_> {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("plain")
+            }
+        }
+        impl Embedding for Plain<'_> {
+            fn kind(&self) -> &'static str {
+                "plain"
+            }
+            fn coord_dim(&self) -> usize {
+                self.0.coord_dim()
+            }
+            fn embed_dim(&self) -> usize {
+                self.0.embed_dim()
+            }
+            fn n_atoms(&self) -> usize {
+                self.0.n_atoms()
+            }
+            fn atoms(&self) -> MatRef<'_, f64> {
+                self.0.atoms()
+            }
+            fn matrix(&self) -> MatRef<'_, f64> {
+                self.0.matrix()
+            }
+            fn embed_into(&self, c: &[f64], out: &mut [f64]) -> Result<(), EmbeddingError> {
+                self.0.embed_into(c, out)
+            }
+            fn embed_jacobian_into(
+                &self,
+                c: &[f64],
+                out: &mut [f64],
+                j: MatMut<'_, f64>,
+            ) -> Result<(), EmbeddingError> {
+                self.0.embed_jacobian_into(c, out, j)
+            }
+            fn length_scale(&self, atom: usize) -> f64 {
+                self.0.length_scale(atom)
+            }
+            fn to_state(&self) -> EmbeddingState {
+                self.0.to_state()
+            }
+        }
+        for options in both() {
+            let a = atoms(5, 30, 7);
+            let emb = DiffusionEmbedding::fit(a.as_ref(), &options).unwrap();
+            let target: Vec<f64> = emb.matrix().col(4).iter().map(|v| 0.9 * v + 0.1 / 30.0).collect();
+            for t in [0.1, 0.35, 0.8] {
+                let c: Vec<f64> = (0..5).map(|k| (1.0 - t) * a[(k, 3)] + t * a[(k, 11)]).collect();
+                let (mut e1, mut e2) = (vec![0.0; 30], vec![0.0; 30]);
+                let (mut g1, mut g2) = (vec![0.0; 5], vec![0.0; 5]);
+                let c1 = emb.embed_residual_gradient(&c, &target, &mut e1, &mut g1).unwrap();
+                let c2 = Plain(&emb).embed_residual_gradient(&c, &target, &mut e2, &mut g2).unwrap();
+                assert_eq!(e1, e2);
+                assert!((c1 - c2).abs() <= 1e-14 * c2, "{c1} vs {c2}");
+                let scale = g2.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                assert!(scale > 0.0);
+                for (x, y) in g1.iter().zip(&g2) {
+                    assert!((x - y).abs() <= 1e-11 * scale, "{g1:?} vs {g2:?} ({options:?})");
+                }
+            }
+        }
     }
 
     #[test]

@@ -50,6 +50,40 @@ pub trait Embedding: Send + Sync + std::fmt::Debug {
     /// Writes `e(c)` into `out` and the Jacobian `∂e/∂c` (D × r) into `jacobian`.
     fn embed_jacobian_into(&self, c: &[f64], out: &mut [f64], jacobian: MatMut<'_, f64>) -> Result<(), EmbeddingError>;
 
+    /// Writes `e(c)` into `out` and the gradient of `½‖e(c) − z‖²`, i.e.
+    /// `(∂e/∂c)ᵀ (e(c) − z)` (length r), into `grad`; returns `‖e(c) − z‖²`.
+    /// The default forms the Jacobian; an embedding may fuse the product.
+    fn embed_residual_gradient(
+        &self,
+        c: &[f64],
+        target: &[f64],
+        out: &mut [f64],
+        grad: &mut [f64],
+    ) -> Result<f64, EmbeddingError> {
+        let (n, r) = (self.embed_dim(), self.coord_dim());
+        if target.len() != n || grad.len() != r {
+            return Err(EmbeddingError::ShapeMismatch {
+                what: "target and gradient lengths",
+                expected: n + r,
+                found: target.len() + grad.len(),
+            });
+        }
+        let mut jacobian = Mat::<f64>::zeros(n, r);
+        self.embed_jacobian_into(c, out, jacobian.as_mut())?;
+        let residual: Vec<f64> = out.iter().zip(target).map(|(e, z)| e - z).collect();
+        for (k, g) in grad.iter_mut().enumerate() {
+            *g = jacobian.col_as_slice(k).iter().zip(&residual).map(|(j, w)| j * w).sum();
+        }
+        Ok(residual.iter().map(|w| w * w).sum())
+    }
+
+    /// Whether row j of `∂e/∂c` is zero wherever `e_j(c) = 0` (a kernel
+    /// embedding whose weights underflow), so that a solver may find the
+    /// nonzero rows from `e` alone. Default `false`.
+    fn jacobian_rows_follow_embedding(&self) -> bool {
+        false
+    }
+
     /// A squared length scale of the coordinates around atom `atom` (the
     /// diffusion bandwidth `ε_atom`); de-embedding scales a proximal term with it.
     fn length_scale(&self, atom: usize) -> f64;
