@@ -43,11 +43,15 @@ pub struct EigsOptions {
     pub interior_shift: Option<f64>,
     /// Largest accepted relative residual (see [`relative_residuals`]).
     pub tol: f64,
-    /// Block size of the Lanczos iteration (best ≥ the largest multiplicity
-    /// among the wanted eigenvalues; if the iteration fails to converge it is
-    /// retried with twice the block, up to 64, and the report says which ran).
+    /// Block size of the Lanczos iteration (default 4: fewest solves on TOSCA
+    /// with the interior shift). A cluster with more copies than the block
+    /// converges slowly and may lose a copy; when the iteration fails to
+    /// converge or the completeness certificate finds a missed eigenvalue it
+    /// is retried with twice the block, up to 64, and the report says which ran.
     pub block_size: usize,
-    /// Krylov subspace dimension; 0 picks `max(2k, k + 4 block)` rounded up to blocks.
+    /// Krylov subspace dimension; 0 picks `max(5k/2, k + 4 block)` rounded up
+    /// to blocks (Rayleigh–Ritz runs from 2k vectors on, so the iteration
+    /// usually stops before the subspace is full).
     pub subspace: usize,
     /// Most restarts before giving up.
     pub max_restarts: usize,

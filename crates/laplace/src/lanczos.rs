@@ -22,8 +22,14 @@
 //! Repeated eigenvalues: a block of size `b` finds up to `b` copies of an
 //! eigenvalue from one start; copies beyond `b` are found because each restart
 //! re-enters the iteration with rounding in the continuation block, but only
-//! slowly, so `b` should exceed the largest multiplicity wanted (8 by default;
-//! a mesh with more than `b` components needs a larger block).
+//! slowly, and may be missed. The completeness certificate (a second inertia
+//! count, [`check_completeness`]) catches a missed copy, and `eigs` retries
+//! with a doubled block.
+//!
+//! The shift: for σ inside the spectrum, `L − σM` is indefinite and factored
+//! by `LDLᵀ`; the wanted Ritz values are the largest |θ| (the eigenvalues
+//! nearest σ), the returned pairs are sorted by λ, and they are accepted only
+//! if they contain every eigenvalue below σ that the inertia counts.
 
 use std::time::Instant;
 
