@@ -136,3 +136,30 @@ fn a_spectrum_file_with_a_bad_mass_triplet_is_refused() {
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr_line(&out).contains("mass triplet (-1, 0, 1) is out of range"), "{}", stderr_line(&out));
 }
+
+#[test]
+fn collection_refuses_a_duplicate_name_before_any_work() {
+    let dir = scratch("collection");
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.display().to_string();
+    let wolf0 = fixture("wolf0.off");
+    let out = modlat(&["collection", "add", &d, &wolf0, "--spec", "hks:6,wks:6", "--eigs", "30"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The same name again: refused from the name alone — the path below does
+    // not exist, so a refusal that read the mesh first would say so instead.
+    let elsewhere = scratch("no-such-dir/wolf0.off").display().to_string();
+    let out = modlat(&["collection", "add", &d, &elsewhere, "--eigs", "30"]);
+    assert!(!out.status.success());
+    let line = stderr_line(&out);
+    assert!(line.contains("'wolf0' is already in the collection"), "{line}");
+    // Two meshes of one name in one call: refused before the first is added.
+    let wolf1 = fixture("wolf1.off");
+    let other = scratch("wolf1.off").display().to_string();
+    let out = modlat(&["collection", "add", &d, &wolf1, &other, "--eigs", "30"]);
+    assert!(!out.status.success());
+    assert!(stderr_line(&out).contains("both named 'wolf1'"), "{}", stderr_line(&out));
+    let out = modlat(&["collection", "list", &d, "--json"]);
+    let members: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = members.as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["wolf0"]);
+}

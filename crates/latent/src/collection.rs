@@ -99,13 +99,10 @@ impl Collection {
             .ok_or_else(|| LatentError::Collection { what: format!("no shape named '{name}' in the collection") })
     }
 
-    /// Records a built module (its spec checked, its name unique and file-safe)
-    /// and returns the `.mlsm` bytes to store under [`Member::file`].
-    pub fn add(&mut self, module: &ShapeModule, source: &str) -> Result<(Member, Vec<u8>), LatentError> {
-        if module.spec() != self.spec() {
-            return Err(LatentError::SpecMismatch { left: module.spec().to_string(), right: self.spec().to_string() });
-        }
-        let name = module.name();
+    /// Whether a shape called `name` could be added: non-empty, file-safe
+    /// (`[A-Za-z0-9._-]`, no leading dot) and not yet a member. Callers check
+    /// it before the expensive part (spectrum, descriptors, module build).
+    pub fn check_new_name(&self, name: &str) -> Result<(), LatentError> {
         let valid = !name.is_empty()
             && name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
             && !name.starts_with('.');
@@ -119,6 +116,17 @@ impl Collection {
                 what: format!("a shape named '{name}' is already in the collection"),
             });
         }
+        Ok(())
+    }
+
+    /// Records a built module (its spec checked, its name unique and file-safe)
+    /// and returns the `.mlsm` bytes to store under [`Member::file`].
+    pub fn add(&mut self, module: &ShapeModule, source: &str) -> Result<(Member, Vec<u8>), LatentError> {
+        if module.spec() != self.spec() {
+            return Err(LatentError::SpecMismatch { left: module.spec().to_string(), right: self.spec().to_string() });
+        }
+        let name = module.name();
+        self.check_new_name(name)?;
         let member = Member {
             name: name.to_string(),
             file: format!("{name}.mlsm"),

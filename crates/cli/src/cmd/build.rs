@@ -171,8 +171,13 @@ impl Shape {
 
     /// A short name: the file stem.
     pub fn name(&self) -> String {
-        self.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "shape".into())
+        shape_name(&self.path)
     }
+}
+
+/// The name of the shape of a mesh file: its file stem.
+pub fn shape_name(path: &std::path::Path) -> String {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "shape".into())
 }
 
 /// Parses a spec string (or a `.toml` spec file path).

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use modlat_latent::{Collection, MANIFEST};
 
-use super::build::{MethodArgs, Shape, build_module, parse_spec, resolved_of, spec_key};
+use super::build::{MethodArgs, Shape, build_module, parse_spec, resolved_of, shape_name, spec_key};
 
 /// Arguments of `modlat collection`.
 #[derive(clap::Args)]
@@ -61,10 +61,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Action::Add { dir, meshes, spec, method } => {
             let manifest = dir.join(MANIFEST);
             let mut first: Option<Shape> = None;
+            // Every name is checked before any spectrum is computed: a
+            // duplicate (in the collection or in this list) costs nothing.
+            let names: Vec<String> = meshes.iter().map(|m| shape_name(m)).collect();
+            for (i, name) in names.iter().enumerate() {
+                anyhow::ensure!(
+                    !names[..i].contains(name),
+                    "two meshes given are both named '{name}' (file stem): rename one"
+                );
+            }
             let mut collection = if manifest.exists() {
                 anyhow::ensure!(spec.is_none(), "{} exists; its spec is fixed, drop --spec", manifest.display());
-                open(&dir)?
+                let collection = open(&dir)?;
+                for name in &names {
+                    collection.check_new_name(name)?;
+                }
+                collection
             } else {
+                let empty = Collection::new("", &method.module_options());
+                for name in &names {
+                    empty.check_new_name(name)?;
+                }
                 let Some(spec) = spec else {
                     anyhow::bail!("{} has no collection yet: give --spec to create one", dir.display());
                 };
