@@ -2,10 +2,13 @@
 //! method-notes §5, §9) for any [`modlat_embedding::Embedding`].
 //!
 //! * [`Deembedder`]: one solve from a start point; [`LevenbergMarquardt`]
-//!   (written here, analytic Jacobian, the default) and [`Lbfgs`] (argmin's
-//!   L-BFGS, the analogue of the paper's `fminunc`).
-//! * [`deembed`]: starts at the nearest atom `argmin_j ‖E_j − z‖` and returns
-//!   the coordinates with a [`DeembedReport`] (iterations, residual,
+//!   (written here on the normal equations of the analytic Jacobian's
+//!   nonzero rows; the experiments' solver) and [`Lbfgs`] (argmin's L-BFGS on
+//!   the embedding's fused residual gradient, the analogue of the paper's
+//!   `fminunc` and the CLI's default).
+//! * [`deembed`]: starts at the nearest atom `argmin_j ‖E_j − z‖` (then, by
+//!   default, at the z-weighted atom barycentre, keeping the better) and
+//!   returns the coordinates with a [`DeembedReport`] (iterations, residual,
 //!   [`Termination`] as data, never as an error).
 //!
 //! Key decision: Levenberg–Marquardt rather than Gauss–Newton, because the
