@@ -32,9 +32,8 @@ pub struct EigsOptions {
     pub shift: f64,
     /// Place σ inside the spectrum so that about this fraction (in (0, 0.5],
     /// default 0.45), and at most half, of the k wanted eigenvalues lies
-    /// below it; `L − σM` is
-    /// then factored by `LDLᵀ`, whose inertia counts the eigenvalues below σ
-    /// (see `place_interior_shift`). The k eigenvalues nearest σ are the k
+    /// below it; `L − σM` is then factored by `LDLᵀ`, whose inertia counts
+    /// the eigenvalues below σ. The k eigenvalues nearest σ are the k
     /// smallest while σ ≤ λ_k / 2, and the Lanczos gap at the far end of the
     /// wanted range widens by `λ_k / (λ_k − σ)` (TOSCA cat0: 25–35 % fewer
     /// solves). The result is checked against the inertia; should it miss an
@@ -96,8 +95,9 @@ pub struct EigsReport {
     /// With σ inside the spectrum: the number of eigenvalues below σ (the
     /// inertia of `L − σM`), which the returned pairs were checked to contain.
     pub below_sigma: Option<usize>,
-    /// The interior shift was too high (its pairs missed an eigenvalue below
-    /// σ) and the solve was repeated with σ below the spectrum.
+    /// The interior shift could not be used — no placement left at most k/2
+    /// eigenvalues below it, or its pairs missed an eigenvalue below σ — and
+    /// the solve ran (again) with σ below the spectrum.
     pub interior_fallback: bool,
     /// Stored entries of the factor of `L − σM` (0 for dense).
     pub factor_nnz: usize,

@@ -240,7 +240,17 @@ fn check_completeness(pencil: &Pencil, evals: &[f64]) -> Result<(), LaplaceError
     if t <= 0.0 {
         return Ok(()); // only the kernel below t: nothing an inertia count could add
     }
-    let counted = pencil.factor(t)?.below().unwrap_or(0);
+    // An exactly singular L − tM (t on an eigenvalue missed by the solver) is
+    // moved off once, further into the gap.
+    let (t, shifted) = match pencil.factor(t) {
+        Ok(shifted) => (t, shifted),
+        Err(LaplaceError::NotPositiveDefinite { .. }) => {
+            let t = 0.5 * (lower + t);
+            (t, pencil.factor(t)?)
+        }
+        Err(other) => return Err(other),
+    };
+    let counted = shifted.below().unwrap_or(0);
     let found = evals.iter().filter(|&&e| e < t).count();
     if counted != found {
         return Err(LaplaceError::MissedEigenvalues { threshold: t, counted, found });
