@@ -462,13 +462,7 @@ impl Embedding for DiffusionEmbedding {
     ) -> Result<f64, EmbeddingError> {
         self.check_input(c, out.len())?;
         let (n, r) = (self.atoms.ncols(), self.atoms.nrows());
-        if target.len() != n || grad.len() != r {
-            return Err(EmbeddingError::ShapeMismatch {
-                what: "target and gradient lengths",
-                expected: n + r,
-                found: target.len() + grad.len(),
-            });
-        }
+        crate::traits::check_residual_gradient_shapes(n, r, target, grad)?;
         let ev = self.evaluate(c, out)?;
         let (m, abar, deps) = self.jacobian_parts(c, out, &ev);
         let local = self.options.bandwidth == Bandwidth::LocalScaling;

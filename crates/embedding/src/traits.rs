@@ -61,13 +61,7 @@ pub trait Embedding: Send + Sync + std::fmt::Debug {
         grad: &mut [f64],
     ) -> Result<f64, EmbeddingError> {
         let (n, r) = (self.embed_dim(), self.coord_dim());
-        if target.len() != n || grad.len() != r {
-            return Err(EmbeddingError::ShapeMismatch {
-                what: "target and gradient lengths",
-                expected: n + r,
-                found: target.len() + grad.len(),
-            });
-        }
+        check_residual_gradient_shapes(n, r, target, grad)?;
         let mut jacobian = Mat::<f64>::zeros(n, r);
         self.embed_jacobian_into(c, out, jacobian.as_mut())?;
         let residual: Vec<f64> = out.iter().zip(target).map(|(e, z)| e - z).collect();
@@ -125,4 +119,21 @@ impl EmbeddingState {
     pub fn array(&self, name: &str) -> Result<&Mat<f64>, EmbeddingError> {
         self.arrays.get(name).ok_or_else(|| EmbeddingError::BadState { what: format!("missing array '{name}'") })
     }
+}
+
+/// The lengths [`Embedding::embed_residual_gradient`] requires: `target` D, `grad` r.
+pub(crate) fn check_residual_gradient_shapes(
+    d: usize,
+    r: usize,
+    target: &[f64],
+    grad: &[f64],
+) -> Result<(), EmbeddingError> {
+    if target.len() != d || grad.len() != r {
+        return Err(EmbeddingError::ShapeMismatch {
+            what: "target and gradient lengths",
+            expected: d + r,
+            found: target.len() + grad.len(),
+        });
+    }
+    Ok(())
 }

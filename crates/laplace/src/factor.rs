@@ -41,49 +41,45 @@ impl Factor {
     /// one is read) with the pattern analysed by [`analyse`]. Fails, naming
     /// the reason, if `a` is not positive definite.
     pub(crate) fn llt(a: &SparseMat, symbolic: &Arc<SymbolicCholesky<usize>>) -> Result<Self, String> {
-        let symbolic = Arc::clone(symbolic);
-        let mut values = vec![0.0; symbolic.len_val()];
-        let par = Par::Seq;
-        let mut mem = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
-            .map_err(|e| format!("out of memory: {e:?}"))?;
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                a.as_ref(),
-                Side::Lower,
-                LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 },
-                par,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| format!("{e:?}"))?;
-        Ok(Self { symbolic, values, kind: Kind::Llt })
+        Self::numeric(a, symbolic, Kind::Llt)
     }
 
     /// `LDLᵀ` of a symmetric, possibly indefinite `a`, without pivoting (the
-    /// AMD order only). Fails on an exactly zero pivot.
+    /// AMD order only). Fails on an exactly zero or non-finite pivot.
     pub(crate) fn ldlt(a: &SparseMat, symbolic: &Arc<SymbolicCholesky<usize>>) -> Result<Self, String> {
-        let symbolic = Arc::clone(symbolic);
-        let mut values = vec![0.0; symbolic.len_val()];
-        let par = Par::Seq;
-        let mut mem = MemBuffer::try_new(symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()))
-            .map_err(|e| format!("out of memory: {e:?}"))?;
-        symbolic
-            .factorize_numeric_ldlt(
-                &mut values,
-                a.as_ref(),
-                Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| format!("{e:?}"))?;
-        let factor = Self { symbolic, values, kind: Kind::Ldlt };
+        let factor = Self::numeric(a, symbolic, Kind::Ldlt)?;
         if factor.pivots().any(|d| !d.is_finite()) {
             return Err("non-finite pivot".into());
         }
         Ok(factor)
+    }
+
+    /// The numeric factorisation of either kind on a shared symbolic one.
+    fn numeric(a: &SparseMat, symbolic: &Arc<SymbolicCholesky<usize>>, kind: Kind) -> Result<Self, String> {
+        let symbolic = Arc::clone(symbolic);
+        let mut values = vec![0.0; symbolic.len_val()];
+        let par = Par::Seq;
+        let scratch = match kind {
+            Kind::Llt => symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            Kind::Ldlt => symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()),
+        };
+        let mut mem = MemBuffer::try_new(scratch).map_err(|e| format!("out of memory: {e:?}"))?;
+        let stack = MemStack::new(&mut mem);
+        let (a, side) = (a.as_ref(), Side::Lower);
+        match kind {
+            Kind::Llt => {
+                let none = LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 };
+                symbolic
+                    .factorize_numeric_llt(&mut values, a, side, none, par, stack, Default::default())
+                    .map(|_| ())
+                    .map_err(|e| format!("{e:?}"))
+            }
+            Kind::Ldlt => symbolic
+                .factorize_numeric_ldlt(&mut values, a, side, Default::default(), par, stack, Default::default())
+                .map(|_| ())
+                .map_err(|e| format!("{e:?}")),
+        }?;
+        Ok(Self { symbolic, values, kind })
     }
 
     /// The diagonal of the factor: D of an `LDLᵀ`, the pivots' square roots of an `LLᵀ`.
