@@ -73,7 +73,7 @@ pub struct DiffusionEmbedding {
 
 /// Squared distance in difference form, with four partial sums so that the
 /// loop vectorises (a single running sum may not be reordered).
-#[inline]
+#[inline(always)]
 fn dist2(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0f64; 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
@@ -93,7 +93,7 @@ fn dist2(a: &[f64], b: &[f64]) -> f64 {
 /// and a two-part ln 2 (Cody–Waite), `eˢ` by its Taylor polynomial of degree
 /// 13 on `|s| ≤ ln 2 / 2` (truncation below 5e−18), `2ⁿ` built in the
 /// exponent bits. The libm call was a quarter of a de-embedding's time.
-#[inline]
+#[inline(always)]
 fn exp_nonpositive(t: f64) -> f64 {
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2⁵²: adding it rounds to an integer
     const LN2_HI: f64 = 6.931_471_803_691_238e-1; // ln 2 to 32 bits (fdlibm)
@@ -126,12 +126,13 @@ fn exp_nonpositive(t: f64) -> f64 {
     p * scale
 }
 
-/// Scratch of one evaluation.
+/// Scratch of one evaluation: the logits `−d_j / s_j`, the k nearest atoms
+/// (local scaling), the query bandwidth `ε_c` and `√ε_c` (global: `ε`, `√ε`).
 struct Eval {
     logits: Vec<f64>,
-    scale: Vec<f64>,
     knn: Vec<usize>,
     eps_c: f64,
+    sqrt_c: f64,
 }
 
 impl DiffusionEmbedding {
@@ -305,7 +306,7 @@ impl DiffusionEmbedding {
                 continue;
             }
             abar += ej * ev.logits[j];
-            let w = ej / ev.scale[j];
+            let w = ej / self.scale(ev, j);
             for (mk, (ck, ak)) in m.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(j))) {
                 *mk += w * (ck - ak);
             }
@@ -323,45 +324,50 @@ impl DiffusionEmbedding {
     }
 
     /// Logits, scales, and (local scaling) the neighbour set of `c`; writes
-    /// the normalised embedding into `out`.
+    /// the normalised embedding into `out`. Compiled for AVX2/FMA when the
+    /// CPU has it (`pulp` runtime dispatch); the arithmetic is the same
+    /// sequence of operations either way (the four-lane sums are explicit),
+    /// so results do not depend on the instruction set.
     fn evaluate(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
-        let n = self.atoms.ncols();
-        let k = self.options.k;
+        struct Kernel<'a> {
+            embedding: &'a DiffusionEmbedding,
+            c: &'a [f64],
+            out: &'a mut [f64],
+        }
+        impl pulp::WithSimd for Kernel<'_> {
+            type Output = Result<Eval, EmbeddingError>;
+            // Inlined (with everything it calls) into pulp's `#[target_feature]` entry.
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) -> Self::Output {
+                self.embedding.evaluate_kernel(self.c, self.out)
+            }
+        }
+        pulp::Arch::new().dispatch(Kernel { embedding: self, c, out })
+    }
+
+    #[inline(always)]
+    fn evaluate_kernel(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
         for (j, o) in out.iter_mut().enumerate() {
             *o = dist2(c, self.atoms.col_as_slice(j));
         }
-        let mut knn = Vec::new();
-        let mut scale = vec![self.global_eps; n];
-        let mut eps_c = self.global_eps;
-        if self.options.bandwidth == Bandwidth::LocalScaling {
-            // k smallest distances above the zero threshold, by insertion.
-            let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
-            for (j, &d) in out.iter().enumerate() {
-                if d <= self.zero_sq {
-                    continue;
+        let mut logits = vec![0.0; out.len()];
+        let (knn, eps_c, sqrt_c) = match self.options.bandwidth {
+            Bandwidth::LocalScaling => {
+                let (knn, eps_c) = self.nearest_above_zero(out)?;
+                let sqrt_c = eps_c.sqrt();
+                for ((l, &d), &se) in logits.iter_mut().zip(out.iter()).zip(&self.sqrt_eps) {
+                    *l = -d / (sqrt_c * se);
                 }
-                if best.len() < k || d < best[best.len() - 1].0 {
-                    let pos = best.partition_point(|&(b, _)| b <= d);
-                    best.insert(pos, (d, j));
-                    best.truncate(k);
+                (knn, eps_c, sqrt_c)
+            }
+            Bandwidth::Global => {
+                for (l, &d) in logits.iter_mut().zip(out.iter()) {
+                    *l = -d / self.global_eps;
                 }
+                (Vec::new(), self.global_eps, self.global_eps.sqrt())
             }
-            if best.len() < k {
-                return Err(EmbeddingError::TooFewAtoms { n_atoms: best.len(), k });
-            }
-            eps_c = best.iter().map(|b| b.0).sum::<f64>() / k as f64;
-            let sqrt_c = eps_c.sqrt();
-            for (s, se) in scale.iter_mut().zip(&self.sqrt_eps) {
-                *s = sqrt_c * se;
-            }
-            knn = best.into_iter().map(|b| b.1).collect();
-        }
-        let mut logits = vec![0.0; n];
-        let mut max = f64::NEG_INFINITY;
-        for ((l, &d), &s) in logits.iter_mut().zip(out.iter()).zip(&scale) {
-            *l = -d / s;
-            max = max.max(*l);
-        }
+        };
+        let max = max_of(&logits);
         for (o, &l) in out.iter_mut().zip(&logits) {
             // Weights below e^−40 ≈ 4e−18 of the largest are below the rounding
             // of the normalisation: set to exactly 0 (sparsifies ∂e/∂c).
@@ -375,8 +381,62 @@ impl DiffusionEmbedding {
         for o in out.iter_mut() {
             *o /= sum;
         }
-        Ok(Eval { logits, scale, knn, eps_c })
+        Ok(Eval { logits, knn, eps_c, sqrt_c })
     }
+
+    /// The k atoms nearest to the query among those farther than the zero
+    /// threshold (`d2` holds the squared distances), and the mean of their
+    /// squared distances `ε_c`. Sorted insertion into a fixed buffer: k is small.
+    #[inline(always)]
+    fn nearest_above_zero(&self, d2: &[f64]) -> Result<(Vec<usize>, f64), EmbeddingError> {
+        let k = self.options.k;
+        let mut best = vec![(f64::INFINITY, usize::MAX); k];
+        let mut found = 0usize;
+        for (j, &d) in d2.iter().enumerate() {
+            if d <= self.zero_sq || d >= best[k - 1].0 {
+                continue;
+            }
+            // Entries equal to d stay ahead of it (the first-found atom wins ties).
+            let mut pos = k - 1;
+            while pos > 0 && best[pos - 1].0 > d {
+                best[pos] = best[pos - 1];
+                pos -= 1;
+            }
+            best[pos] = (d, j);
+            found += 1;
+        }
+        if found < k {
+            return Err(EmbeddingError::TooFewAtoms { n_atoms: found, k });
+        }
+        let eps_c = best.iter().map(|b| b.0).sum::<f64>() / k as f64;
+        Ok((best.into_iter().map(|b| b.1).collect(), eps_c))
+    }
+
+    /// The kernel scale `s_j` of atom j at an evaluated point.
+    #[inline(always)]
+    fn scale(&self, ev: &Eval, j: usize) -> f64 {
+        match self.options.bandwidth {
+            Bandwidth::LocalScaling => ev.sqrt_c * self.sqrt_eps[j],
+            Bandwidth::Global => self.global_eps,
+        }
+    }
+}
+
+/// The largest entry, with four running maxima so that the loop vectorises
+/// (the maximum does not depend on the order).
+#[inline(always)]
+fn max_of(v: &[f64]) -> f64 {
+    let mut acc = [f64::NEG_INFINITY; 4];
+    let chunks = v.chunks_exact(4);
+    let tail = chunks.remainder().iter().fold(f64::NEG_INFINITY, |m, &x| if x > m { x } else { m });
+    for x in chunks {
+        for l in 0..4 {
+            if x[l] > acc[l] {
+                acc[l] = x[l];
+            }
+        }
+    }
+    acc.into_iter().fold(tail, |m, x| if x > m { x } else { m })
 }
 
 impl Embedding for DiffusionEmbedding {
@@ -435,7 +495,7 @@ impl Embedding for DiffusionEmbedding {
             if e == 0.0 {
                 continue;
             }
-            let inv_s = 1.0 / ev.scale[j];
+            let inv_s = 1.0 / self.scale(&ev, j);
             let t = if local { (ev.logits[j] - abar) / (2.0 * ev.eps_c) } else { 0.0 };
             let atom = self.atoms.col_as_slice(j);
             for k in 0..r {
@@ -476,7 +536,7 @@ impl Embedding for DiffusionEmbedding {
                 continue;
             }
             let we = w * e;
-            let u = we / ev.scale[j];
+            let u = we / self.scale(&ev, j);
             u_sum += u;
             we_sum += we;
             if local {
@@ -614,6 +674,26 @@ mod tests {
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-11 * scale, "{g1:?} vs {g2:?} ({options:?})");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn dispatched_kernel_equals_the_baseline_build_bit_for_bit() {
+        // `evaluate` runs the kernel compiled for AVX2 where the CPU has it;
+        // called directly here it is compiled for the baseline target.
+        for options in both() {
+            let e = DiffusionEmbedding::fit(atoms(7, 40, 5).as_ref(), &options).expect("fit");
+            for q in 0..40 {
+                let c: Vec<f64> =
+                    (0..7).map(|k| 0.6 * e.atoms[(k, q)] + 0.4 * e.atoms[(k, (q * 7 + 3) % 40)] + 0.01).collect();
+                let (mut fast, mut base) = (vec![0.0; 40], vec![0.0; 40]);
+                let ev_fast = e.evaluate(&c, &mut fast).expect("dispatched");
+                let ev_base = e.evaluate_kernel(&c, &mut base).expect("baseline");
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&base));
+                assert_eq!(bits(&ev_fast.logits), bits(&ev_base.logits));
+                assert_eq!((ev_fast.knn, ev_fast.eps_c.to_bits()), (ev_base.knn, ev_base.eps_c.to_bits()));
             }
         }
     }
