@@ -1,7 +1,7 @@
 //! Levenberg–Marquardt on the normal equations of the analytic Jacobian.
 
 use faer::linalg::matmul::matmul;
-use faer::{Accum, Mat, MatMut, MatRef, Par};
+use faer::{Accum, MatMut, MatRef, Par};
 use modlat_embedding::Embedding;
 
 use crate::solver::check_target;
@@ -39,11 +39,16 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// One evaluated point: coordinates, embedding, Jacobian.
+/// One evaluated point: coordinates, embedding and the nonzero rows of the Jacobian.
 struct Point {
     c: Vec<f64>,
     e: Vec<f64>,
-    jac: Mat<f64>,
+    /// Indices of the rows of `∂e/∂c` that are not identically zero (in the
+    /// diffusion embedding, the atoms whose kernel weight did not underflow:
+    /// a few tens of the N).
+    rows: Vec<usize>,
+    /// Those rows, one after another: column-major, this is the r × m matrix `J_rowsᵀ`.
+    jac_rows: Vec<f64>,
     /// `‖e(c) − z‖²`.
     data: f64,
     /// `data` plus the proximal term.
@@ -56,11 +61,7 @@ struct Model {
     gram: Vec<f64>,
     grad: Vec<f64>,
     max_diag: f64,
-    // Scratch reused across points: squared row norms of J, the kept rows,
-    // those rows of J (column-major) and of the residual.
-    row_norm: Vec<f64>,
-    rows: Vec<usize>,
-    compact: Vec<f64>,
+    /// Scratch: the residual on the nonzero rows.
     res: Vec<f64>,
 }
 
@@ -73,63 +74,43 @@ impl Point {
         prox_w2: f64,
         spare: Option<Point>,
     ) -> Result<Self, DeembedError> {
-        let (n, r) = (embedding.embed_dim(), embedding.coord_dim());
-        let (mut e, mut jac) = match spare {
-            Some(p) => (p.e, p.jac),
-            None => (vec![0.0; n], Mat::<f64>::zeros(n, r)),
+        let n = embedding.embed_dim();
+        let (mut e, mut rows, mut jac_rows) = match spare {
+            Some(p) => (p.e, p.rows, p.jac_rows),
+            None => (vec![0.0; n], Vec::new(), Vec::new()),
         };
-        embedding.embed_jacobian_into(&c, &mut e, jac.as_mut())?;
+        embedding.embed_jacobian_rows(&c, &mut e, &mut rows, &mut jac_rows)?;
         let data: f64 = e.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum();
         let prox: f64 = if prox_w2 > 0.0 {
             c.iter().zip(start).map(|(a, b)| (a - b) * (a - b)).sum::<f64>() * prox_w2
         } else {
             0.0
         };
-        Ok(Self { c, e, jac, data, cost: data + prox })
+        Ok(Self { c, e, rows, jac_rows, data, cost: data + prox })
     }
 
-    fn model(&self, target: &[f64], start: &[f64], prox_w2: f64, rows_follow_e: bool, into: &mut Model) {
-        let (n, r) = (self.jac.nrows(), self.jac.ncols());
-        // Rows of J that vanish (in the diffusion embedding, every atom whose
-        // kernel weight underflowed: all but a few tens of the N) are left out
-        // of the Gram product; the others are gathered. They are read off `e`
-        // when the embedding guarantees it, else found from the row norms.
-        into.rows.clear();
-        if rows_follow_e {
-            into.rows.extend((0..n).filter(|&j| self.e[j] != 0.0));
-        } else {
-            into.row_norm.clear();
-            into.row_norm.resize(n, 0.0);
-            for k in 0..r {
-                for (s, v) in into.row_norm.iter_mut().zip(self.jac.col_as_slice(k)) {
-                    *s += v * v;
-                }
-            }
-            into.rows.extend((0..n).filter(|&j| into.row_norm[j] > 0.0));
-        }
-        let m = into.rows.len();
-        into.compact.clear();
-        into.compact.resize(m * r, 0.0);
-        for k in 0..r {
-            let src = self.jac.col_as_slice(k);
-            for (d, &j) in into.compact[k * m..(k + 1) * m].iter_mut().zip(&into.rows) {
-                *d = src[j];
-            }
-        }
-        let compact = MatRef::from_column_major_slice(&into.compact, m, r);
+    fn model(&self, target: &[f64], start: &[f64], prox_w2: f64, into: &mut Model) {
+        let (m, r) = (self.rows.len(), self.c.len());
+        // Rows of J that vanish are left out of the Gram product.
+        let jt = MatRef::from_column_major_slice(&self.jac_rows, r, m);
         matmul(
             MatMut::from_column_major_slice_mut(&mut into.gram, r, r),
             Accum::Replace,
-            compact.transpose(),
-            compact,
+            jt,
+            jt.transpose(),
             1.0,
             Par::Seq,
         );
         into.res.clear();
-        into.res.extend(into.rows.iter().map(|&j| self.e[j] - target[j]));
-        for (k, (g, (c, c0))) in into.grad.iter_mut().zip(self.c.iter().zip(start)).enumerate() {
-            *g = dot(&into.compact[k * m..(k + 1) * m], &into.res);
-            if prox_w2 > 0.0 {
+        into.res.extend(self.rows.iter().map(|&j| self.e[j] - target[j]));
+        into.grad.fill(0.0);
+        for (row, &w) in self.jac_rows.chunks_exact(r).zip(&into.res) {
+            for (g, &v) in into.grad.iter_mut().zip(row) {
+                *g += v * w;
+            }
+        }
+        if prox_w2 > 0.0 {
+            for (k, (g, (c, c0))) in into.grad.iter_mut().zip(self.c.iter().zip(start)).enumerate() {
                 *g += prox_w2 * (c - c0);
                 into.gram[k * r + k] += prox_w2;
             }
@@ -140,15 +121,7 @@ impl Point {
 
 impl Model {
     fn new(r: usize) -> Self {
-        Self {
-            gram: vec![0.0; r * r],
-            grad: vec![0.0; r],
-            max_diag: 0.0,
-            row_norm: Vec::new(),
-            rows: Vec::new(),
-            compact: Vec::new(),
-            res: Vec::new(),
-        }
+        Self { gram: vec![0.0; r * r], grad: vec![0.0; r], max_diag: 0.0, res: Vec::new() }
     }
 
     /// The damped step `(H + λI) δ = −g` by a right-looking Cholesky
@@ -238,9 +211,8 @@ impl Deembedder for LevenbergMarquardt {
         let h = 1e-6 * prox_scale.max(0.0).sqrt() / (r as f64).sqrt();
         let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
         let mut p = Point::evaluate(embedding, shifted, target, start, prox_w2, None)?;
-        let rows_follow_e = embedding.jacobian_rows_follow_embedding();
         let mut model = Model::new(r);
-        p.model(target, start, prox_w2, rows_follow_e, &mut model);
+        p.model(target, start, prox_w2, &mut model);
         let mut factor = vec![0.0; r * r];
         let mut spare: Option<Point> = None;
         let mut mu = 1e-3;
@@ -283,7 +255,7 @@ impl Deembedder for LevenbergMarquardt {
                 let rel = actual / p.cost.max(f64::MIN_POSITIVE);
                 let rel_pred = pred / p.cost.max(f64::MIN_POSITIVE);
                 spare = Some(std::mem::replace(&mut p, trial));
-                p.model(target, start, prox_w2, rows_follow_e, &mut model);
+                p.model(target, start, prox_w2, &mut model);
                 mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
                 if rel <= o.ftol && rel_pred <= o.ftol {

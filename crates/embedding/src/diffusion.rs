@@ -135,6 +135,13 @@ struct Eval {
     sqrt_c: f64,
 }
 
+/// What a dispatched evaluation computes besides `e(c)`.
+enum Op<'a> {
+    Embed,
+    JacobianRows { rows: &'a mut Vec<usize>, values: &'a mut Vec<f64> },
+    ResidualGradient { target: &'a [f64], grad: &'a mut [f64] },
+}
+
 impl DiffusionEmbedding {
     /// Fits the embedding on `atoms` (r × N, column i is the reduced coordinate `c_i`).
     pub fn fit(atoms: MatRef<'_, f64>, options: &DiffusionOptions) -> Result<Self, EmbeddingError> {
@@ -294,57 +301,45 @@ impl DiffusionEmbedding {
         Ok(())
     }
 
-    /// The shared parts of the Jacobian at an evaluated point:
-    /// `m = Σ_l e_l (c − c_l) / s_l`, `ā = Σ_l e_l a_l` (a the logits) and
-    /// `dε = (2/k) Σ_{l ∈ knn} (c − c_l)` (zero under the global bandwidth).
-    fn jacobian_parts(&self, c: &[f64], e: &[f64], ev: &Eval) -> (Vec<f64>, f64, Vec<f64>) {
-        let r = self.atoms.nrows();
-        let mut m = vec![0.0; r];
-        let mut abar = 0.0;
-        for (j, &ej) in e.iter().enumerate() {
-            if ej == 0.0 {
-                continue;
-            }
-            abar += ej * ev.logits[j];
-            let w = ej / self.scale(ev, j);
-            for (mk, (ck, ak)) in m.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(j))) {
-                *mk += w * (ck - ak);
-            }
-        }
-        let mut deps = vec![0.0; r];
-        if self.options.bandwidth == Bandwidth::LocalScaling {
-            let f = 2.0 / self.options.k as f64;
-            for &l in &ev.knn {
-                for (dk, (ck, ak)) in deps.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(l))) {
-                    *dk += f * (ck - ak);
-                }
-            }
-        }
-        (m, abar, deps)
-    }
-
-    /// Logits, scales, and (local scaling) the neighbour set of `c`; writes
-    /// the normalised embedding into `out`. Compiled for AVX2/FMA when the
-    /// CPU has it (`pulp` runtime dispatch); the arithmetic is the same
-    /// sequence of operations either way (the four-lane sums are explicit),
-    /// so results do not depend on the instruction set.
-    fn evaluate(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
+    /// Runs `op` at `c` (writing `e(c)` into `out`), compiled for AVX2/FMA
+    /// when the CPU has it (`pulp` runtime dispatch). The arithmetic is the
+    /// same sequence of operations either way (the four-lane sums are
+    /// explicit, nothing is fused), so results do not depend on the
+    /// instruction set (test `dispatched_kernel_equals_the_baseline_build_bit_for_bit`).
+    fn dispatch(&self, c: &[f64], out: &mut [f64], op: Op<'_>) -> Result<(Eval, f64), EmbeddingError> {
         struct Kernel<'a> {
             embedding: &'a DiffusionEmbedding,
             c: &'a [f64],
             out: &'a mut [f64],
+            op: Op<'a>,
         }
         impl pulp::WithSimd for Kernel<'_> {
-            type Output = Result<Eval, EmbeddingError>;
+            type Output = Result<(Eval, f64), EmbeddingError>;
             // Inlined (with everything it calls) into pulp's `#[target_feature]` entry.
             #[inline(always)]
             fn with_simd<S: pulp::Simd>(self, _: S) -> Self::Output {
-                self.embedding.evaluate_kernel(self.c, self.out)
+                self.embedding.run(self.c, self.out, self.op)
             }
         }
-        pulp::Arch::new().dispatch(Kernel { embedding: self, c, out })
+        pulp::Arch::new().dispatch(Kernel { embedding: self, c, out, op })
     }
 
+    #[inline(always)]
+    fn run(&self, c: &[f64], out: &mut [f64], op: Op<'_>) -> Result<(Eval, f64), EmbeddingError> {
+        let ev = self.evaluate_kernel(c, out)?;
+        let value = match op {
+            Op::Embed => 0.0,
+            Op::JacobianRows { rows, values } => {
+                self.jacobian_rows_kernel(c, out, &ev, rows, values);
+                0.0
+            }
+            Op::ResidualGradient { target, grad } => self.residual_gradient_kernel(c, out, &ev, target, grad),
+        };
+        Ok((ev, value))
+    }
+
+    /// Logits, scales, and (local scaling) the neighbour set of `c`; writes
+    /// the normalised embedding into `out`.
     #[inline(always)]
     fn evaluate_kernel(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
         for (j, o) in out.iter_mut().enumerate() {
@@ -412,6 +407,107 @@ impl DiffusionEmbedding {
         Ok((best.into_iter().map(|b| b.1).collect(), eps_c))
     }
 
+    /// The shared parts of the Jacobian at an evaluated point:
+    /// `m = Σ_l e_l (c − c_l) / s_l`, `ā = Σ_l e_l a_l` (a the logits) and
+    /// `dε = (2/k) Σ_{l ∈ knn} (c − c_l)` (zero under the global bandwidth).
+    #[inline(always)]
+    fn jacobian_parts(&self, c: &[f64], e: &[f64], ev: &Eval) -> (Vec<f64>, f64, Vec<f64>) {
+        let r = self.atoms.nrows();
+        let mut m = vec![0.0; r];
+        let mut abar = 0.0;
+        for (j, &ej) in e.iter().enumerate() {
+            if ej == 0.0 {
+                continue;
+            }
+            abar += ej * ev.logits[j];
+            let w = ej / self.scale(ev, j);
+            for (mk, (ck, ak)) in m.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(j))) {
+                *mk += w * (ck - ak);
+            }
+        }
+        (m, abar, self.eps_gradient(c, ev))
+    }
+
+    /// `dε = (2/k) Σ_{l ∈ knn} (c − c_l)`, the gradient of `ε_c` (zero under
+    /// the global bandwidth).
+    #[inline(always)]
+    fn eps_gradient(&self, c: &[f64], ev: &Eval) -> Vec<f64> {
+        let mut deps = vec![0.0; c.len()];
+        if self.options.bandwidth == Bandwidth::LocalScaling {
+            let f = 2.0 / self.options.k as f64;
+            for &l in &ev.knn {
+                for (dk, (ck, ak)) in deps.iter_mut().zip(c.iter().zip(self.atoms.col_as_slice(l))) {
+                    *dk += f * (ck - ak);
+                }
+            }
+        }
+        deps
+    }
+
+    /// The rows of `∂e/∂c` at an evaluated point where `e_j ≠ 0` (the others
+    /// vanish): row j is `e_j (−2 (c − c_j)/s_j + 2 m − t_j dε)`,
+    /// `t_j = (a_j − ā)/(2 ε_c)` (local scaling; 0 under the global bandwidth).
+    #[inline(always)]
+    fn jacobian_rows_kernel(&self, c: &[f64], e: &[f64], ev: &Eval, rows: &mut Vec<usize>, values: &mut Vec<f64>) {
+        let (m, abar, deps) = self.jacobian_parts(c, e, ev);
+        let local = self.options.bandwidth == Bandwidth::LocalScaling;
+        rows.clear();
+        rows.extend(e.iter().enumerate().filter(|(_, ej)| **ej != 0.0).map(|(j, _)| j));
+        let r = c.len();
+        values.clear();
+        values.resize(rows.len() * r, 0.0);
+        for (&j, row) in rows.iter().zip(values.chunks_exact_mut(r)) {
+            let ej = e[j];
+            let inv_s = 1.0 / self.scale(ev, j);
+            let t = if local { (ev.logits[j] - abar) / (2.0 * ev.eps_c) } else { 0.0 };
+            let atom = self.atoms.col_as_slice(j);
+            for (k, v) in row.iter_mut().enumerate() {
+                *v = ej * (-2.0 * (c[k] - atom[k]) * inv_s + 2.0 * m[k] - t * deps[k]);
+            }
+        }
+    }
+
+    /// The Jacobian-free product `Jᵀ(e − z)` in one pass over the atoms of
+    /// nonzero weight: with `w = e − z`, `u_j = w_j e_j / s_j`,
+    /// `g = −2 (Σ_j u_j) c + 2 Σ_j u_j c_j + 2 m Σ_j w_j e_j − dε Σ_j w_j e_j t_j`
+    /// (m, dε, t_j as in `jacobian_kernel`; `Σ w_j e_j t_j` is taken as
+    /// `(Σ w_j e_j a_j − ā Σ w_j e_j)/(2 ε_c)` so that ā is not needed first).
+    /// Returns `‖e − z‖²`.
+    #[inline(always)]
+    fn residual_gradient_kernel(&self, c: &[f64], e: &[f64], ev: &Eval, target: &[f64], grad: &mut [f64]) -> f64 {
+        let mut m = vec![0.0; c.len()];
+        let (mut cost, mut abar, mut u_sum, mut we_sum, mut wea_sum) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        grad.fill(0.0);
+        for (j, (&ej, &zj)) in e.iter().zip(target).enumerate() {
+            let w = ej - zj;
+            cost += w * w;
+            if ej == 0.0 {
+                continue;
+            }
+            let (a, inv_s) = (ev.logits[j], 1.0 / self.scale(ev, j));
+            let (v, we) = (ej * inv_s, w * ej);
+            let u = we * inv_s;
+            abar += ej * a;
+            u_sum += u;
+            we_sum += we;
+            wea_sum += we * a;
+            for ((mk, gk), (ck, ak)) in m.iter_mut().zip(grad.iter_mut()).zip(c.iter().zip(self.atoms.col_as_slice(j)))
+            {
+                *mk += v * (ck - ak);
+                *gk += u * ak;
+            }
+        }
+        let wet_sum = match self.options.bandwidth {
+            Bandwidth::LocalScaling => (wea_sum - abar * we_sum) / (2.0 * ev.eps_c),
+            Bandwidth::Global => 0.0,
+        };
+        let deps = self.eps_gradient(c, ev);
+        for k in 0..c.len() {
+            grad[k] = 2.0 * grad[k] - 2.0 * u_sum * c[k] + 2.0 * m[k] * we_sum - deps[k] * wet_sum;
+        }
+        cost
+    }
+
     /// The kernel scale `s_j` of atom j at an evaluated point.
     #[inline(always)]
     fn scale(&self, ev: &Eval, j: usize) -> f64 {
@@ -466,7 +562,7 @@ impl Embedding for DiffusionEmbedding {
 
     fn embed_into(&self, c: &[f64], out: &mut [f64]) -> Result<(), EmbeddingError> {
         self.check_input(c, out.len())?;
-        self.evaluate(c, out).map(|_| ())
+        self.dispatch(c, out, Op::Embed).map(|_| ())
     }
 
     fn embed_jacobian_into(
@@ -475,7 +571,6 @@ impl Embedding for DiffusionEmbedding {
         out: &mut [f64],
         mut jacobian: MatMut<'_, f64>,
     ) -> Result<(), EmbeddingError> {
-        self.check_input(c, out.len())?;
         let (n, r) = (self.atoms.ncols(), self.atoms.nrows());
         if jacobian.nrows() != n || jacobian.ncols() != r {
             return Err(EmbeddingError::ShapeMismatch {
@@ -484,35 +579,29 @@ impl Embedding for DiffusionEmbedding {
                 found: jacobian.nrows() * jacobian.ncols(),
             });
         }
-        let ev = self.evaluate(c, out)?;
-        let (m, abar, deps) = self.jacobian_parts(c, out, &ev);
-        let local = self.options.bandwidth == Bandwidth::LocalScaling;
-        // Most kernel weights underflow to 0 (their rows stay 0): clear the
-        // matrix in one pass, then fill the rows of the others.
+        let (mut rows, mut values) = (Vec::new(), Vec::new());
+        self.embed_jacobian_rows(c, out, &mut rows, &mut values)?;
         jacobian.fill(0.0);
-        for j in 0..n {
-            let e = out[j];
-            if e == 0.0 {
-                continue;
-            }
-            let inv_s = 1.0 / self.scale(&ev, j);
-            let t = if local { (ev.logits[j] - abar) / (2.0 * ev.eps_c) } else { 0.0 };
-            let atom = self.atoms.col_as_slice(j);
-            for k in 0..r {
-                jacobian[(j, k)] = e * (-2.0 * (c[k] - atom[k]) * inv_s + 2.0 * m[k] - t * deps[k]);
+        for (&j, row) in rows.iter().zip(values.chunks_exact(r)) {
+            for (k, &v) in row.iter().enumerate() {
+                jacobian[(j, k)] = v;
             }
         }
         Ok(())
     }
 
-    /// Every row of `∂e/∂c` carries the factor `e_j` (see `embed_jacobian_into`).
-    fn jacobian_rows_follow_embedding(&self) -> bool {
-        true
+    fn embed_jacobian_rows(
+        &self,
+        c: &[f64],
+        out: &mut [f64],
+        rows: &mut Vec<usize>,
+        values: &mut Vec<f64>,
+    ) -> Result<(), EmbeddingError> {
+        self.check_input(c, out.len())?;
+        self.dispatch(c, out, Op::JacobianRows { rows, values }).map(|_| ())
     }
 
-    /// The Jacobian-free product: with `w = e − z`, `u_j = w_j e_j / s_j`,
-    /// `g = −2 (Σ_j u_j) c + 2 A u + 2 m Σ_j w_j e_j − dε Σ_j w_j e_j t_j`
-    /// (A the atoms, m, dε, t_j as in `embed_jacobian_into`): O(N r), no N × r matrix.
+    /// The Jacobian-free product (see `residual_gradient_kernel`): O(N r), no N × r matrix.
     fn embed_residual_gradient(
         &self,
         c: &[f64],
@@ -521,36 +610,8 @@ impl Embedding for DiffusionEmbedding {
         grad: &mut [f64],
     ) -> Result<f64, EmbeddingError> {
         self.check_input(c, out.len())?;
-        let (n, r) = (self.atoms.ncols(), self.atoms.nrows());
-        crate::traits::check_residual_gradient_shapes(n, r, target, grad)?;
-        let ev = self.evaluate(c, out)?;
-        let (m, abar, deps) = self.jacobian_parts(c, out, &ev);
-        let local = self.options.bandwidth == Bandwidth::LocalScaling;
-        let (mut u_sum, mut we_sum, mut wet_sum, mut cost) = (0.0, 0.0, 0.0, 0.0);
-        grad.fill(0.0);
-        for j in 0..n {
-            let w = out[j] - target[j];
-            cost += w * w;
-            let e = out[j];
-            if e == 0.0 {
-                continue;
-            }
-            let we = w * e;
-            let u = we / self.scale(&ev, j);
-            u_sum += u;
-            we_sum += we;
-            if local {
-                wet_sum += we * (ev.logits[j] - abar) / (2.0 * ev.eps_c);
-            }
-            // + 2 u_j a_j
-            for (g, a) in grad.iter_mut().zip(self.atoms.col_as_slice(j)) {
-                *g += 2.0 * u * a;
-            }
-        }
-        for k in 0..r {
-            grad[k] += -2.0 * u_sum * c[k] + 2.0 * m[k] * we_sum - deps[k] * wet_sum;
-        }
-        Ok(cost)
+        crate::traits::check_residual_gradient_shapes(self.atoms.ncols(), self.atoms.nrows(), target, grad)?;
+        self.dispatch(c, out, Op::ResidualGradient { target, grad }).map(|(_, cost)| cost)
     }
 
     fn length_scale(&self, atom: usize) -> f64 {
@@ -674,26 +735,47 @@ mod tests {
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-11 * scale, "{g1:?} vs {g2:?} ({options:?})");
                 }
+                // The compact rows equal the trait default's (whole Jacobian,
+                // nonzero rows kept), and they are the rows of nonzero weight.
+                let (mut rows1, mut rows2, mut v1, mut v2) = (vec![9], vec![9], vec![1.0], vec![1.0]);
+                emb.embed_jacobian_rows(&c, &mut e1, &mut rows1, &mut v1).unwrap();
+                Plain(&emb).embed_jacobian_rows(&c, &mut e2, &mut rows2, &mut v2).unwrap();
+                assert_eq!((&rows1, &v1), (&rows2, &v2));
+                let nonzero: Vec<usize> = (0..30).filter(|&j| e1[j] != 0.0).collect();
+                assert_eq!(rows1, nonzero);
+                assert_eq!(v1.len(), nonzero.len() * 5);
             }
         }
     }
 
     #[test]
     fn dispatched_kernel_equals_the_baseline_build_bit_for_bit() {
-        // `evaluate` runs the kernel compiled for AVX2 where the CPU has it;
-        // called directly here it is compiled for the baseline target.
+        // `dispatch` runs the kernels compiled for AVX2 where the CPU has it;
+        // `run`, called directly here, is compiled for the baseline target.
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for options in both() {
             let e = DiffusionEmbedding::fit(atoms(7, 40, 5).as_ref(), &options).expect("fit");
+            let target: Vec<f64> = (0..40).map(|j| ((j * 13) % 7) as f64 / 140.0).collect();
             for q in 0..40 {
                 let c: Vec<f64> =
                     (0..7).map(|k| 0.6 * e.atoms[(k, q)] + 0.4 * e.atoms[(k, (q * 7 + 3) % 40)] + 0.01).collect();
                 let (mut fast, mut base) = (vec![0.0; 40], vec![0.0; 40]);
-                let ev_fast = e.evaluate(&c, &mut fast).expect("dispatched");
-                let ev_base = e.evaluate_kernel(&c, &mut base).expect("baseline");
-                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                let (mut g_fast, mut g_base) = (vec![0.0; 7], vec![0.0; 7]);
+                let (ev_fast, cost_fast) = e
+                    .dispatch(&c, &mut fast, Op::ResidualGradient { target: &target, grad: &mut g_fast })
+                    .expect("dispatched");
+                let (ev_base, cost_base) = e
+                    .run(&c, &mut base, Op::ResidualGradient { target: &target, grad: &mut g_base })
+                    .expect("baseline");
                 assert_eq!(bits(&fast), bits(&base));
                 assert_eq!(bits(&ev_fast.logits), bits(&ev_base.logits));
                 assert_eq!((ev_fast.knn, ev_fast.eps_c.to_bits()), (ev_base.knn, ev_base.eps_c.to_bits()));
+                assert_eq!((bits(&g_fast), cost_fast.to_bits()), (bits(&g_base), cost_base.to_bits()));
+                let (mut rows_fast, mut rows_base, mut j_fast, mut j_base) = (vec![], vec![], vec![], vec![]);
+                e.dispatch(&c, &mut fast, Op::JacobianRows { rows: &mut rows_fast, values: &mut j_fast })
+                    .expect("dispatched");
+                e.run(&c, &mut base, Op::JacobianRows { rows: &mut rows_base, values: &mut j_base }).expect("baseline");
+                assert_eq!((rows_fast, bits(&j_fast)), (rows_base, bits(&j_base)));
             }
         }
     }

@@ -71,11 +71,32 @@ pub trait Embedding: Send + Sync + std::fmt::Debug {
         Ok(residual.iter().map(|w| w * w).sum())
     }
 
-    /// Whether row j of `∂e/∂c` is zero wherever `e_j(c) = 0` (a kernel
-    /// embedding whose weights underflow), so that a solver may find the
-    /// nonzero rows from `e` alone. Default `false`.
-    fn jacobian_rows_follow_embedding(&self) -> bool {
-        false
+    /// Writes `e(c)` into `out` and the rows of `∂e/∂c` that are not
+    /// identically zero: their indices (ascending) into `rows` and the rows
+    /// themselves, one after another (`rows.len() × r`, row-major), into
+    /// `values`. Both vectors are cleared first, so a solver can reuse them.
+    /// The default forms the whole Jacobian and keeps its nonzero rows; a
+    /// kernel embedding whose weights underflow (the diffusion embedding:
+    /// all but a few tens of N) writes the rows of its nonzero weights only.
+    fn embed_jacobian_rows(
+        &self,
+        c: &[f64],
+        out: &mut [f64],
+        rows: &mut Vec<usize>,
+        values: &mut Vec<f64>,
+    ) -> Result<(), EmbeddingError> {
+        let (n, r) = (self.embed_dim(), self.coord_dim());
+        let mut jacobian = Mat::<f64>::zeros(n, r);
+        self.embed_jacobian_into(c, out, jacobian.as_mut())?;
+        rows.clear();
+        values.clear();
+        for j in 0..n {
+            if (0..r).any(|k| jacobian[(j, k)] != 0.0) {
+                rows.push(j);
+                values.extend((0..r).map(|k| jacobian[(j, k)]));
+            }
+        }
+        Ok(())
     }
 
     /// A squared length scale of the coordinates around atom `atom` (the
