@@ -165,9 +165,12 @@ impl Deembedder for Lbfgs {
                     TerminationStatus::Terminated(other) => Termination::Other(other.text().to_string()),
                     TerminationStatus::NotTerminated => Termination::Other("not terminated".into()),
                 };
-                let best = state.get_best_param().cloned().unwrap_or_else(|| start.to_vec());
-                let stats =
-                    SolveStats { iterations: state.get_iter() as usize, evaluations, termination, residual: None };
+                let (best, residual) = match state.get_best_param() {
+                    // Without the proximal term the best cost is the squared residual.
+                    Some(p) => (p.clone(), (prox_w2 == 0.0).then(|| state.get_best_cost().max(0.0).sqrt())),
+                    None => (start.to_vec(), None),
+                };
+                let stats = SolveStats { iterations: state.get_iter() as usize, evaluations, termination, residual };
                 Ok((best, stats))
             }
             // A line search that cannot find a decrease (e.g. at a kink) ends the

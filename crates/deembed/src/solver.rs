@@ -1,7 +1,7 @@
 //! The [`Deembedder`] trait, shared options, the nearest-atom start and
 //! [`deembed`].
 
-use modlat_embedding::Embedding;
+use modlat_embedding::{Embedding, column_sq_distances};
 
 use crate::{DeembedError, DeembedReport, Deembedding, Termination};
 
@@ -111,10 +111,9 @@ pub trait Deembedder: Send + Sync + std::fmt::Debug {
 /// The atom j whose embedding column `E_j` is nearest to `target`, and `‖E_j − z‖`.
 pub fn nearest_atom(embedding: &dyn Embedding, target: &[f64]) -> Result<(usize, f64), DeembedError> {
     check_target(embedding, target)?;
-    let e = embedding.matrix();
+    let d2 = column_sq_distances(embedding.matrix(), target)?;
     let mut best = (0, f64::INFINITY);
-    for j in 0..e.ncols() {
-        let d: f64 = e.col(j).iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum();
+    for (j, &d) in d2.iter().enumerate() {
         if d < best.1 {
             best = (j, d);
         }
@@ -187,17 +186,19 @@ pub fn deembed(
         // embedding) has; other embeddings skip it.
         let weight: f64 = target.iter().map(|z| z.max(0.0)).sum();
         if weight > 0.0 && target.len() == atoms.ncols() {
-            starts.push(
-                (0..atoms.nrows())
-                    .map(|k| (0..atoms.ncols()).map(|j| target[j].max(0.0) * atoms[(k, j)]).sum::<f64>() / weight)
-                    .collect(),
-            );
+            let mut barycentre = vec![0.0; atoms.nrows()];
+            for (j, &z) in target.iter().enumerate() {
+                if z > 0.0 {
+                    for (b, &a) in barycentre.iter_mut().zip(atoms.col(j).iter()) {
+                        *b += z * a;
+                    }
+                }
+            }
+            starts.push(barycentre.into_iter().map(|b| b / weight).collect());
         }
         if extra_atoms > 0 {
-            let e = embedding.matrix();
-            let mut order: Vec<(f64, usize)> = (0..e.ncols())
-                .map(|j| (e.col(j).iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>(), j))
-                .collect();
+            let mut order: Vec<(f64, usize)> =
+                column_sq_distances(embedding.matrix(), target)?.into_iter().zip(0..).collect();
             order.sort_by(|x, y| x.0.total_cmp(&y.0));
             for &(_, j) in order.iter().skip(1).take(extra_atoms) {
                 starts.push(atoms.col(j).iter().copied().collect());

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use faer::{Mat, MatMut, MatRef};
 
+use crate::kernels::{dist2, exp_nonpositive, max_of};
 use crate::{Embedding, EmbeddingError, EmbeddingState};
 
 /// Default neighbour count k of the bandwidth rules, measured on TOSCA
@@ -69,61 +70,6 @@ pub struct DiffusionEmbedding {
     global_eps: f64,
     zero_sq: f64,
     matrix: Mat<f64>,
-}
-
-/// Squared distance in difference form, with four partial sums so that the
-/// loop vectorises (a single running sum may not be reordered).
-#[inline(always)]
-fn dist2(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| (x - y) * (x - y)).sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
-            let d = x[l] - y[l];
-            acc[l] += d * d;
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
-}
-
-/// `eᵗ` for `t ∈ [−LOGIT_FLOOR, 0]`, to within 2 ulp of `f64::exp`
-/// (test `exp_kernel_matches_std`), written so that a loop over it vectorises:
-/// `t = n ln 2 + s` with `n = round(t / ln 2)` by the 1.5·2⁵² rounding trick
-/// and a two-part ln 2 (Cody–Waite), `eˢ` by its Taylor polynomial of degree
-/// 13 on `|s| ≤ ln 2 / 2` (truncation below 5e−18), `2ⁿ` built in the
-/// exponent bits. The libm call was a quarter of a de-embedding's time.
-#[inline(always)]
-fn exp_nonpositive(t: f64) -> f64 {
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2⁵²: adding it rounds to an integer
-    const LN2_HI: f64 = 6.931_471_803_691_238e-1; // ln 2 to 32 bits (fdlibm)
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    let kd = t * std::f64::consts::LOG2_E + SHIFT;
-    let n = kd - SHIFT;
-    let s = (t - n * LN2_HI) - n * LN2_LO;
-    // Horner on 1/k!, k = 13 … 0.
-    let mut p = 1.0 / 6_227_020_800.0;
-    for inv_fact in [
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5,
-        1.0,
-        1.0,
-    ] {
-        p = p * s + inv_fact;
-    }
-    // The low bits of kd hold 2⁵¹ + n; adding the bias and shifting by 52 leaves
-    // n + 1023 (in [983, 1023] here) in the exponent field.
-    let scale = f64::from_bits(kd.to_bits().wrapping_add(1023) << 52);
-    p * scale
 }
 
 /// Scratch of one evaluation: the logits `−d_j / s_j`, the k nearest atoms
@@ -518,23 +464,6 @@ impl DiffusionEmbedding {
     }
 }
 
-/// The largest entry, with four running maxima so that the loop vectorises
-/// (the maximum does not depend on the order).
-#[inline(always)]
-fn max_of(v: &[f64]) -> f64 {
-    let mut acc = [f64::NEG_INFINITY; 4];
-    let chunks = v.chunks_exact(4);
-    let tail = chunks.remainder().iter().fold(f64::NEG_INFINITY, |m, &x| if x > m { x } else { m });
-    for x in chunks {
-        for l in 0..4 {
-            if x[l] > acc[l] {
-                acc[l] = x[l];
-            }
-        }
-    }
-    acc.into_iter().fold(tail, |m, x| if x > m { x } else { m })
-}
-
 impl Embedding for DiffusionEmbedding {
     fn kind(&self) -> &'static str {
         "diffusion"
@@ -640,20 +569,6 @@ impl Embedding for DiffusionEmbedding {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-
-    #[test]
-    fn exp_kernel_matches_std() {
-        // A dense grid over the whole range plus its end points and the points
-        // where the rounding of t / ln 2 switches (t = −(n + ½) ln 2).
-        let mut worst = 0.0f64;
-        let grid = (0..=400_000).map(|i| -LOGIT_FLOOR * i as f64 / 400_000.0);
-        let switches = (0..58).map(|n| -(n as f64 + 0.5) * std::f64::consts::LN_2);
-        for t in grid.chain(switches).chain([0.0, -0.0, -LOGIT_FLOOR, -1e-300]) {
-            let (got, want) = (exp_nonpositive(t), t.exp());
-            worst = worst.max((got - want).abs() / want);
-        }
-        assert!(worst <= 2.0 * f64::EPSILON, "max relative error {worst:e}");
-    }
 
     /// N atoms in R^r on a smooth curve with a deterministic wiggle.
     fn atoms(r: usize, n: usize, seed: u64) -> Mat<f64> {

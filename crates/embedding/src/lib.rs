@@ -23,6 +23,7 @@
 
 mod diffusion;
 mod error;
+mod kernels;
 mod lle;
 mod mds;
 mod pca;
@@ -30,6 +31,7 @@ mod traits;
 
 pub use diffusion::{Bandwidth, DEFAULT_K, DiffusionEmbedding, DiffusionOptions, LOGIT_FLOOR};
 pub use error::EmbeddingError;
+pub use kernels::column_sq_distances;
 pub use lle::{LleEmbedding, LleOptions};
 pub use mds::{MdsEmbedding, MdsOptions};
 pub use pca::{PcaEmbedding, PcaOptions};
