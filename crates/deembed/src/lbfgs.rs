@@ -35,15 +35,18 @@ struct Problem<'a> {
     evaluations: std::sync::atomic::AtomicUsize,
     /// The last point evaluated, with its cost and gradient: the line search
     /// asks for the cost and then the gradient of the same point, and one
-    /// fused evaluation gives both.
-    last: std::sync::Mutex<Option<Evaluated>>,
+    /// fused evaluation gives both. The buffers are reused from point to point.
+    last: std::sync::Mutex<Evaluated>,
 }
 
-/// A point with its cost and gradient.
+/// A point with its cost and gradient, and the embedding scratch.
+#[derive(Default)]
 struct Evaluated {
+    valid: bool,
     point: Vec<f64>,
     cost: f64,
     grad: Vec<f64>,
+    e: Vec<f64>,
 }
 
 impl Problem<'_> {
@@ -58,25 +61,29 @@ impl Problem<'_> {
     /// Cost and gradient at `c`, from the cache when `c` was the last point.
     fn evaluate(&self, c: &[f64]) -> Result<(f64, Vec<f64>), ArgminError> {
         let mut last = self.last.lock().map_err(|_| ArgminError::msg("poisoned evaluation cache"))?;
-        if let Some(hit) = last.as_ref()
-            && hit.point.as_slice() == c
-        {
-            return Ok((hit.cost, hit.grad.clone()));
+        let last = &mut *last;
+        if last.valid && last.point.as_slice() == c {
+            return Ok((last.cost, last.grad.clone()));
         }
         self.evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let (n, r) = (self.embedding.embed_dim(), self.embedding.coord_dim());
-        let mut e = vec![0.0; n];
-        let mut g = vec![0.0; r];
-        let data = self.embedding.embed_residual_gradient(c, self.target, &mut e, &mut g).map_err(ArgminError::new)?;
-        for (k, gk) in g.iter_mut().enumerate() {
+        last.valid = false;
+        last.e.resize(self.embedding.embed_dim(), 0.0);
+        last.grad.resize(self.embedding.coord_dim(), 0.0);
+        let data = self
+            .embedding
+            .embed_residual_gradient(c, self.target, &mut last.e, &mut last.grad)
+            .map_err(ArgminError::new)?;
+        for (k, gk) in last.grad.iter_mut().enumerate() {
             *gk *= 2.0;
             if self.prox_w2 > 0.0 {
                 *gk += 2.0 * self.prox_w2 * (c[k] - self.start[k]);
             }
         }
-        let cost = data + self.prox(c);
-        *last = Some(Evaluated { point: c.to_vec(), cost, grad: g.clone() });
-        Ok((cost, g))
+        last.cost = data + self.prox(c);
+        last.point.clear();
+        last.point.extend_from_slice(c);
+        last.valid = true;
+        Ok((last.cost, last.grad.clone()))
     }
 }
 
@@ -136,7 +143,7 @@ impl Deembedder for Lbfgs {
         // search a gradient of the wrong branch. Start a hair (1e-6 √ε₀) off it.
         let h = 1e-6 * prox_scale.max(0.0).sqrt() / (start.len() as f64).sqrt();
         let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
-        let problem = Problem { embedding, target, start, prox_w2, evaluations: 0.into(), last: None.into() };
+        let problem = Problem { embedding, target, start, prox_w2, evaluations: 0.into(), last: Default::default() };
         let invalid = |e: ArgminError| DeembedError::InvalidOption { what: e.to_string() };
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), self.memory)
             .with_tolerance_grad(o.gtol.max(f64::MIN_POSITIVE))
