@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use faer::{Mat, MatRef};
-use modlat_deembed::{LevenbergMarquardt, SolverOptions, StartRule};
+use modlat_deembed::{Deembedder, Lbfgs, LevenbergMarquardt, SolverOptions, StartRule};
 use modlat_embedding::{
     Bandwidth, DiffusionEmbedding, DiffusionOptions, Embedding, LleEmbedding, LleOptions, MdsEmbedding, MdsOptions,
     PcaEmbedding, PcaOptions,
@@ -46,6 +46,17 @@ impl EmbeddingKind {
     }
 }
 
+/// Which de-embedding solver the experiments use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverKind {
+    /// argmin's L-BFGS: the CLI's default (`modlat eval-transfer`).
+    #[default]
+    Lbfgs,
+    /// Levenberg–Marquardt on faer.
+    Lm,
+}
+
 /// Options of our method in the experiment configs.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
@@ -68,6 +79,8 @@ pub struct MethodConfig {
     pub lle: LleOptions,
     /// Use the §3.6 efficient transport.
     pub efficient: bool,
+    /// De-embedding solver (default L-BFGS, as the CLI).
+    pub solver: SolverKind,
 }
 
 impl Default for MethodConfig {
@@ -82,6 +95,7 @@ impl Default for MethodConfig {
             mds: MdsOptions::default(),
             lle: LleOptions::default(),
             efficient: false,
+            solver: SolverKind::Lbfgs,
         }
     }
 }
@@ -103,12 +117,16 @@ impl MethodConfig {
     /// The de-embedding solver. The barycentre start of `modlat-deembed` weighs atoms by
     /// the entries of `z`, which only makes sense when D = N (diffusion); the
     /// baselines (D ≠ N) start from the nearest atom.
-    pub fn solver(&self) -> LevenbergMarquardt {
+    pub fn solver(&self) -> Box<dyn Deembedder> {
         let start = match self.embedding {
             EmbeddingKind::Diffusion => SolverOptions::default().start,
             _ => StartRule::NearestAtom,
         };
-        LevenbergMarquardt { options: SolverOptions { start, ..SolverOptions::default() } }
+        let options = SolverOptions { start, ..SolverOptions::default() };
+        match self.solver {
+            SolverKind::Lbfgs => Box::new(Lbfgs { options, ..Lbfgs::default() }),
+            SolverKind::Lm => Box::new(LevenbergMarquardt { options }),
+        }
     }
 
     /// Transport options.
@@ -222,7 +240,7 @@ pub fn method_errors_on(
         .par_iter()
         .map(|f| -> Result<Vec<f64>> {
             let z = src.embed(f)?;
-            Ok(src.deembed_decode(&z, &solver)?.0)
+            Ok(src.deembed_decode(&z, solver.as_ref())?.0)
         })
         .collect::<Result<_>>()?;
     let back = Mat::from_fn(test_f.nrows(), test_f.ncols(), |i, j| back[j][i]);
@@ -235,7 +253,7 @@ pub fn method_errors_on(
     let dictionary_loss = mean_relative_error(projected.as_ref(), test_f.as_ref(), test_f.as_ref())?;
     // Cross-error through the latent space.
     let transporter = Transporter::new(&src, &tgt, &config.transport_options())?;
-    let (moved, reports) = transporter.transport_batch(test_f.as_ref(), &solver)?;
+    let (moved, reports) = transporter.transport_batch(test_f.as_ref(), solver.as_ref())?;
     let got = rows(moved.as_ref(), inputs.tgt_idx);
     let want = rows(want, inputs.tgt_idx);
     let reference = rows(test_f.as_ref(), inputs.src_idx);

@@ -36,7 +36,9 @@ pub use error::DeembedError;
 pub use lbfgs::Lbfgs;
 pub use lm::LevenbergMarquardt;
 pub use report::{DeembedReport, Deembedding, Termination};
-pub use solver::{Deembedder, EXACT_START_RELATIVE, SolveStats, SolverOptions, StartRule, deembed, nearest_atom};
+pub use solver::{
+    DEFAULT_REACH, Deembedder, EXACT_START_RELATIVE, SolveStats, SolverOptions, StartRule, deembed, nearest_atom,
+};
 
 #[cfg(test)]
 mod tests;

@@ -8,6 +8,10 @@ pub enum Termination {
     ExactAtStart,
     /// Every solve ended above the initial atom's residual; the atom is returned.
     StartWasBest,
+    /// Every solve ended beyond the atoms' reach ([`crate::SolverOptions::reach`]),
+    /// where the embedding saturates and decoding would extrapolate; the
+    /// initial atom is returned.
+    BeyondReach,
     /// The residual `‖e(c) − z‖` fell below the absolute tolerance.
     ResidualTolerance,
     /// The step became smaller than `xtol · (‖c‖ + xtol)`.

@@ -24,6 +24,18 @@ pub struct SolverOptions {
     pub proximal: Option<f64>,
     /// Where the solve starts.
     pub start: StartRule,
+    /// How far from the atoms a solution may lie, in units of the widest
+    /// atom bandwidth `√(max_j ε_j)` ([`Embedding::length_scale`]): a
+    /// solution farther than that from every atom is discarded (if no solve
+    /// stays within reach, the initial atom is returned,
+    /// [`Termination::BeyondReach`]). Far from the atoms the diffusion
+    /// embedding saturates towards a vertex of the simplex: the objective
+    /// flattens, a solver can follow it arbitrarily far (seen on a SHREC'16
+    /// partial dog: 600 and 11 600 distance units out, decoded values 40 and
+    /// 550 times the training range, while in-reach solutions on TOSCA and
+    /// SHREC'16 lie within 0.5 of this reach) and the decoded function is
+    /// extrapolation. Default 2; `None` = no limit.
+    pub reach: Option<f64>,
 }
 
 /// The initial point of a de-embedding.
@@ -46,6 +58,9 @@ pub enum StartRule {
     },
 }
 
+/// Default [`SolverOptions::reach`]: twice the widest atom bandwidth.
+pub const DEFAULT_REACH: f64 = 2.0;
+
 impl Default for SolverOptions {
     fn default() -> Self {
         Self {
@@ -56,6 +71,7 @@ impl Default for SolverOptions {
             gtol: 1e-15,
             proximal: None,
             start: StartRule::NearestAtomOrBarycentre,
+            reach: Some(DEFAULT_REACH),
         }
     }
 }
@@ -64,7 +80,8 @@ impl SolverOptions {
     pub(crate) fn validate(&self) -> Result<(), DeembedError> {
         let ok = self.max_iters >= 1
             && [self.residual_tol, self.xtol, self.ftol, self.gtol].iter().all(|v| v.is_finite() && *v >= 0.0)
-            && self.proximal.is_none_or(|p| p.is_finite() && p >= 0.0);
+            && self.proximal.is_none_or(|p| p.is_finite() && p >= 0.0)
+            && self.reach.is_none_or(|r| r.is_finite() && r > 0.0);
         if ok { Ok(()) } else { Err(DeembedError::InvalidOption { what: format!("{self:?}") }) }
     }
 }
@@ -166,10 +183,27 @@ pub fn deembed(
         let e = embedding.embed(c)?;
         Ok(e.iter().zip(target).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt())
     };
+    // Squared reach: solutions farther than this from every atom are discarded.
+    let reach2 = solver.options().reach.map(|r| {
+        let widest = (0..embedding.n_atoms()).map(|j| embedding.length_scale(j)).fold(0.0, f64::max);
+        r * r * widest
+    });
+    let within_reach = |c: &[f64]| -> Result<bool, DeembedError> {
+        Ok(match reach2 {
+            Some(limit) => column_sq_distances(embedding.atoms(), c)?.into_iter().any(|d| d <= limit),
+            None => true,
+        })
+    };
+    let mut beyond_reach = 0usize;
     let (mut coords, mut stats) = solver.solve(embedding, target, &start, scale)?;
-    let mut residual = match stats.residual {
-        Some(r) => r,
-        None => residual_of(&coords)?,
+    let mut residual = if within_reach(&coords)? {
+        match stats.residual {
+            Some(r) => r,
+            None => residual_of(&coords)?,
+        }
+    } else {
+        beyond_reach += 1;
+        f64::INFINITY
     };
     let extra_atoms = match solver.options().start {
         StartRule::NearestAtom => None,
@@ -207,9 +241,14 @@ pub fn deembed(
         let (mut iterations, mut evaluations) = (stats.iterations, stats.evaluations);
         for s in starts {
             let (c2, s2) = solver.solve(embedding, target, &s, scale)?;
-            let r2 = match s2.residual {
-                Some(r) => r,
-                None => residual_of(&c2)?,
+            let r2 = if within_reach(&c2)? {
+                match s2.residual {
+                    Some(r) => r,
+                    None => residual_of(&c2)?,
+                }
+            } else {
+                beyond_reach += 1;
+                f64::INFINITY
             };
             iterations += s2.iterations;
             evaluations += s2.evaluations;
@@ -220,13 +259,16 @@ pub fn deembed(
         stats.iterations = iterations;
         stats.evaluations = evaluations;
     }
-    // Never return a point worse than the initial atom (the objective jumps at atoms).
+    // Never return a point worse than the initial atom (the objective jumps at
+    // atoms), nor one beyond reach.
     if residual > initial_residual {
         let evaluations = stats.evaluations + extra.get();
-        return Ok(Deembedding {
-            coords: start,
-            report: report(initial_residual, stats.iterations, evaluations, Termination::StartWasBest),
-        });
+        let why = if residual.is_infinite() && beyond_reach > 0 {
+            Termination::BeyondReach
+        } else {
+            Termination::StartWasBest
+        };
+        return Ok(Deembedding { coords: start, report: report(initial_residual, stats.iterations, evaluations, why) });
     }
     let evaluations = stats.evaluations + extra.get();
     Ok(Deembedding { coords, report: report(residual, stats.iterations, evaluations, stats.termination) })

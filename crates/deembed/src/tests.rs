@@ -64,6 +64,42 @@ fn proximal_term_pulls_towards_the_start() {
     assert!(prox.report.residual > plain.report.residual);
 }
 
+#[test]
+fn solutions_beyond_reach_are_discarded() {
+    // Ten atoms on a line (r = 1), local scaling with k = 2: the end atoms have
+    // ε = (1 + 4)/2 = 2.5, the others ε = 1, so the reach is 2 √2.5 ≈ 3.16.
+    // Far to the right e(c) saturates to the vertex 1_9 of the simplex, which
+    // no point near the atoms attains: with z = 1_9 the residual keeps
+    // falling as c → ∞, and an unguarded solve walks off.
+    let line = Mat::from_fn(1, 10, |_, j| j as f64);
+    let emb = DiffusionEmbedding::fit(line.as_ref(), &DiffusionOptions { k: 2, ..Default::default() }).unwrap();
+    assert_eq!(emb.eps()[9], 2.5);
+    let reach = crate::DEFAULT_REACH * 2.5f64.sqrt();
+    let mut z = vec![0.0; 10];
+    z[9] = 1.0;
+    let unguarded = SolverOptions { reach: None, ..Default::default() };
+    let (lm, lbfgs) = (LevenbergMarquardt { options: unguarded }, Lbfgs { options: unguarded, ..Default::default() });
+    let solvers: [&dyn Deembedder; 2] = [&lm, &lbfgs];
+    for solver in solvers {
+        let d = deembed(&emb, solver, &z).unwrap();
+        assert!(d.coords[0] > 9.0 + reach, "{}: unguarded solve ended at {:?}", solver.name(), d.coords);
+        assert!(d.report.residual < d.report.initial_residual);
+    }
+    let (lm, lbfgs) = (LevenbergMarquardt::default(), Lbfgs::default());
+    let solvers: [&dyn Deembedder; 2] = [&lm, &lbfgs];
+    for solver in solvers {
+        let d = deembed(&emb, solver, &z).unwrap();
+        assert_eq!(d.report.termination, Termination::BeyondReach, "{}", solver.name());
+        assert_eq!(d.coords, vec![9.0], "{}: the initial atom is returned", solver.name());
+        assert_eq!(d.report.residual, d.report.initial_residual);
+    }
+    // A target inside the atoms' range is unaffected by the guard.
+    let inside = emb.embed(&[4.3]).unwrap();
+    let d = deembed(&emb, &LevenbergMarquardt::default(), &inside).unwrap();
+    assert!((d.coords[0] - 4.3).abs() < 1e-6, "{:?} ({:?})", d.coords, d.report.termination);
+    assert!(SolverOptions { reach: Some(0.0), ..Default::default() }.validate().is_err());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(32))]
 

@@ -59,6 +59,10 @@ pub struct MethodArgs {
     /// Iteration limit of one de-embedding solve.
     #[arg(long, default_value_t = modlat_deembed::SolverOptions::default().max_iters)]
     pub max_iters: usize,
+    /// How far from the atoms a de-embedded point may lie, in widest-bandwidth
+    /// units (farther solutions are discarded); 0 = no limit.
+    #[arg(long, default_value_t = modlat_deembed::DEFAULT_REACH)]
+    pub reach: f64,
 }
 
 impl Default for MethodArgs {
@@ -77,6 +81,7 @@ impl Default for MethodArgs {
             xtol: solver.xtol,
             ftol: solver.ftol,
             max_iters: solver.max_iters,
+            reach: modlat_deembed::DEFAULT_REACH,
         }
     }
 }
@@ -116,6 +121,7 @@ impl MethodArgs {
             xtol: self.xtol,
             ftol: self.ftol,
             start,
+            reach: (self.reach != 0.0).then_some(self.reach),
             ..Default::default()
         };
         match self.solver.as_str() {
