@@ -125,6 +125,9 @@ fn bench(c: &mut Criterion) {
                             .sum::<f64>()
                     })
                 });
+                group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/rayon", functions.len()), |bch| {
+                    bch.iter(|| t.transport_batch(black_box(held.as_ref()), &lbfgs).map(|o| o.0.nrows()))
+                });
                 if let Some(pool) = &one {
                     group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/batch1", functions.len()), |bch| {
                         bch.iter(|| {
