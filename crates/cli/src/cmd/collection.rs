@@ -29,7 +29,7 @@ enum Action {
         #[arg(long)]
         spec: Option<String>,
         #[command(flatten)]
-        method: MethodArgs,
+        method: Box<MethodArgs>,
     },
     /// List the members.
     List {
