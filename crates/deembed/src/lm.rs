@@ -12,8 +12,10 @@ use crate::{DeembedError, Deembedder, SolveStats, SolverOptions, Termination};
 ///
 /// Method-notes §9: with local scaling the objective has kinks where the
 /// neighbour set changes; plain Gauss–Newton stalls there, the damped step
-/// does not. Each accepted point forms `JᵀJ` once (an N × r by r × N
-/// product, r ≤ 60); every damping trial is then an r × r Cholesky solve, and
+/// does not. Each accepted point forms `JᵀJ` once, over the m rows of J that
+/// are not zero ([`Embedding::embed_jacobian_rows`]: an r × m by m × r
+/// product, r ≤ 60, m ≈ 25 of N = 120 on TOSCA); every damping trial is then
+/// an r × r Cholesky solve, and
 /// the predicted decrease comes from the same Gram matrix. Squaring the
 /// conditioning of J is harmless here: the damping keeps the system at
 /// `cond ≤ 1/μ`, and a step whose actual decrease disagrees with the model is

@@ -32,8 +32,8 @@ pub struct SolverOptions {
     /// embedding saturates towards a vertex of the simplex: the objective
     /// flattens, a solver can follow it arbitrarily far (seen on a SHREC'16
     /// partial dog: 600 and 11 600 distance units out, decoded values 40 and
-    /// 550 times the training range, while in-reach solutions on TOSCA and
-    /// SHREC'16 lie within 0.5 of this reach) and the decoded function is
+    /// 550 times the training range, while the other solutions on TOSCA and
+    /// SHREC'16 lie within a quarter of this reach) and the decoded function is
     /// extrapolation. Default 2; `None` = no limit.
     pub reach: Option<f64>,
 }
@@ -188,23 +188,22 @@ pub fn deembed(
         let widest = (0..embedding.n_atoms()).map(|j| embedding.length_scale(j)).fold(0.0, f64::max);
         r * r * widest
     });
-    let within_reach = |c: &[f64]| -> Result<bool, DeembedError> {
-        Ok(match reach2 {
-            Some(limit) => column_sq_distances(embedding.atoms(), c)?.into_iter().any(|d| d <= limit),
-            None => true,
-        })
-    };
-    let mut beyond_reach = 0usize;
-    let (mut coords, mut stats) = solver.solve(embedding, target, &start, scale)?;
-    let mut residual = if within_reach(&coords)? {
-        match stats.residual {
-            Some(r) => r,
-            None => residual_of(&coords)?,
+    let beyond_reach = std::cell::Cell::new(0usize);
+    // The residual a solution competes with: infinite beyond reach.
+    let score = |c: &[f64], stats: &SolveStats| -> Result<f64, DeembedError> {
+        if let Some(limit) = reach2
+            && !column_sq_distances(embedding.atoms(), c)?.into_iter().any(|d| d <= limit)
+        {
+            beyond_reach.set(beyond_reach.get() + 1);
+            return Ok(f64::INFINITY);
         }
-    } else {
-        beyond_reach += 1;
-        f64::INFINITY
+        match stats.residual {
+            Some(r) => Ok(r),
+            None => residual_of(c),
+        }
     };
+    let (mut coords, mut stats) = solver.solve(embedding, target, &start, scale)?;
+    let mut residual = score(&coords, &stats)?;
     let extra_atoms = match solver.options().start {
         StartRule::NearestAtom => None,
         StartRule::NearestAtomOrBarycentre => Some(0),
@@ -241,15 +240,7 @@ pub fn deembed(
         let (mut iterations, mut evaluations) = (stats.iterations, stats.evaluations);
         for s in starts {
             let (c2, s2) = solver.solve(embedding, target, &s, scale)?;
-            let r2 = if within_reach(&c2)? {
-                match s2.residual {
-                    Some(r) => r,
-                    None => residual_of(&c2)?,
-                }
-            } else {
-                beyond_reach += 1;
-                f64::INFINITY
-            };
+            let r2 = score(&c2, &s2)?;
             iterations += s2.iterations;
             evaluations += s2.evaluations;
             if r2 < residual {
@@ -263,7 +254,7 @@ pub fn deembed(
     // atoms), nor one beyond reach.
     if residual > initial_residual {
         let evaluations = stats.evaluations + extra.get();
-        let why = if residual.is_infinite() && beyond_reach > 0 {
+        let why = if residual.is_infinite() && beyond_reach.get() > 0 {
             Termination::BeyondReach
         } else {
             Termination::StartWasBest

@@ -284,7 +284,7 @@ impl DiffusionEmbedding {
         Ok((ev, value))
     }
 
-    /// Logits, scales, and (local scaling) the neighbour set of `c`; writes
+    /// Logits and (local scaling) the neighbour set of `c`; writes
     /// the normalised embedding into `out`.
     #[inline(always)]
     fn evaluate_kernel(&self, c: &[f64], out: &mut [f64]) -> Result<Eval, EmbeddingError> {
@@ -416,7 +416,7 @@ impl DiffusionEmbedding {
     /// The Jacobian-free product `Jᵀ(e − z)` in one pass over the atoms of
     /// nonzero weight: with `w = e − z`, `u_j = w_j e_j / s_j`,
     /// `g = −2 (Σ_j u_j) c + 2 Σ_j u_j c_j + 2 m Σ_j w_j e_j − dε Σ_j w_j e_j t_j`
-    /// (m, dε, t_j as in `jacobian_kernel`; `Σ w_j e_j t_j` is taken as
+    /// (m, dε, t_j as in `jacobian_rows_kernel`; `Σ w_j e_j t_j` is taken as
     /// `(Σ w_j e_j a_j − ā Σ w_j e_j)/(2 ε_c)` so that ā is not needed first).
     /// Returns `‖e − z‖²`.
     #[inline(always)]
