@@ -7,7 +7,7 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use modlat_embedding::Embedding;
 
-use crate::solver::check_target;
+use crate::solver::prepare_solve;
 use crate::{DeembedError, Deembedder, SolveStats, SolverOptions, Termination};
 
 /// L-BFGS from argmin 0.11 with a More–Thuente line search: the closest
@@ -122,27 +122,10 @@ impl Deembedder for Lbfgs {
         prox_scale: f64,
     ) -> Result<(Vec<f64>, SolveStats), DeembedError> {
         let o = &self.options;
-        o.validate()?;
-        check_target(embedding, target)?;
-        if start.len() != embedding.coord_dim() {
-            return Err(DeembedError::ShapeMismatch {
-                what: "start point",
-                expected: embedding.coord_dim(),
-                found: start.len(),
-            });
-        }
         if self.memory == 0 {
             return Err(DeembedError::InvalidOption { what: "L-BFGS memory must be at least 1".into() });
         }
-        let prox_w2 = match o.proximal {
-            Some(w) if prox_scale > 0.0 => w * w / prox_scale,
-            _ => 0.0,
-        };
-        // The local-scaling rule skips an atom at distance zero from the query,
-        // so e jumps at every atom: a start exactly on one would hand the line
-        // search a gradient of the wrong branch. Start a hair (1e-6 √ε₀) off it.
-        let h = 1e-6 * prox_scale.max(0.0).sqrt() / (start.len() as f64).sqrt();
-        let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
+        let (prox_w2, shifted) = prepare_solve(o, embedding, target, start, prox_scale)?;
         let problem = Problem { embedding, target, start, prox_w2, evaluations: 0.into(), last: Default::default() };
         let invalid = |e: ArgminError| DeembedError::InvalidOption { what: e.to_string() };
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), self.memory)

@@ -4,7 +4,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use modlat_embedding::Embedding;
 
-use crate::solver::check_target;
+use crate::solver::prepare_solve;
 use crate::{DeembedError, Deembedder, SolveStats, SolverOptions, Termination};
 
 /// Levenberg–Marquardt with isotropic damping `(JᵀJ + μ·max diag(JᵀJ)·I) δ = −Jᵀr`
@@ -196,22 +196,9 @@ impl Deembedder for LevenbergMarquardt {
         prox_scale: f64,
     ) -> Result<(Vec<f64>, SolveStats), DeembedError> {
         let o = &self.options;
-        o.validate()?;
-        check_target(embedding, target)?;
+        let (prox_w2, shifted) = prepare_solve(o, embedding, target, start, prox_scale)?;
         let r = embedding.coord_dim();
-        if start.len() != r {
-            return Err(DeembedError::ShapeMismatch { what: "start point", expected: r, found: start.len() });
-        }
-        let prox_w2 = match o.proximal {
-            Some(w) if prox_scale > 0.0 => w * w / prox_scale,
-            _ => 0.0,
-        };
         let mut evaluations = 1;
-        // e jumps at every atom under local scaling (an atom at distance zero is
-        // skipped in the query's own neighbour list): start a hair (1e-6 √ε₀)
-        // off the atom, so the model and the trial points live on one branch.
-        let h = 1e-6 * prox_scale.max(0.0).sqrt() / (r as f64).sqrt();
-        let shifted: Vec<f64> = start.iter().map(|v| v + h).collect();
         let mut p = Point::evaluate(embedding, shifted, target, start, prox_w2, None)?;
         let mut model = Model::new(r);
         p.model(target, start, prox_w2, &mut model);

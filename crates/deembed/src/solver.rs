@@ -152,6 +152,33 @@ pub(crate) fn check_target(embedding: &dyn Embedding, target: &[f64]) -> Result<
     Ok(())
 }
 
+/// What every [`Deembedder::solve`] does first: checks the options, the
+/// target and the start, and returns the proximal weight `reg² / ε₀` (0 when
+/// off) and the start shifted a hair (1e-6 √ε₀) off its atom. Under local
+/// scaling e jumps at every atom (an atom at distance zero is skipped in the
+/// query's own neighbour list), so a start exactly on one would give the
+/// solver a model or gradient of the wrong branch.
+pub(crate) fn prepare_solve(
+    options: &SolverOptions,
+    embedding: &dyn Embedding,
+    target: &[f64],
+    start: &[f64],
+    prox_scale: f64,
+) -> Result<(f64, Vec<f64>), DeembedError> {
+    options.validate()?;
+    check_target(embedding, target)?;
+    let r = embedding.coord_dim();
+    if start.len() != r {
+        return Err(DeembedError::ShapeMismatch { what: "start point", expected: r, found: start.len() });
+    }
+    let prox_w2 = match options.proximal {
+        Some(w) if prox_scale > 0.0 => w * w / prox_scale,
+        _ => 0.0,
+    };
+    let h = 1e-6 * prox_scale.max(0.0).sqrt() / (r as f64).sqrt();
+    Ok((prox_w2, start.iter().map(|v| v + h).collect()))
+}
+
 /// `d(z)`: de-embeds `target` (length D) with `solver`, started at the
 /// nearest atom (method-notes §5). Returns reduced coordinates (length r).
 pub fn deembed(
