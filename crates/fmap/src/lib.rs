@@ -46,10 +46,12 @@ mod basis;
 mod error;
 mod fit;
 mod pointmap;
+mod seam;
 mod truth;
 
 pub use basis::{project, reconstruct};
 pub use error::FmapError;
 pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};
 pub use pointmap::{nearest_rows, point_map, pull_back};
+pub use seam::FmapTransfer;
 pub use truth::{ground_truth_map, landmark_map};

@@ -17,7 +17,12 @@ pub enum LatentError {
     #[error("de-embedding: {0}")]
     Deembed(#[from] DeembedError),
     /// Two modules (or a module and a collection) use different descriptor specs.
-    #[error("descriptor spec mismatch: '{}' vs '{}'", short(left), short(right))]
+    #[error(
+        "descriptor spec mismatch: '{}' vs '{}' (modules correspond only when their descriptors were computed at the \
+         same absolute scales: build the second from the first's resolved spec, `modlat build --spec-from FIRST.mlsm`)",
+        short(left),
+        short(right)
+    )]
     SpecMismatch {
         /// The first spec.
         left: String,
@@ -31,6 +36,14 @@ pub enum LatentError {
         left: usize,
         /// Descriptors of the target.
         right: usize,
+    },
+    /// A transport produced a non-finite value (never returned as data).
+    #[error("transported function {function} is not finite at target vertex {vertex}")]
+    NonFiniteResult {
+        /// Function (column).
+        function: usize,
+        /// Target vertex.
+        vertex: usize,
     },
     /// An input has the wrong size.
     #[error("{what}: expected {expected}, found {found}")]

@@ -40,6 +40,7 @@ mod collection;
 mod error;
 mod module;
 mod operator;
+mod seam;
 mod store;
 mod transport;
 
@@ -47,6 +48,7 @@ pub use collection::{Collection, MANIFEST, Member};
 pub use error::LatentError;
 pub use module::{BuildReport, BuildTimings, EmbeddingFit, ModuleOptions, ShapeModule};
 pub use operator::{LatentOperator, default_pinv_cutoff, joint_independent_columns, pseudo_inverse};
+pub use seam::LatentTransfer;
 pub use store::{FORMAT_VERSION, MAGIC};
 pub use transport::{
     CycleReport, DEFAULT_RANK_TOL, TransportMode, TransportOptions, Transported, Transporter, cycle_consistency,

@@ -1,0 +1,129 @@
+//! [`Shape`]: a validated mesh with the spectrum and operators its
+//! descriptors need, and the per-shape steps of the pipeline.
+
+use std::path::Path;
+
+use faer::Mat;
+use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, Operators, ResolvedSpec};
+use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
+use modlat_latent::{BuildReport, ShapeModule};
+use modlat_mesh::TriMesh;
+
+use crate::{Error, Method};
+
+/// A mesh with its first Laplace–Beltrami eigenpairs and sparse operators.
+#[derive(Debug)]
+pub struct Shape {
+    name: String,
+    mesh: TriMesh,
+    spectrum: Spectrum,
+    operators: Operators,
+}
+
+impl Shape {
+    /// Reads and validates a mesh (OFF, OBJ or PLY) and computes `eigs`
+    /// eigenpairs (barycentric mass). The name is the file stem.
+    pub fn load(path: impl AsRef<Path>, eigs: usize) -> Result<Self, Error> {
+        let path = path.as_ref();
+        let mesh = modlat_io::read_mesh(path)?;
+        Self::from_mesh(&shape_name(path), mesh, eigs)
+    }
+
+    /// A shape from a mesh already in memory.
+    pub fn from_mesh(name: &str, mesh: TriMesh, eigs: usize) -> Result<Self, Error> {
+        let options = SpectrumOptions { mass: MassKind::Barycentric, ..SpectrumOptions::default() };
+        let spectrum = Spectrum::compute(&mesh, eigs, &options)?;
+        Self::from_parts(name, mesh, spectrum)
+    }
+
+    /// A shape from a mesh and a spectrum computed before (e.g. read from a
+    /// `modlat spectrum` file); the operators reuse the spectrum's mass.
+    pub fn from_parts(name: &str, mesh: TriMesh, spectrum: Spectrum) -> Result<Self, Error> {
+        let operators = Operators::with_mass(&mesh, spectrum.mass.clone())?;
+        Ok(Self { name: name.to_string(), mesh, spectrum, operators })
+    }
+
+    /// The shape's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The mesh.
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+
+    /// The eigenpairs.
+    pub fn spectrum(&self) -> &Spectrum {
+        &self.spectrum
+    }
+
+    /// `L`, `M` and the heat solver.
+    pub fn operators(&self) -> &Operators {
+        &self.operators
+    }
+
+    /// |V|.
+    pub fn n_vertices(&self) -> usize {
+        self.mesh.n_vertices()
+    }
+
+    /// What descriptor families read from this shape.
+    pub fn input(&self) -> DescriptorInput<'_> {
+        DescriptorInput::new().with_mesh(&self.mesh).with_spectrum(&self.spectrum).with_operators(&self.operators)
+    }
+
+    /// Parses a descriptor spec (`hks:50,wks:50,curv:50`, …) and resolves
+    /// its scales on this shape. Use the same resolved spec on every shape,
+    /// so that descriptors correspond.
+    pub fn resolve(&self, spec: &str) -> Result<ResolvedSpec, Error> {
+        Ok(DescriptorSpec::parse(spec)?.resolve(&self.input())?)
+    }
+
+    /// The descriptors of a resolved spec on this shape (|V| × N, raw values).
+    pub fn descriptors(&self, spec: &ResolvedSpec) -> Result<Descriptors, Error> {
+        let d = spec.compute(&self.input())?;
+        d.check_finite()?;
+        Ok(d)
+    }
+
+    /// This shape's module, from this shape's descriptors of `spec` alone.
+    pub fn module(&self, spec: &ResolvedSpec, method: &Method) -> Result<ShapeModule, Error> {
+        Ok(self.module_with_report(spec, method)?.0)
+    }
+
+    /// [`Shape::module`] with the build report.
+    pub fn module_with_report(
+        &self,
+        spec: &ResolvedSpec,
+        method: &Method,
+    ) -> Result<(ShapeModule, BuildReport), Error> {
+        let d = self.descriptors(spec)?;
+        let names = d.columns.iter().map(|c| c.name.clone()).collect();
+        method.module.build(&self.name, &spec_key(spec), names, d.values.as_ref())
+    }
+
+    /// Columns `indices` of a descriptor set, as a matrix (|V| × len).
+    pub fn columns(d: &Descriptors, indices: &[usize]) -> Mat<f64> {
+        Mat::from_fn(d.n_vertices(), indices.len(), |i, j| d.values[(i, indices[j])])
+    }
+}
+
+/// The name of the shape of a mesh file: its file stem.
+pub fn shape_name(path: &Path) -> String {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "shape".into())
+}
+
+/// The key a module stores as its spec: the resolved spec as JSON, so two
+/// modules match exactly when their descriptors were computed at the same
+/// absolute scales.
+pub fn spec_key(spec: &ResolvedSpec) -> String {
+    // A resolved spec is plain data (numbers and names): serialising it cannot fail.
+    serde_json::to_string(spec).unwrap_or_default()
+}
+
+/// The resolved spec a module was built from (see [`spec_key`]).
+pub fn module_spec(module: &ShapeModule) -> Result<ResolvedSpec, Error> {
+    serde_json::from_str(module.spec())
+        .map_err(|e| Error::SpecKey { module: module.name().to_string(), why: e.to_string() })
+}
