@@ -65,6 +65,7 @@ fn main() {
             }
         }
         eprintln!("modlat: error: {line}");
-        std::process::exit(1);
+        let code = error.downcast_ref::<cmd::info::ExitStatus>().map_or(1, |e| e.code);
+        std::process::exit(code);
     }
 }

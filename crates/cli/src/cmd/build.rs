@@ -5,185 +5,58 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use modlat_deembed::{Deembedder, Lbfgs, LevenbergMarquardt};
-use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, Operators, ResolvedSpec};
-use modlat_dictionary::{DictionaryOptions, SvdMethod};
-use modlat_embedding::{Bandwidth, DiffusionOptions};
-use modlat_io::read_mesh;
-use modlat_laplace::{EigsOptions, MassKind, Spectrum, SpectrumOptions};
-use modlat_latent::{BuildReport, ModuleOptions, ShapeModule};
-use modlat_mesh::TriMesh;
+use modlat_descriptors::{DescriptorSpec, Descriptors, ResolvedSpec};
+use modlat_latent::{BuildReport, ShapeModule};
 
 use crate::progress::Phase;
 
-/// Method parameters shared by `build`, `collection add`, `transfer` and `eval-transfer`.
+/// Module-build parameters of `build`, `collection add` and `eval-transfer`:
+/// eigenpairs for the spectral descriptors and the module options.
 #[derive(clap::Args, Clone, Debug)]
-pub struct MethodArgs {
-    /// Eigenpairs of the Laplace–Beltrami operator for HKS / WKS.
-    #[arg(long = "eigs", default_value_t = 200)]
+pub struct ModuleArgs {
+    /// Eigenpairs of the Laplace–Beltrami operator (for HKS / WKS).
+    #[arg(long, default_value_t = 200)]
     pub eigs: usize,
-    /// Neighbour count k of the bandwidth rule.
-    #[arg(long, default_value_t = modlat_embedding::DEFAULT_K)]
-    pub k: usize,
-    /// Use the paper text's single global ε instead of the authors' local scaling.
-    #[arg(long)]
-    pub global_eps: bool,
-    /// Upper bound on the dictionary rank r.
-    #[arg(long, default_value_t = 60)]
-    pub max_rank: usize,
-    /// Relative singular-value cut-off of the dictionary.
-    #[arg(long, default_value_t = 1e-6)]
-    pub rel_cutoff: f64,
-    /// De-embedding solver: lbfgs (argmin's L-BFGS, the analogue of the paper's
-    /// fminunc) or lm (Levenberg–Marquardt). L-BFGS is the default because it
-    /// gave the lower held-out cross-error on every TOSCA pair measured (see
-    /// docs/benchmarks.md); LM reaches lower residuals (self-errors).
-    #[arg(long, default_value = "lbfgs")]
-    pub solver: String,
-    /// Optional proximal weight of the de-embedding (off by default).
-    #[arg(long)]
-    pub proximal: Option<f64>,
-    /// De-embedding start: atom (the nearest atom) or atom+bary (also the
-    /// z-weighted barycentre of the atoms, keeping the better solution).
-    #[arg(long, default_value = "atom+bary")]
-    pub start: String,
-    /// Dictionary SVD: gram (fast, cut-off ≥ 1e-7) or direct.
-    #[arg(long, default_value = "gram")]
-    pub svd: String,
-    /// Relative step tolerance of the de-embedding.
-    #[arg(long, default_value_t = modlat_deembed::SolverOptions::default().xtol)]
-    pub xtol: f64,
-    /// Relative cost-decrease tolerance of the de-embedding.
-    #[arg(long, default_value_t = modlat_deembed::SolverOptions::default().ftol)]
-    pub ftol: f64,
-    /// Iteration limit of one de-embedding solve.
-    #[arg(long, default_value_t = modlat_deembed::SolverOptions::default().max_iters)]
-    pub max_iters: usize,
-    /// How far from the atoms a de-embedded point may lie, in widest-bandwidth
-    /// units (farther solutions are discarded); 0 = no limit.
-    #[arg(long, default_value_t = modlat_deembed::DEFAULT_REACH)]
-    pub reach: f64,
+    #[command(flatten)]
+    pub module: modlat::ModuleConfig,
 }
 
-impl Default for MethodArgs {
+impl Default for ModuleArgs {
     fn default() -> Self {
-        let solver = modlat_deembed::SolverOptions::default();
-        Self {
-            eigs: 200,
-            k: modlat_embedding::DEFAULT_K,
-            global_eps: false,
-            max_rank: 60,
-            rel_cutoff: 1e-6,
-            solver: "lbfgs".into(),
-            proximal: None,
-            start: "atom+bary".into(),
-            svd: "gram".into(),
-            xtol: solver.xtol,
-            ftol: solver.ftol,
-            max_iters: solver.max_iters,
-            reach: modlat_deembed::DEFAULT_REACH,
-        }
+        Self { eigs: 200, module: modlat::ModuleConfig::default() }
     }
 }
 
-impl MethodArgs {
-    /// The module build options these arguments describe.
-    pub fn module_options(&self) -> ModuleOptions {
-        ModuleOptions {
-            dictionary: DictionaryOptions {
-                max_rank: self.max_rank,
-                rel_cutoff: self.rel_cutoff,
-                method: if self.svd == "direct" { SvdMethod::Direct } else { SvdMethod::Gram },
-                ..Default::default()
-            },
-            embedding: DiffusionOptions {
-                bandwidth: if self.global_eps { Bandwidth::Global } else { Bandwidth::LocalScaling },
-                k: self.k,
-                ..Default::default()
-            },
-            ..Default::default()
-        }
-    }
-
-    /// The de-embedding solver these arguments describe.
-    pub fn solver(&self) -> anyhow::Result<Box<dyn Deembedder>> {
-        let start = match self.start.as_str() {
-            "atom" => modlat_deembed::StartRule::NearestAtom,
-            "atom+bary" => modlat_deembed::StartRule::NearestAtomOrBarycentre,
-            multi if multi.starts_with("multi:") => modlat_deembed::StartRule::MultiStart {
-                atoms: multi[6..].parse().map_err(|_| anyhow::anyhow!("--start multi:N needs an integer"))?,
-            },
-            other => anyhow::bail!("unknown --start '{other}' (expected atom, atom+bary or multi:N)"),
-        };
-        let options = modlat_deembed::SolverOptions {
-            proximal: self.proximal,
-            max_iters: self.max_iters,
-            xtol: self.xtol,
-            ftol: self.ftol,
-            start,
-            reach: (self.reach != 0.0).then_some(self.reach),
-            ..Default::default()
-        };
-        match self.solver.as_str() {
-            "lm" => Ok(Box::new(LevenbergMarquardt { options })),
-            "lbfgs" => Ok(Box::new(Lbfgs { options, ..Default::default() })),
-            other => anyhow::bail!("unknown solver '{other}' (expected lm or lbfgs)"),
-        }
-    }
+/// Transport parameters of `transfer` and `eval-transfer`: the de-embedding
+/// solver and the formula.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct TransportArgs {
+    #[command(flatten)]
+    pub solve: modlat::SolveConfig,
+    #[command(flatten)]
+    pub transport: modlat::TransportConfig,
 }
 
-/// A mesh with the spectrum and operators its descriptors need.
-pub struct Shape {
-    /// Where it came from.
-    pub path: PathBuf,
-    /// The mesh.
-    pub mesh: TriMesh,
-    /// Its spectrum.
-    pub spectrum: Spectrum,
-    /// Its sparse operators (curvature).
-    pub operators: Operators,
+/// The checked method of a module build and a transport.
+pub fn method(module: &ModuleArgs, transport: &TransportArgs) -> anyhow::Result<modlat::Method> {
+    let config = modlat::MethodConfig {
+        module: module.module.clone(),
+        solve: transport.solve.clone(),
+        transport: transport.transport.clone(),
+    };
+    Ok(config.check()?)
 }
 
-impl Shape {
-    /// Reads the mesh and computes `eigs` eigenpairs and the operators.
-    pub fn load(path: &Path, eigs: usize, quiet: bool) -> anyhow::Result<Self> {
-        let mesh = read_mesh(path)?;
-        let phase = Phase::start(format!("spectrum of {} (k = {eigs})", path.display()), quiet);
-        let options = SpectrumOptions { mass: MassKind::Barycentric, eigs: EigsOptions::default() };
-        let spectrum =
-            Spectrum::compute(&mesh, eigs, &options).with_context(|| format!("spectrum of {}", path.display()))?;
-        phase.done();
-        let operators = Operators::with_mass(&mesh, spectrum.mass.clone())?;
-        Ok(Self { path: path.to_path_buf(), mesh, spectrum, operators })
-    }
+pub use modlat::{Shape, shape_name};
 
-    /// A shape from an already computed mesh and spectrum.
-    pub fn from_parts(path: &Path, mesh: TriMesh, spectrum: Spectrum) -> anyhow::Result<Self> {
-        let operators = Operators::with_mass(&mesh, spectrum.mass.clone())?;
-        Ok(Self { path: path.to_path_buf(), mesh, spectrum, operators })
-    }
-
-    /// The descriptor input of this shape.
-    pub fn input(&self) -> DescriptorInput<'_> {
-        DescriptorInput::new().with_mesh(&self.mesh).with_spectrum(&self.spectrum).with_operators(&self.operators)
-    }
-
-    /// Descriptors of a resolved spec on this shape.
-    pub fn descriptors(&self, spec: &ResolvedSpec) -> anyhow::Result<Descriptors> {
-        let d = spec.compute(&self.input()).with_context(|| format!("descriptors of {}", self.path.display()))?;
-        d.check_finite()?;
-        Ok(d)
-    }
-
-    /// A short name: the file stem.
-    pub fn name(&self) -> String {
-        shape_name(&self.path)
-    }
-}
-
-/// The name of the shape of a mesh file: its file stem.
-pub fn shape_name(path: &std::path::Path) -> String {
-    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "shape".into())
+/// Reads a mesh and computes its spectrum, announcing the eigensolve.
+pub fn load_shape(path: &Path, eigs: usize, quiet: bool) -> anyhow::Result<Shape> {
+    let mesh = modlat_io::read_mesh(path)?;
+    let phase = Phase::start(format!("spectrum of {} (eigs = {eigs})", path.display()), quiet);
+    let shape =
+        Shape::from_mesh(&shape_name(path), mesh, eigs).with_context(|| format!("spectrum of {}", path.display()))?;
+    phase.done();
+    Ok(shape)
 }
 
 /// Parses a spec string (or a `.toml` spec file path).
@@ -196,13 +69,7 @@ pub fn parse_spec(spec: &str) -> anyhow::Result<DescriptorSpec> {
     Ok(DescriptorSpec::parse(spec)?)
 }
 
-/// The string a module stores as its spec: the resolved spec as JSON, so two
-/// modules match exactly when their descriptors were computed at the same scales.
-pub fn spec_key(resolved: &ResolvedSpec) -> anyhow::Result<String> {
-    Ok(serde_json::to_string(resolved)?)
-}
-
-/// Reads the resolved spec back from a module's spec string.
+/// Reads the resolved spec back from a module's (or a collection's) spec string.
 pub fn resolved_of(spec: &str) -> anyhow::Result<ResolvedSpec> {
     serde_json::from_str(spec).context("the module's spec is not a resolved descriptor spec")
 }
@@ -213,12 +80,10 @@ pub fn build_module(
     spec: &str,
     d: &Descriptors,
     columns: &[usize],
-    options: &ModuleOptions,
+    method: &modlat::Method,
 ) -> anyhow::Result<(ShapeModule, BuildReport)> {
-    let values = faer::Mat::from_fn(d.n_vertices(), columns.len(), |i, j| d.values[(i, columns[j])]);
     let names = columns.iter().map(|&c| d.columns[c].name.clone()).collect();
-    ShapeModule::build(name, spec, names, values.as_ref(), options)
-        .with_context(|| format!("building the module of {name}"))
+    Ok(method.module.build(name, spec, names, Shape::columns(d, columns).as_ref())?)
 }
 
 /// Writes a module file (`.mlsm`) atomically (temporary file, then rename).
@@ -253,7 +118,7 @@ pub struct Args {
     #[arg(long)]
     name: Option<String>,
     #[command(flatten)]
-    method: MethodArgs,
+    method: ModuleArgs,
     /// Print the build report as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -261,16 +126,17 @@ pub struct Args {
 
 /// Runs `modlat build`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let shape = Shape::load(&args.mesh, args.method.eigs, args.json)?;
+    let method = method(&args.method, &TransportArgs::default())?;
+    let shape = load_shape(&args.mesh, args.method.eigs, args.json)?;
     let resolved = match (&args.spec, &args.spec_from) {
         (Some(s), _) => parse_spec(s)?.resolve(&shape.input())?,
         (None, Some(path)) => resolved_of(load_module(path, None)?.spec())?,
         (None, None) => anyhow::bail!("give --spec or --spec-from"),
     };
     let d = shape.descriptors(&resolved)?;
-    let name = args.name.clone().unwrap_or_else(|| shape.name());
+    let name = args.name.clone().unwrap_or_else(|| shape.name().to_string());
     let all: Vec<usize> = (0..d.len()).collect();
-    let (module, report) = build_module(&name, &spec_key(&resolved)?, &d, &all, &args.method.module_options())?;
+    let (module, report) = build_module(&name, &modlat::spec_key(&resolved), &d, &all, &method)?;
     save_module(&args.out, &module)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use modlat_latent::{Collection, MANIFEST};
 
-use super::build::{MethodArgs, Shape, build_module, parse_spec, resolved_of, shape_name, spec_key};
+use super::build::{ModuleArgs, load_shape, parse_spec, resolved_of, shape_name};
 
 /// Arguments of `modlat collection`.
 #[derive(clap::Args)]
@@ -29,7 +29,7 @@ enum Action {
         #[arg(long)]
         spec: Option<String>,
         #[command(flatten)]
-        method: Box<MethodArgs>,
+        method: Box<ModuleArgs>,
     },
     /// List the members.
     List {
@@ -60,7 +60,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.action {
         Action::Add { dir, meshes, spec, method } => {
             let manifest = dir.join(MANIFEST);
-            let mut first: Option<Shape> = None;
+            let checked = method.module.check()?;
+            anyhow::ensure!(
+                checked.embedding() == modlat::EmbeddingKind::Diffusion,
+                "a collection holds diffusion-embedding modules only (drop --embedding {})",
+                checked.embedding().name()
+            );
+            let mut first: Option<modlat::Shape> = None;
             // Every name is checked before any spectrum is computed: a
             // duplicate (in the collection or in this list) costs nothing.
             let names: Vec<String> = meshes.iter().map(|m| shape_name(m)).collect();
@@ -78,18 +84,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 }
                 collection
             } else {
-                let empty = Collection::new("", &method.module_options());
+                let empty = Collection::new("", checked.options());
                 for name in &names {
                     empty.check_new_name(name)?;
                 }
                 let Some(spec) = spec else {
                     anyhow::bail!("{} has no collection yet: give --spec to create one", dir.display());
                 };
-                let shape = Shape::load(&meshes[0], method.eigs, false)?;
+                let shape = load_shape(&meshes[0], method.eigs, false)?;
                 let resolved = parse_spec(&spec)?.resolve(&shape.input())?;
                 first = Some(shape);
                 std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-                let collection = Collection::new(&spec_key(&resolved)?, &method.module_options());
+                let collection = Collection::new(&modlat::spec_key(&resolved), checked.options());
                 write_manifest(&dir, &collection)?;
                 collection
             };
@@ -98,11 +104,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             for (i, path) in meshes.iter().enumerate() {
                 let shape = match (i, first.take()) {
                     (0, Some(s)) => s,
-                    _ => Shape::load(path, method.eigs, false)?,
+                    _ => load_shape(path, method.eigs, false)?,
                 };
                 let d = shape.descriptors(&resolved)?;
-                let all: Vec<usize> = (0..d.len()).collect();
-                let (module, report) = build_module(&shape.name(), collection.spec(), &d, &all, &options)?;
+                let names = d.columns.iter().map(|c| c.name.clone()).collect();
+                let (module, report) =
+                    modlat::ShapeModule::build(shape.name(), collection.spec(), names, d.values.as_ref(), &options)
+                        .with_context(|| format!("building the module of {}", shape.name()))?;
                 let (member, bytes) = collection.add(&module, &path.display().to_string())?;
                 let file = dir.join(&member.file);
                 std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;

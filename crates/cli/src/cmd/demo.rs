@@ -20,7 +20,7 @@ pub struct Args {
     pub target: Option<PathBuf>,
     /// Eigenpairs per shape (the same default as `modlat eval-transfer --eigs`).
     #[arg(long, default_value_t = 200)]
-    pub k: usize,
+    pub eigs: usize,
     /// Output folder for the spectra, tables and coloured PLYs.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
@@ -47,7 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("== {}", path.display());
         println!("{report}");
         let (mesh, _, read) = load_mesh(path, false, false)?;
-        let (spectrum, mut seconds) = compute(&mesh, args.k, &SpectrumOptions::default(), false)?;
+        let (spectrum, mut seconds) = compute(&mesh, args.eigs, &SpectrumOptions::default(), false)?;
         seconds.read = read;
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("mesh");
         let out = args.out.join(format!("{stem}.spectrum.npz"));
@@ -56,7 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             mesh: path.clone(),
             vertices: mesh.n_vertices(),
             dropped_vertices: 0,
-            k: args.k,
+            k: args.eigs,
             mass: spectrum.mass.kind.name(),
             method: spectrum.report.method,
             restarts: spectrum.report.restarts,
@@ -70,28 +70,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     transfer_demo(&args, &source, &target, &spectra)
 }
 
-/// The transfer part of the demo (issue 4, item 8): builds both shape
-/// modules from `hks:50,wks:50,curv:50` minus every 5th column, prints the
-/// SE / CE table (in-pool, held-out, identity baseline), transports a held-out
-/// descriptor and a soft region function from source to target, and writes
-/// coloured PLYs (source function, transported function, ground truth) and
-/// `transfer.json` to the output folder.
+/// The transfer part of the demo: builds both shape modules from
+/// `hks:50,wks:50,curv:50` minus every 5th column, prints the SE / CE table
+/// (in-pool, held-out, identity baseline), transports a soft region function
+/// and a held-out descriptor from source to target through the
+/// [`modlat::Transfer`] seam, and writes coloured PLYs (source function,
+/// transported function, ground truth) and `transfer.json` to the output
+/// folder.
 fn transfer_demo(
     args: &Args,
     source: &Path,
     target: &Path,
     spectra: &[(modlat_mesh::TriMesh, modlat_laplace::Spectrum)],
 ) -> anyhow::Result<()> {
-    use crate::cmd::build::{MethodArgs, Shape};
+    use crate::cmd::build::{Shape, shape_name};
     use crate::cmd::eval_transfer::{correspondence, evaluate, print_table};
+    use modlat::Transfer;
     use modlat_io::{Colormap, PlyOptions, write_ply};
-    use modlat_latent::{TransportOptions, Transporter};
 
     let [(ma, sa), (mb, sb)] = spectra else { anyhow::bail!("the demo needs exactly two shapes") };
-    let src = Shape::from_parts(source, ma.clone(), sa.clone())?;
-    let dst = Shape::from_parts(target, mb.clone(), sb.clone())?;
+    let src = Shape::from_parts(&shape_name(source), ma.clone(), sa.clone())?;
+    let dst = Shape::from_parts(&shape_name(target), mb.clone(), sb.clone())?;
     let (map, baseline) = correspondence(&src, &dst, None, None).context("the demo meshes must share connectivity")?;
-    let method = MethodArgs::default();
+    let method = modlat::Method::default();
     println!("== transfer {} -> {}", source.display(), target.display());
     let (evaluation, a, b) =
         evaluate(&src, &dst, "hks:50,wks:50,curv:50", "holdout:5", (&map, &baseline), &method, false)?;
@@ -100,7 +101,7 @@ fn transfer_demo(
     // A soft region function: a Gaussian bump around the vertex of largest y
     // (σ = 15 % of the bounding-box diagonal); its ground truth on the target
     // is the same values (shared connectivity).
-    let p = src.mesh.positions();
+    let p = src.mesh().positions();
     let (lo, hi) = p.iter().fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), v| {
         ([lo[0].min(v[0]), lo[1].min(v[1]), lo[2].min(v[2])], [hi[0].max(v[0]), hi[1].max(v[1]), hi[2].max(v[2])])
     });
@@ -115,7 +116,7 @@ fn transfer_demo(
         })
         .collect();
     // The first held-out descriptor (a WKS or HKS between training scales).
-    let resolved = crate::cmd::build::parse_spec("hks:50,wks:50,curv:50")?.resolve(&src.input())?;
+    let resolved = src.resolve("hks:50,wks:50,curv:50")?;
     let (da, db) = (src.descriptors(&resolved)?, dst.descriptors(&resolved)?);
     let split = modlat_descriptors::holdout_every(&da.columns, 5, 2)?;
     let pick = split.test.get(split.test.len() / 3).copied().unwrap_or(0);
@@ -125,35 +126,40 @@ fn transfer_demo(
     };
     let (held_a, held_b) = (norm(&da)?, norm(&db)?);
 
-    let t = Transporter::new(&a, &b, &TransportOptions::default())?;
-    let solver = method.solver()?;
+    let transfer = modlat::transfer(&a, &b, &method)?;
+    let mut lines = Vec::new();
     for (label, f, truth) in [("region", &region, &region), ("heldout", &held_a, &held_b)] {
-        let out = t.transport(f, solver.as_ref())?;
-        let err: f64 = out.values.iter().zip(truth.iter()).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+        let input = faer::Mat::from_fn(f.len(), 1, |i, _| f[i]);
+        let out = transfer.transfer(input.as_ref())?;
+        let moved = out.values.col_as_slice(0);
+        let err: f64 = moved.iter().zip(truth.iter()).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
             / f.iter().map(|x| x * x).sum::<f64>().sqrt();
         let range = f.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
         for (suffix, mesh, values) in
-            [("source", &src.mesh, f), ("transported", &dst.mesh, &out.values), ("truth", &dst.mesh, truth)]
+            [("source", src.mesh(), &f[..]), ("transported", dst.mesh(), moved), ("truth", dst.mesh(), &truth[..])]
         {
             let path = args.out.join(format!("{label}_{suffix}.ply"));
             let options =
                 PlyOptions { binary: true, scalar: Some(values), colormap: Colormap::Viridis, range: Some(range) };
             write_ply(&path, mesh, &options)?;
         }
-        let name = if label == "region" { "soft region".to_string() } else { da.columns[pick].name.clone() };
-        let loss = a.dictionary().projection_loss(f)?;
-        println!(
-            "{name}: dictionary projection loss {:.2} %, cross-error {:.3} % ({} iterations, {:?}); PLYs {}/{label}_{{source,transported,truth}}.ply",
-            100.0 * loss,
-            100.0 * err,
-            out.report.iterations,
-            out.report.termination,
-            args.out.display()
-        );
+        lines.push((label, 100.0 * err, 100.0 * a.dictionary().projection_loss(f)?, out.reports[0].clone()));
     }
+    let (_, region_ce, region_loss, _) = &lines[0];
     println!(
-        "note: the soft region is a function of another kind than the training descriptors; the latent \
-         space of hks/wks/curv does not carry it (method-notes §9), the held-out descriptor it does."
+        "not carried: functions of another kind than the training descriptors — a soft region around the highest \
+         vertex comes out at {region_ce:.0} % cross-error ({region_loss:.1} % already lost to the dictionary); \
+         PLYs {}/region_*.ply, numbers and routes in docs/experiments.md",
+        args.out.display()
+    );
+    let (_, held_ce, held_loss, report) = &lines[1];
+    println!(
+        "carried: the held-out descriptor {} (between training scales) at {held_ce:.2} % cross-error \
+         ({held_loss:.2} % dictionary loss, {} iterations, {}); PLYs {}/heldout_{{source,transported,truth}}.ply",
+        da.columns[pick].name,
+        report.iterations.unwrap_or(0),
+        report.termination,
+        args.out.display()
     );
     let json = args.out.join("transfer.json");
     std::fs::write(&json, serde_json::to_string_pretty(&evaluation)?)

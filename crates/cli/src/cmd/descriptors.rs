@@ -29,7 +29,7 @@ pub struct Args {
     resolved: Option<PathBuf>,
     /// Number of eigenpairs to compute when no `--spectrum` is given.
     #[arg(long, default_value_t = 200)]
-    k: usize,
+    eigs: usize,
     /// Mass matrix (barycentric, voronoi or galerkin) of the computed spectrum
     /// and of the curvature operators; a `--spectrum` file brings its own.
     #[arg(long, default_value = "barycentric")]
@@ -127,9 +127,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(s)
         }
         (None, true) => {
-            let phase = Phase::start(format!("spectrum (k = {})", args.k), quiet);
+            let phase = Phase::start(format!("spectrum (eigs = {})", args.eigs), quiet);
             let options = SpectrumOptions { mass: args.mass, eigs: EigsOptions::default() };
-            let s = Spectrum::compute(&mesh, args.k, &options).context("computing the spectrum")?;
+            let s = Spectrum::compute(&mesh, args.eigs, &options).context("computing the spectrum")?;
             phase.done();
             Some(s)
         }

@@ -1,6 +1,6 @@
 //! `modlat eval-transfer`: self- and cross-errors (in %) of descriptor
 //! transfer between two meshes, for the in-pool and held-out protocols, beside
-//! the ground-truth-map (identity) baseline (method-notes §7).
+//! the ground-truth-map (identity) baseline (docs/method.md §7).
 
 use std::path::{Path, PathBuf};
 
@@ -12,7 +12,7 @@ use modlat_eval::{Correspondence, ErrorSummary, map_baseline_errors_percent, rel
 use modlat_io::read_index_map;
 use modlat_latent::{BuildReport, ShapeModule, TransportMode, TransportOptions, Transporter};
 
-use super::build::{MethodArgs, Shape, build_module, parse_spec, spec_key};
+use super::build::{ModuleArgs, Shape, TransportArgs, build_module, load_shape, parse_spec};
 use crate::progress::Phase;
 
 /// Arguments of `modlat eval-transfer`.
@@ -29,14 +29,18 @@ pub struct Args {
     #[arg(long, default_value = "holdout:5")]
     test: String,
     /// Ground truth: one 1-based target index per source vertex (`.gt`), or a
-    /// `.vts` of source vertices paired line by line with `--gt-dst`.
+    /// `.vts` of source vertices paired line by line with `--gt-dst`. Without
+    /// it the identity is assumed, and only when both meshes have the same
+    /// face list.
     #[arg(long)]
     gt: Option<PathBuf>,
     /// The target's `.vts` when `--gt` is a sparse `.vts` pair list.
     #[arg(long, requires = "gt")]
     gt_dst: Option<PathBuf>,
     #[command(flatten)]
-    method: MethodArgs,
+    module: ModuleArgs,
+    #[command(flatten)]
+    transport: TransportArgs,
     /// Print the result as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -103,14 +107,16 @@ fn normalized(d: &Descriptors, cols: &[usize]) -> anyhow::Result<Mat<f64>> {
     Ok(modlat_dictionary::min_max_normalize(m.as_ref())?)
 }
 
-/// Reads the ground truth (or the identity, for equal vertex counts).
+/// Reads the ground truth, or takes the identity when both meshes have the
+/// same face list (equal vertex counts alone do not make vertices correspond:
+/// two independently remeshed shapes can have them).
 pub fn correspondence(
     src: &Shape,
     dst: &Shape,
     gt: Option<&Path>,
     gt_dst: Option<&Path>,
 ) -> anyhow::Result<(Correspondence, String)> {
-    let (ns, nd) = (src.mesh.n_vertices(), dst.mesh.n_vertices());
+    let (ns, nd) = (src.n_vertices(), dst.n_vertices());
     Ok(match (gt, gt_dst) {
         (Some(a), Some(b)) => {
             let (ia, ib) = (read_index_map(a)?, read_index_map(b)?);
@@ -125,7 +131,13 @@ pub fn correspondence(
             (Correspondence::from_target_map(&map, nd)?, format!("ground-truth map {}", a.display()))
         }
         (None, _) => {
-            anyhow::ensure!(ns == nd, "the meshes have {ns} and {nd} vertices: give --gt");
+            anyhow::ensure!(
+                ns == nd && src.mesh().faces() == dst.mesh().faces(),
+                "the meshes do not share their face list ({ns} and {nd} vertices, {} and {} faces), so their vertices \
+                 need not correspond: give the ground truth with --gt (and --gt-dst for .vts pairs)",
+                src.mesh().n_faces(),
+                dst.mesh().n_faces()
+            );
             (Correspondence::identity(ns), "identity (shared connectivity)".into())
         }
     })
@@ -188,7 +200,7 @@ pub fn evaluate(
     train: &str,
     test: &str,
     truth: (&Correspondence, &str),
-    method: &MethodArgs,
+    method: &modlat::Method,
     quiet: bool,
 ) -> anyhow::Result<(Evaluation, ShapeModule, ShapeModule)> {
     let (map, baseline) = truth;
@@ -206,19 +218,18 @@ pub fn evaluate(
         ((0..da.len()).collect(), normalized(&ga, &all)?, normalized(&gb, &all)?)
     };
     phase.done();
-    let spec = format!("{}|train={:?}", spec_key(&resolved)?, train_cols);
-    let options = method.module_options();
-    let (a, ra) = build_module(&src.name(), &spec, &da, &train_cols, &options)?;
-    let (b, rb) = build_module(&dst.name(), &spec, &db, &train_cols, &options)?;
-    let solver = method.solver()?;
+    let spec = format!("{}|train={:?}", modlat::spec_key(&resolved), train_cols);
+    let (a, ra) = build_module(src.name(), &spec, &da, &train_cols, method)?;
+    let (b, rb) = build_module(dst.name(), &spec, &db, &train_cols, method)?;
+    let solver = method.solve.solver();
     let t0 = std::time::Instant::now();
     let (pa, pb) = (normalized(&da, &train_cols)?, normalized(&db, &train_cols)?);
     let (in_pool, _) = protocol(&a, &b, &pa, &pb, map, solver.as_ref())?;
     let (held_out, _) = protocol(&a, &b, &ta, &tb, map, solver.as_ref())?;
     let dropped = Transporter::new(&a, &b, &TransportOptions::default())?.dropped().len();
     let evaluation = Evaluation {
-        src: src.path.display().to_string(),
-        dst: dst.path.display().to_string(),
+        src: src.name().to_string(),
+        dst: dst.name().to_string(),
         n_train: train_cols.len(),
         n_test: ta.ncols(),
         baseline: baseline.to_string(),
@@ -262,10 +273,11 @@ pub fn print_table(e: &Evaluation) {
 
 /// Runs `modlat eval-transfer`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let src = Shape::load(&args.src, args.method.eigs, args.json)?;
-    let dst = Shape::load(&args.dst, args.method.eigs, args.json)?;
+    let method = super::build::method(&args.module, &args.transport)?;
+    let src = load_shape(&args.src, args.module.eigs, args.json)?;
+    let dst = load_shape(&args.dst, args.module.eigs, args.json)?;
     let (map, baseline) = correspondence(&src, &dst, args.gt.as_deref(), args.gt_dst.as_deref())?;
-    let (e, _, _) = evaluate(&src, &dst, &args.train, &args.test, (&map, &baseline), &args.method, args.json)?;
+    let (e, _, _) = evaluate(&src, &dst, &args.train, &args.test, (&map, &baseline), &method, args.json)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&e)?);
     } else {

@@ -2,8 +2,27 @@
 
 use std::path::PathBuf;
 
-use anyhow::bail;
 use modlat_mesh::validate;
+
+/// Exit status of `modlat info --strict` when the report lists a problem.
+pub const STRICT_STATUS: i32 = 2;
+
+/// An error that asks for a particular exit status (the message still goes to stderr).
+#[derive(Debug)]
+pub struct ExitStatus {
+    /// The status.
+    pub code: i32,
+    /// The message.
+    pub message: String,
+}
+
+impl std::fmt::Display for ExitStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ExitStatus {}
 
 /// Arguments of `modlat info`.
 #[derive(clap::Args)]
@@ -30,7 +49,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{report}");
     }
     if args.strict && !report.is_clean() {
-        bail!("{}: {} problem(s) found", args.mesh.display(), report.problems.len());
+        return Err(ExitStatus {
+            code: STRICT_STATUS,
+            message: format!("{}: {} problem(s) found", args.mesh.display(), report.problems.len()),
+        }
+        .into());
     }
     Ok(())
 }

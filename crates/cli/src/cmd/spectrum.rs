@@ -1,4 +1,4 @@
-//! `modlat spectrum MESH --k K [--mass KIND] --out FILE.npz [--json]`.
+//! `modlat spectrum MESH --eigs K [--mass KIND] --out FILE.npz [--json]`.
 
 use std::path::{Path, PathBuf};
 
@@ -16,8 +16,8 @@ pub struct Args {
     /// Mesh file (.off, .obj, .ply).
     pub mesh: PathBuf,
     /// Number of eigenpairs.
-    #[arg(long, short)]
-    pub k: usize,
+    #[arg(long)]
+    pub eigs: usize,
     /// Mass matrix: barycentric, voronoi or galerkin.
     #[arg(long, default_value = "barycentric")]
     pub mass: MassKind,
@@ -122,7 +122,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let quiet = false;
     let (mesh, map, read) = load_mesh(&args.mesh, args.repair, quiet)?;
     let options = SpectrumOptions { mass: args.mass, eigs: EigsOptions { tol: args.tol, ..Default::default() } };
-    let (spectrum, mut seconds) = compute(&mesh, args.k, &options, quiet)?;
+    let (spectrum, mut seconds) = compute(&mesh, args.eigs, &options, quiet)?;
     seconds.read = read;
     let phase = Phase::start(format!("writing {}", args.out.display()), quiet);
     write_spectrum(&args.out, &spectrum, map.as_deref())?;
@@ -131,7 +131,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         mesh: args.mesh.clone(),
         vertices: mesh.n_vertices(),
         dropped_vertices: map.as_ref().map_or(0, |m| m.len().abs_diff(mesh.n_vertices())),
-        k: args.k,
+        k: args.eigs,
         mass: args.mass.name(),
         method: spectrum.report.method,
         restarts: spectrum.report.restarts,

@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
+use modlat::Transfer;
 use modlat_io::{NpyArray, read_npy, write_npy};
-use modlat_latent::{TransportMode, TransportOptions, Transporter};
 
-use super::build::{MethodArgs, load_module};
+use super::build::{TransportArgs, load_module, method};
 
 /// Arguments of `modlat transfer`.
 #[derive(clap::Args)]
@@ -22,11 +22,8 @@ pub struct Args {
     /// Output `.npy`, |V_B| × m.
     #[arg(long)]
     out: PathBuf,
-    /// Use the §3.6 efficient (diagonal) transport.
-    #[arg(long)]
-    efficient: bool,
     #[command(flatten)]
-    method: MethodArgs,
+    method: TransportArgs,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -34,6 +31,7 @@ pub struct Args {
 
 /// Runs `modlat transfer`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let method = method(&super::build::ModuleArgs::default(), &args.method)?;
     let a = load_module(&args.from, None)?;
     let b = load_module(&args.to, Some(a.spec()))?;
     let array = read_npy(&args.input)?;
@@ -49,30 +47,38 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         a.n_vertices()
     );
     let f = faer::Mat::from_fn(rows, cols, |i, j| array.data[i * cols + j]);
-    let mode = if args.efficient { TransportMode::Efficient } else { TransportMode::Plain };
     let start = std::time::Instant::now();
-    let t = Transporter::new(&a, &b, &TransportOptions { mode, ..Default::default() })?;
-    let solver = args.method.solver()?;
-    let (g, reports) = t.transport_batch(f.as_ref(), solver.as_ref())?;
+    let transfer = modlat::transfer(&a, &b, &method)?;
+    let moved = transfer.transfer(f.as_ref())?;
     let seconds = start.elapsed().as_secs_f64();
+    let (g, reports, t) = (moved.values, moved.reports, transfer.transporter());
     let n = g.nrows();
     let data: Vec<f64> = (0..n * cols).map(|k| g[(k / cols, k % cols)]).collect();
     let out = if array.shape.len() == 1 { NpyArray::new(vec![n], data)? } else { NpyArray::matrix(n, cols, data)? };
     write_npy(&args.out, &out)?;
-    let converged = reports.iter().filter(|r| r.termination.converged()).count();
-    let max_residual = reports.iter().map(|r| r.residual).fold(0.0, f64::max);
-    let mean_iterations = reports.iter().map(|r| r.iterations as f64).sum::<f64>() / reports.len().max(1) as f64;
+    let converged = reports.iter().filter(|r| r.converged).count();
+    let max_residual = reports.iter().filter_map(|r| r.residual).fold(0.0, f64::max);
+    let mean_iterations =
+        reports.iter().filter_map(|r| r.iterations).map(|i| i as f64).sum::<f64>() / reports.len().max(1) as f64;
+    let range = match moved.range {
+        modlat::ValueRange::MappedBackToInput => {
+            "each function normalised to [0, 1] as the module's training descriptors were, carried, and mapped back to its own [min, max]"
+        }
+        modlat::ValueRange::AsInput => "the input's units (the module was built without normalisation)",
+        modlat::ValueRange::Normalized => "normalised to [0, 1]",
+    };
     if args.json {
         let summary = serde_json::json!({
             "from": a.name(), "to": b.name(), "functions": cols, "dropped": t.dropped(),
             "converged": converged, "max_residual": max_residual, "mean_iterations": mean_iterations,
-            "seconds": seconds, "reports": reports,
+            "range": moved.range, "seconds": seconds, "reports": reports,
         });
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
             "{} -> {}: {cols} functions in {seconds:.3} s; {} of {} descriptors kept by rank completion; \
-             {converged}/{cols} de-embeddings converged (mean {mean_iterations:.1} iterations, max residual {max_residual:.2e}) -> {}",
+             {converged}/{cols} de-embeddings converged (mean {mean_iterations:.1} iterations, max residual {max_residual:.2e}); \
+             values: {range} -> {}",
             a.name(),
             b.name(),
             t.kept().len(),
