@@ -1,4 +1,4 @@
-//! Module build and transport (issue 4): `ShapeModule::build` from a
+//! Module build and transport: `ShapeModule::build` from a
 //! descriptor matrix, pair set-up and one-function transport, plain and
 //! efficient (§3.6), on the TOSCA wolves and cats.
 //!

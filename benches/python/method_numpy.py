@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Independent numpy/scipy implementation of the modular-latent-space method
-(paper section 3 with the defaults of method-notes.md), for the side-by-side
+(paper section 3 with the defaults of docs/method.md), for the side-by-side
 speed comparison of docs/benchmarks.md ("Module build and transport").
 
 Same method as modlat: min-max normalisation, thin SVD dictionary with rank

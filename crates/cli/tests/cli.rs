@@ -390,5 +390,5 @@ fn the_demo_runs_and_ends_on_what_is_carried() {
     for file in ["heldout_transported.ply", "region_truth.ply", "transfer.json"] {
         assert!(dir.join(file).is_file(), "{file} missing");
     }
-    assert!(!stdout.contains("method-notes"), "{stdout}");
+    assert!(!stdout.contains("shared/docs"), "{stdout}");
 }

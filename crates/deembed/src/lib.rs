@@ -1,5 +1,5 @@
 //! De-embedding `d(z) = argmin_c ‖e(c) − z‖²` (paper §3.5, eq. 9;
-//! method-notes §5, §9) for any [`modlat_embedding::Embedding`].
+//! docs/method.md §5, §9) for any [`modlat_embedding::Embedding`].
 //!
 //! * [`Deembedder`]: one solve from a start point; [`LevenbergMarquardt`]
 //!   (written here on the normal equations of the analytic Jacobian's

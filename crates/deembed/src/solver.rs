@@ -19,7 +19,7 @@ pub struct SolverOptions {
     /// Tolerance on the largest gradient entry.
     pub gtol: f64,
     /// Proximal weight `reg`: adds `reg² ‖c − c₀‖² / ε₀` to the cost
-    /// (c₀ the initial atom, ε₀ its [`Embedding::length_scale`]); method-notes
+    /// (c₀ the initial atom, ε₀ its [`Embedding::length_scale`]); docs/method.md
     /// §9 needed it with the global bandwidth only. `None` (default) = off.
     pub proximal: Option<f64>,
     /// Where the solve starts.
@@ -41,7 +41,7 @@ pub struct SolverOptions {
 /// The initial point of a de-embedding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum StartRule {
-    /// The atom whose embedding column is nearest to z (method-notes §5, the authors' code).
+    /// The atom whose embedding column is nearest to z (docs/method.md §5, the authors' code).
     NearestAtom,
     /// The default: start at the nearest atom; if that solve ends above the
     /// residual tolerance, also solve from the z-weighted barycentre of the atoms `Σ_j z_j c_j / Σ_j z_j`
@@ -180,7 +180,7 @@ pub(crate) fn prepare_solve(
 }
 
 /// `d(z)`: de-embeds `target` (length D) with `solver`, started at the
-/// nearest atom (method-notes §5). Returns reduced coordinates (length r).
+/// nearest atom (docs/method.md §5). Returns reduced coordinates (length r).
 pub fn deembed(
     embedding: &dyn Embedding,
     solver: &dyn Deembedder,

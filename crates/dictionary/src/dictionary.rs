@@ -30,7 +30,7 @@ pub struct DictionaryOptions {
     /// Upper bound on the rank r (paper: 60; the authors' code: 100).
     pub max_rank: usize,
     /// Relative singular-value cut-off: only directions with `σᵢ > rel_cutoff · σ₁`
-    /// count toward the numerical rank (method-notes §9: the extra directions
+    /// count toward the numerical rank (docs/method.md §9: the extra directions
     /// carry no data and let a de-embedding solver drift). Default `1e-6`.
     pub rel_cutoff: f64,
     /// How the SVD is computed.

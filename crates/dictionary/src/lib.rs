@@ -1,5 +1,5 @@
 //! SVD dictionary of one shape's training descriptors (paper §3.4,
-//! method-notes §1–2).
+//! docs/method.md §1–2).
 //!
 //! * [`min_max_normalize`]: every descriptor to `[0, 1]` on its own shape; a
 //!   constant descriptor is an error, not a division by zero.
@@ -10,7 +10,7 @@
 //! * [`Dictionary::encode`] / [`Dictionary::decode`]: `c = U_rᵀ f`, `f ≈ U_r c`.
 //!
 //! Key decision: the rank is capped at the *numerical* rank as well as at 60
-//! (method-notes §9), and by default the SVD goes through the N × N Gram matrix
+//! (docs/method.md §9), and by default the SVD goes through the N × N Gram matrix
 //! (fast for |V| ≫ N; the cut-off of 1e-6 is far above what squaring loses).
 //!
 //! ```

@@ -1,4 +1,4 @@
-//! Min-max normalisation of descriptors (method-notes §1).
+//! Min-max normalisation of descriptors (docs/method.md §1).
 
 use faer::{Mat, MatRef};
 

@@ -1,5 +1,5 @@
 //! The diffusion embedding of paper §3.2 (eq. 2) with the bandwidth rules of
-//! method-notes §3.
+//! docs/method.md §3.
 
 use std::collections::BTreeMap;
 
@@ -13,14 +13,14 @@ use crate::{Embedding, EmbeddingError, EmbeddingState};
 /// wolf0→1 k = 2: 0.51 %, k = 3: 0.51 %; centaur0→1 k = 2: 1.67 %, k = 3:
 /// 1.21 % (held-out self-error 0.66 % vs 0.001 %). Larger k widens the
 /// kernel and cond(E) explodes (2e13 at k = 10 on the wolf). With k = 3,
-/// cond(E) is 5e2–2e3, the range method-notes §9 reports. See docs/benchmarks.md.
+/// cond(E) is 5e2–2e3, the range docs/method.md §9 reports. See docs/benchmarks.md.
 pub const DEFAULT_K: usize = 3;
 
 /// Kernel weights `exp(a_j − max a)` below `exp(−LOGIT_FLOOR)` (≈ 4e−18) are
 /// set to exactly 0: they are below the rounding of the normalisation sum.
 pub const LOGIT_FLOOR: f64 = 40.0;
 
-/// How the kernel bandwidth is chosen (method-notes §3).
+/// How the kernel bandwidth is chosen (docs/method.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Bandwidth {
     /// The authors' code ("self-tuning"): `ε_i` = mean squared distance of

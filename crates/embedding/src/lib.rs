@@ -8,7 +8,7 @@
 //! de-embedding solvers. PCA / MDS / LLE baselines implement the same trait.
 //!
 //! Key decision: the default bandwidth is the authors' local scaling
-//! (method-notes §3, §9: cond(E) ~1e2–1e4 instead of 1e12+ for the global ε),
+//! (docs/method.md §3, §9: cond(E) ~1e2–1e4 instead of 1e12+ for the global ε),
 //! with k = [`DEFAULT_K`] neighbours; the kernel uses log-sum-exp on
 //! difference-form distances.
 //!

@@ -1,4 +1,4 @@
-//! Relative L2 errors in % (paper §4.1, method-notes §7).
+//! Relative L2 errors in % (paper §4.1, docs/method.md §7).
 
 use faer::MatRef;
 

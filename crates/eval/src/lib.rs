@@ -1,4 +1,4 @@
-//! Error metrics of descriptor transfer (paper §4.1, method-notes §7). This
+//! Error metrics of descriptor transfer (paper §4.1, docs/method.md §7). This
 //! crate knows no method: it compares matrices of functions (|V| × m, rows are
 //! vertices, f64) given a ground-truth correspondence.
 //!

@@ -1,5 +1,5 @@
 //! Shape modules, latent transport and module collections (paper §3.1–3.6,
-//! method-notes §4–6).
+//! docs/method.md §4–6).
 //!
 //! * [`ShapeModule::build`]: from one shape's training descriptors (|V| × N)
 //!   alone: min-max normalisation, dictionary (`modlat-dictionary`), an

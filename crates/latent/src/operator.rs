@@ -138,7 +138,7 @@ pub(crate) fn matvec(m: MatRef<'_, f64>, x: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Rank completion (method-notes §4): the training descriptors whose columns
+/// Rank completion (docs/method.md §4): the training descriptors whose columns
 /// are linearly independent in **both** `e1` and `e2`.
 ///
 /// Joint column-pivoted Gram–Schmidt: at every step the column with the largest
