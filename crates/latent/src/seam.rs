@@ -3,6 +3,7 @@
 
 use faer::{Mat, MatRef};
 use modlat_deembed::Deembedder;
+use modlat_observe::{Observer, Silent};
 use modlat_transfer::{FunctionReport, Transfer, TransferError, Transferred, ValueRange, check_functions};
 
 use crate::{LatentError, ShapeModule, TransportMode, TransportOptions, Transporter};
@@ -45,7 +46,17 @@ impl<'a> LatentTransfer<'a> {
         &self.transporter
     }
 
-    fn run(&self, functions: MatRef<'_, f64>) -> Result<Transferred, LatentError> {
+    /// [`Transfer::transfer`], reporting each carried function to `observer`.
+    pub fn transfer_observed(
+        &self,
+        functions: MatRef<'_, f64>,
+        observer: &dyn Observer,
+    ) -> Result<Transferred, TransferError> {
+        check_functions(functions, self.source_vertices(), "functions to transfer")?;
+        self.run(functions, observer).map_err(|e| TransferError::method(self.method, e))
+    }
+
+    fn run(&self, functions: MatRef<'_, f64>, observer: &dyn Observer) -> Result<Transferred, LatentError> {
         let src = self.transporter.source();
         let (n, m) = (functions.nrows(), functions.ncols());
         let normalize = src.options().normalize;
@@ -72,7 +83,8 @@ impl<'a> LatentTransfer<'a> {
         let mut reports =
             vec![FunctionReport { converged: true, termination: "constant".into(), ..FunctionReport::default() }; m];
         if !moving.is_empty() {
-            let (moved, deembed) = self.transporter.transport_batch(input.as_ref(), self.solver.as_ref())?;
+            let (moved, deembed) =
+                self.transporter.transport_batch_observed(input.as_ref(), self.solver.as_ref(), observer)?;
             for (k, &j) in moving.iter().enumerate() {
                 let (lo, span) = if normalize { ranges[j] } else { (0.0, 1.0) };
                 for i in 0..n_target {
@@ -117,8 +129,7 @@ impl Transfer for LatentTransfer<'_> {
     }
 
     fn transfer(&self, functions: MatRef<'_, f64>) -> Result<Transferred, TransferError> {
-        check_functions(functions, self.source_vertices(), "functions to transfer")?;
-        self.run(functions).map_err(|e| TransferError::method(self.method, e))
+        self.transfer_observed(functions, &Silent)
     }
 }
 

@@ -3,7 +3,9 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use modlat_deembed::{DeembedReport, Deembedder, Deembedding, deembed};
+use modlat_observe::{Observer, Progress, Silent};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::operator::{joint_independent_columns, matvec, pseudo_inverse};
 use crate::{LatentError, ShapeModule};
@@ -197,6 +199,17 @@ impl<'a> Transporter<'a> {
         functions: MatRef<'_, f64>,
         solver: &dyn Deembedder,
     ) -> Result<(Mat<f64>, Vec<DeembedReport>), LatentError> {
+        self.transport_batch_observed(functions, solver, &Silent)
+    }
+
+    /// [`Transporter::transport_batch`], reporting each de-embedded function
+    /// to `observer` (`task: "transport"`, `total`: the number of functions).
+    pub fn transport_batch_observed(
+        &self,
+        functions: MatRef<'_, f64>,
+        solver: &dyn Deembedder,
+        observer: &dyn Observer,
+    ) -> Result<(Mat<f64>, Vec<DeembedReport>), LatentError> {
         if functions.nrows() != self.src.n_vertices() {
             return Err(LatentError::ShapeMismatch {
                 what: "functions to transport (rows = source vertices)".into(),
@@ -205,11 +218,15 @@ impl<'a> Transporter<'a> {
             });
         }
         let coords = self.src.dictionary.encode_mat(functions)?;
+        let (done, total) = (AtomicU64::new(0), coords.ncols() as u64);
         let results: Vec<Deembedding> = (0..coords.ncols())
             .into_par_iter()
             .map(|j| -> Result<Deembedding, LatentError> {
                 let z = self.src.embedding.embed(coords.col_as_slice(j))?;
-                Ok(deembed(self.dst.embedding.as_ref(), solver, &self.map_embedding(&z))?)
+                let d = deembed(self.dst.embedding.as_ref(), solver, &self.map_embedding(&z))?;
+                let done = done.fetch_add(1, Ordering::Relaxed) + 1;
+                observer.progress(&Progress { task: "transport", done, total: Some(total), detail: "" });
+                Ok(d)
             })
             .collect::<Result<_, _>>()?;
         let mut target_coords = Mat::<f64>::zeros(self.dst.dictionary.rank(), results.len());

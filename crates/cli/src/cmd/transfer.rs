@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use modlat::Transfer;
 use modlat_io::{NpyArray, read_npy, write_npy};
 
 use super::build::{TransportArgs, load_module, method};
@@ -49,7 +48,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let f = faer::Mat::from_fn(rows, cols, |i, j| array.data[i * cols + j]);
     let start = std::time::Instant::now();
     let transfer = modlat::transfer(&a, &b, &method)?;
-    let moved = transfer.transfer(f.as_ref())?;
+    let bar = crate::progress::Bar::new(args.json);
+    let moved = transfer.transfer_observed(f.as_ref(), &bar)?;
+    bar.finish();
     let seconds = start.elapsed().as_secs_f64();
     let (g, reports, t) = (moved.values, moved.reports, transfer.transporter());
     let n = g.nrows();
