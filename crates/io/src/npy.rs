@@ -118,14 +118,21 @@ pub fn write_npy(path: &Path, array: &NpyArray) -> Result<(), IoError> {
     write_bytes_atomic(path, &bytes)
 }
 
+/// Appends the `.npy` bytes of an i64 array (`<i8`) of the given shape to `out`.
+pub(crate) fn push_i64(out: &mut Vec<u8>, path: &Path, shape: &[usize], data: &[i64]) -> Result<(), IoError> {
+    check_len(path, shape, data.len())?;
+    out.reserve(128 + 8 * data.len());
+    push_preamble(out, path, "<i8", shape)?;
+    for v in data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    Ok(())
+}
+
 /// Writes an `i64` array (`<i8`, e.g. labels) of the given shape (atomically).
 pub fn write_npy_i64(path: &Path, shape: &[usize], data: &[i64]) -> Result<(), IoError> {
-    check_len(path, shape, data.len())?;
-    let mut bytes = Vec::with_capacity(128 + 8 * data.len());
-    push_preamble(&mut bytes, path, "<i8", shape)?;
-    for v in data {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
+    let mut bytes = Vec::new();
+    push_i64(&mut bytes, path, shape, data)?;
     write_bytes_atomic(path, &bytes)
 }
 

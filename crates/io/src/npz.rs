@@ -1,11 +1,14 @@
-//! NumPy `.npz` archives: a ZIP file of `<name>.npy` entries, stored uncompressed, as
-//! `numpy.savez` writes them. Own ZIP writer/reader and CRC-32; no compression support.
+//! NumPy `.npz` archives: a ZIP file of `<name>.npy` entries. Own ZIP container writer/reader
+//! and CRC-32; entries are written stored (as `numpy.savez` does) and read stored or deflated
+//! (`numpy.savez_compressed`), the latter inflated by `flate2` (pure-Rust `miniz_oxide`).
 
+use std::borrow::Cow;
+use std::io::Read;
 use std::path::Path;
 
 use crate::IoError;
 use crate::fsutil::{read_bytes, write_bytes_atomic};
-use crate::npy::{NpyArray, decode, push_f64};
+use crate::npy::{NpyArray, decode, push_f64, push_i64};
 
 /// Lookup tables for slicing-by-8 CRC-32: `TABLES[0]` is the classic byte table, `TABLES[k][b]`
 /// the CRC of byte `b` followed by `k` zero bytes.
@@ -83,11 +86,37 @@ fn put32(out: &mut Vec<u8>, v: u32) {
     out.extend_from_slice(&v.to_le_bytes());
 }
 
+/// One array of an `.npz` to write: float64 (`<f8`) or int64 (`<i8`, e.g. indices, labels).
+#[derive(Debug, Clone, Copy)]
+pub enum NpzArray<'a> {
+    /// A float64 array.
+    F64(&'a NpyArray),
+    /// An int64 array of the given shape, C order.
+    I64 {
+        /// Extent of each axis.
+        shape: &'a [usize],
+        /// The values, C order.
+        data: &'a [i64],
+    },
+}
+
+impl<'a> From<&'a NpyArray> for NpzArray<'a> {
+    fn from(array: &'a NpyArray) -> Self {
+        Self::F64(array)
+    }
+}
+
 /// Writes `arrays` as an `.npz` (each as `<name>.npy`, `<f8`, stored) that `numpy.load` reads.
 ///
 /// Errors: an empty or duplicate name, an array whose shape does not match its data, an archive
 /// beyond the 4 GiB classic ZIP limit, or a failed (atomic) write.
 pub fn write_npz(path: &Path, arrays: &[(&str, &NpyArray)]) -> Result<(), IoError> {
+    let arrays: Vec<(&str, NpzArray<'_>)> = arrays.iter().map(|&(name, a)| (name, NpzArray::F64(a))).collect();
+    write_npz_arrays(path, &arrays)
+}
+
+/// [`write_npz`] for arrays of either dtype: float64 ones as `<f8`, int64 ones as `<i8`.
+pub fn write_npz_arrays(path: &Path, arrays: &[(&str, NpzArray<'_>)]) -> Result<(), IoError> {
     let mut names: Vec<&str> = Vec::with_capacity(arrays.len());
     for (name, _) in arrays {
         if name.is_empty() || name.contains('\0') {
@@ -123,7 +152,10 @@ pub fn write_npz(path: &Path, arrays: &[(&str, &NpyArray)]) -> Result<(), IoErro
         put16(&mut out, 0); // extra length
         out.extend_from_slice(file_name.as_bytes());
         let start = out.len();
-        push_f64(&mut out, path, array)?;
+        match *array {
+            NpzArray::F64(a) => push_f64(&mut out, path, a)?,
+            NpzArray::I64 { shape, data } => push_i64(&mut out, path, shape, data)?,
+        }
         let size = u32::try_from(out.len() - start).map_err(|_| too_big())?;
         let crc = crc32(&out[start..]);
         out[fields..fields + 4].copy_from_slice(&crc.to_le_bytes());
@@ -201,8 +233,8 @@ struct Entry {
 
 /// Reads every array of an `.npz` file, in archive order, names without the `.npy` suffix.
 ///
-/// Only stored (uncompressed) entries are supported, i.e. files written by `numpy.savez` (not
-/// `savez_compressed`). CRC-32 of every entry is checked. ZIP64 records are understood.
+/// Stored entries (`numpy.savez`) and deflated ones (`numpy.savez_compressed`) are read; the
+/// CRC-32 and the uncompressed size of every entry are checked. ZIP64 records are understood.
 pub fn read_npz(path: &Path) -> Result<Vec<(String, NpyArray)>, IoError> {
     let bytes = read_bytes(path)?;
     let entries = central_directory(path, &bytes)?;
@@ -211,7 +243,7 @@ pub fn read_npz(path: &Path) -> Result<Vec<(String, NpyArray)>, IoError> {
         let data = entry_data(path, &bytes, &entry)?;
         let name = entry.name.strip_suffix(".npy").unwrap_or(&entry.name).to_string();
         let entry_path = path.join(&entry.name);
-        let array = decode(&entry_path, data)?;
+        let array = decode(&entry_path, &data)?;
         arrays.push((name, array));
     }
     Ok(arrays)
@@ -295,18 +327,23 @@ fn central_directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, IoError> {
     Ok(entries)
 }
 
-fn entry_data<'a>(path: &Path, bytes: &'a [u8], entry: &Entry) -> Result<&'a [u8], IoError> {
+/// ZIP compression methods: stored and deflated (the only two numpy writes).
+const STORED: u16 = 0;
+const DEFLATED: u16 = 8;
+
+/// The uncompressed bytes of one entry, CRC-checked.
+fn entry_data<'a>(path: &Path, bytes: &'a [u8], entry: &Entry) -> Result<Cow<'a, [u8]>, IoError> {
     let bad = |reason: String| IoError::format(path, format!("npz entry {:?}: {reason}", entry.name));
-    if entry.method == 8 {
-        return Err(bad("compressed npz not supported, save with numpy.savez (not savez_compressed)".into()));
-    }
-    if entry.method != 0 {
-        return Err(bad(format!("unsupported ZIP compression method {}", entry.method)));
+    if entry.method != STORED && entry.method != DEFLATED {
+        return Err(bad(format!(
+            "unsupported ZIP compression method {} (numpy writes 0, stored, or 8, deflated)",
+            entry.method
+        )));
     }
     if entry.flags & 1 != 0 {
         return Err(bad("encrypted ZIP entries are not supported".into()));
     }
-    if entry.compressed != entry.uncompressed {
+    if entry.method == STORED && entry.compressed != entry.uncompressed {
         return Err(bad("stored entry has different compressed and uncompressed sizes".into()));
     }
     let offset = usize::try_from(entry.local_offset).map_err(|_| bad("offset too large".into()))?;
@@ -320,12 +357,38 @@ fn entry_data<'a>(path: &Path, bytes: &'a [u8], entry: &Entry) -> Result<&'a [u8
     let extra_len = usize::from(f.u16().ok_or_else(t)?);
     f.take(name_len + extra_len).ok_or_else(t)?;
     let size = usize::try_from(entry.compressed).map_err(|_| bad("entry too large".into()))?;
-    let data = f.take(size).ok_or_else(|| bad(format!("data truncated: expected {size} bytes")))?;
-    let crc = crc32(data);
+    let raw = f.take(size).ok_or_else(|| bad(format!("data truncated: expected {size} bytes")))?;
+    let data = if entry.method == DEFLATED {
+        Cow::Owned(inflate(raw, entry.uncompressed).map_err(bad)?)
+    } else {
+        Cow::Borrowed(raw)
+    };
+    let crc = crc32(&data);
     if crc != entry.crc {
         return Err(bad(format!("CRC-32 mismatch: stored {:08x}, computed {crc:08x} (corrupt file)", entry.crc)));
     }
     Ok(data)
+}
+
+/// Inflates a raw deflate stream that the directory says holds `expected` bytes; more or fewer is
+/// an error (reading stops one byte past `expected`, so a lying size cannot exhaust memory).
+fn inflate(raw: &[u8], expected: u64) -> Result<Vec<u8>, String> {
+    // Preallocate no more than deflate's best ratio (~1032:1) allows for this input.
+    let bound = (raw.len() as u64).saturating_mul(1032).saturating_add(64);
+    let capacity = usize::try_from(expected.min(bound)).map_err(|_| "entry too large".to_string())?;
+    let mut out = Vec::with_capacity(capacity);
+    flate2::read::DeflateDecoder::new(raw)
+        .take(expected.saturating_add(1))
+        .read_to_end(&mut out)
+        .map_err(|e| format!("corrupt deflate data: {e}"))?;
+    if out.len() as u64 != expected {
+        return Err(format!(
+            "deflate data holds {}{} bytes, the directory says {expected} (corrupt file)",
+            out.len(),
+            if out.len() as u64 > expected { " or more" } else { "" }
+        ));
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

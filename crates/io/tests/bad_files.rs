@@ -211,8 +211,9 @@ fn npy_bad_magic_truncated_header_and_data() {
 
 #[test]
 fn npz_compressed_entry_and_corruption() {
-    let e = read_npz(&common::test_data("savez_compressed.npz")).unwrap_err();
-    assert!(e.to_string().contains("compressed npz not supported, save with numpy.savez"), "{e}");
+    // numpy.savez_compressed entries (deflated) are read: see tests/numpy.rs.
+    let compressed = read_npz(&common::test_data("savez_compressed.npz")).unwrap();
+    assert_eq!(compressed[0].1.data, vec![0.0, 1.5, 2.5]);
     let e = read_npz(&write("magic.npz", b"not a zip at all")).unwrap_err();
     assert!(e.to_string().contains("bad magic"), "{e}");
     let good = std::fs::read(common::test_data("savez.npz")).unwrap();

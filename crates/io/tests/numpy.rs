@@ -158,3 +158,130 @@ proptest! {
         prop_assert_eq!(bits(&z[1].1), bits(&b));
     }
 }
+
+/// A ZIP container laid out the way numpy's `savez_compressed` writes it (Python's `zipfile`
+/// with `ZIP_DEFLATED`: local header with CRC and sizes, raw deflate data, central directory,
+/// end record), from `(entry name, uncompressed bytes)`; deflated with flate2's encoder.
+fn deflated_zip(entries: &[(&str, Vec<u8>)]) -> Vec<u8> {
+    use std::io::Write;
+    let (mut out, mut central) = (Vec::new(), Vec::new());
+    let p16 = |v: &mut Vec<u8>, x: u16| v.extend_from_slice(&x.to_le_bytes());
+    let p32 = |v: &mut Vec<u8>, x: u32| v.extend_from_slice(&x.to_le_bytes());
+    for (name, data) in entries {
+        let mut encoder = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::default());
+        encoder.write_all(data).unwrap();
+        let packed = encoder.finish().unwrap();
+        let (crc, offset) = (crc32(data), out.len() as u32);
+        let fields = |v: &mut Vec<u8>| {
+            p16(v, 20); // version needed
+            p16(v, 0); // flags
+            p16(v, 8); // method: deflated
+            p32(v, 0); // time, date
+            p32(v, crc);
+            p32(v, packed.len() as u32);
+            p32(v, data.len() as u32);
+            p16(v, name.len() as u16);
+            p16(v, 0); // extra
+        };
+        p32(&mut out, 0x0403_4b50);
+        fields(&mut out);
+        out.extend_from_slice(name.as_bytes());
+        out.extend_from_slice(&packed);
+        p32(&mut central, 0x0201_4b50);
+        p16(&mut central, 20); // version made by
+        fields(&mut central);
+        p16(&mut central, 0); // comment
+        p16(&mut central, 0); // disk
+        p16(&mut central, 0); // internal attributes
+        p32(&mut central, 0o600 << 16);
+        p32(&mut central, offset);
+        central.extend_from_slice(name.as_bytes());
+    }
+    let cd_offset = out.len() as u32;
+    out.extend_from_slice(&central);
+    p32(&mut out, 0x0605_4b50);
+    p32(&mut out, 0); // disks
+    p16(&mut out, entries.len() as u16);
+    p16(&mut out, entries.len() as u16);
+    p32(&mut out, central.len() as u32);
+    p32(&mut out, cd_offset);
+    p16(&mut out, 0);
+    out
+}
+
+#[test]
+fn savez_compressed_files_are_read_not_refused() {
+    // The numpy-written fixture (make_fixtures.py: np.savez_compressed, one deflated entry).
+    let arrays = read_npz(&common::test_data("savez_compressed.npz")).unwrap();
+    assert_eq!(arrays.len(), 1);
+    assert_eq!(arrays[0].0, "evals");
+    assert_eq!(arrays[0].1.data, vec![0.0, 1.5, 2.5]);
+    // A larger archive in the same layout, deflated here: two arrays, one of them 40 x 30 and
+    // compressible, the other int64; values must come back exactly.
+    let dir = common::scratch("npz-deflated");
+    let big = NpyArray::matrix(40, 30, grid(40, 30, 0.25)).unwrap();
+    write_npy(&dir.join("big.npy"), &big).unwrap();
+    write_npy_i64(&dir.join("ids.npy"), &[5], &[4, -1, 0, 1 << 40, 7]).unwrap();
+    let entries = vec![
+        ("big.npy", std::fs::read(dir.join("big.npy")).unwrap()),
+        ("ids.npy", std::fs::read(dir.join("ids.npy")).unwrap()),
+    ];
+    let zip = deflated_zip(&entries);
+    assert!(zip.len() < entries[0].1.len(), "the test data must actually be compressed");
+    let path = dir.join("deflated.npz");
+    std::fs::write(&path, &zip).unwrap();
+    let arrays = read_npz(&path).unwrap();
+    assert_eq!(arrays[0].0, "big");
+    assert_eq!(arrays[0].1, big);
+    assert_eq!(arrays[1].0, "ids");
+    assert_eq!(arrays[1].1.data, vec![4.0, -1.0, 0.0, (1u64 << 40) as f64, 7.0]);
+    // The CRC is still checked, on the inflated bytes: a wrong stored CRC is refused.
+    let mut bad_crc = zip.clone();
+    bad_crc[14] ^= 0x01; // local header CRC
+    let eocd = zip.len() - 22;
+    let cd = u32::from_le_bytes(zip[eocd + 16..eocd + 20].try_into().unwrap()) as usize;
+    bad_crc[cd + 16] ^= 0x01; // central directory CRC of the first entry
+    std::fs::write(&path, &bad_crc).unwrap();
+    let e = read_npz(&path).unwrap_err();
+    assert!(e.to_string().contains("CRC-32 mismatch"), "{e}");
+    // A directory that claims a different uncompressed size is refused, not truncated or padded.
+    let mut bad_size = zip.clone();
+    let size_at = cd + 24;
+    let claimed = u32::from_le_bytes(bad_size[size_at..size_at + 4].try_into().unwrap()) - 8;
+    bad_size[size_at..size_at + 4].copy_from_slice(&claimed.to_le_bytes());
+    std::fs::write(&path, &bad_size).unwrap();
+    let e = read_npz(&path).unwrap_err();
+    assert!(e.to_string().contains("the directory says"), "{e}");
+    // Garbage instead of deflate data is an error naming the entry, not a panic.
+    let mut garbage = zip.clone();
+    let data_at = 30 + "big.npy".len();
+    for b in &mut garbage[data_at..data_at + 16] {
+        *b = 0xff;
+    }
+    std::fs::write(&path, &garbage).unwrap();
+    let e = read_npz(&path).unwrap_err();
+    assert!(e.to_string().contains("\"big.npy\""), "{e}");
+}
+
+#[test]
+fn index_arrays_are_written_as_int64() {
+    // write_npz_arrays writes i64 arrays with the `<i8` descr numpy reads as int64.
+    use modlat_io::{NpzArray, write_npz_arrays};
+    let dir = common::scratch("npz-i64");
+    let path = dir.join("mixed.npz");
+    let values = NpyArray::vector(vec![0.5, -1.25]);
+    let ids = [3i64, 0, (1 << 53) + 1];
+    write_npz_arrays(&path, &[("values", NpzArray::from(&values)), ("ids", NpzArray::I64 { shape: &[3], data: &ids })])
+        .unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let header = |descr: &str| bytes.windows(descr.len()).any(|w| w == descr.as_bytes());
+    assert!(header("'descr': '<i8'") && header("'descr': '<f8'"), "one array of each dtype");
+    // The i64 payload is stored verbatim (2^53 + 1 is not representable in f64).
+    let raw = ((1i64 << 53) + 1).to_le_bytes();
+    assert!(bytes.windows(8).any(|w| w == raw));
+    let arrays = read_npz(&path).unwrap();
+    assert_eq!(arrays[0].1.data, vec![0.5, -1.25]);
+    assert_eq!(arrays[1].1.data[..2], [3.0, 0.0]);
+    // A shape that does not match the data is refused.
+    assert!(write_npz_arrays(&path, &[("ids", NpzArray::I64 { shape: &[2], data: &ids })]).is_err());
+}

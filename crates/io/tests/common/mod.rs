@@ -35,7 +35,7 @@ pub fn write(dir: &Path, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
 }
 
 /// The shared data directory: `$MODLAT_DATA`, else `<workspace>/../shared/data`; `None` (with a
-/// skip message) if absent.
+/// skip message) if absent. Panics when absent and `MODLAT_REQUIRE_DATA` is set (CI).
 pub fn data_dir() -> Option<PathBuf> {
     let dir = match std::env::var_os("MODLAT_DATA") {
         Some(d) => PathBuf::from(d),
@@ -44,6 +44,9 @@ pub fn data_dir() -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
+        if std::env::var_os("MODLAT_REQUIRE_DATA").is_some() {
+            panic!("shared data not found at {} and MODLAT_REQUIRE_DATA is set", dir.display());
+        }
         eprintln!("skipping: shared data not found at {} (set MODLAT_DATA)", dir.display());
         None
     }
