@@ -4,14 +4,16 @@
 //! `cargo run --release -p modlat-laplace --example eigs -- MESH K [dense]`
 //! (environment: `BS` block size, `SUB` subspace dimension, `TOL` tolerance,
 //! `INTERIOR` the interior-shift fraction, 0 to shift below the spectrum,
-//! `MODLAT_EIGS_PROFILE=1` for a per-phase profile on stderr,
+//! `MODLAT_EIGS_PROFILE=1` for every progress event of the solver on stderr,
+//! the last one with the seconds per phase,
 //! `MODLAT_EIGS_JSON=FILE` to write seconds, residual and eigenvalues as JSON —
 //! used by `benches/python/compare_eigs.py`).
 
 use std::error::Error;
 use std::time::Instant;
 
-use modlat_laplace::{EigsMethod, EigsOptions, MassKind, cotan_laplacian, eigs, mass_matrix};
+use modlat_laplace::{EigsMethod, EigsOptions, MassKind, cotan_laplacian, eigs, eigs_observed, mass_matrix};
+use modlat_observe::Progress;
 
 fn env_usize(name: &str, default: usize) -> usize {
     std::env::var(name).ok().and_then(|s| s.parse().ok()).unwrap_or(default)
@@ -40,7 +42,13 @@ fn main() -> Result<(), Box<dyn Error>> {
         ..defaults
     };
     let t = Instant::now();
-    let (evals, _, report) = eigs(&l, &m, k, &options)?;
+    let profile = std::env::var_os("MODLAT_EIGS_PROFILE").is_some();
+    let observer = move |p: &Progress<'_>| {
+        if profile {
+            eprintln!("{}: {} of {:?} converged {}", p.task, p.done, p.total, p.detail);
+        }
+    };
+    let (evals, _, report) = eigs_observed(&l, &m, k, &options, &observer)?;
     let elapsed = t.elapsed().as_secs_f64();
     println!(
         "lanczos: {:.3}s sigma {:.4e} below {:?} fallback {} factor {:.3}s iter {:.3}s restarts {} solves {} factor nnz {} max residual {:.2e}",

@@ -7,6 +7,27 @@ use crate::{LaplaceError, Mass, SparseMat};
 /// Maps eigenvectors of the standard problem back to the generalised one.
 type BackTransform = Box<dyn Fn(Mat<f64>) -> Mat<f64>>;
 
+/// Bytes of one dense |V| × |V| f64 matrix (saturating).
+pub(crate) fn matrix_bytes(n: usize) -> usize {
+    n.saturating_mul(n).saturating_mul(std::mem::size_of::<f64>())
+}
+
+/// [`generalized_eigen`] unless one dense |V| × |V| matrix would exceed
+/// `max_bytes` ([`LaplaceError::DenseTooLarge`], checked before allocating).
+pub(crate) fn checked(
+    l: &SparseMat,
+    mass: &Mass,
+    k: usize,
+    max_bytes: usize,
+) -> Result<(Vec<f64>, Mat<f64>), LaplaceError> {
+    let n = l.nrows();
+    let bytes = matrix_bytes(n);
+    if bytes > max_bytes {
+        return Err(LaplaceError::DenseTooLarge { k, n, matrix_bytes: bytes, limit_bytes: max_bytes });
+    }
+    generalized_eigen(l, mass, k)
+}
+
 /// All-dense solution of `L φ = λ M φ`, first `k` pairs.
 ///
 /// Reduces to the standard problem `C⁻¹ L C⁻ᵀ y = λ y` with `M = C Cᵀ`

@@ -15,8 +15,8 @@ pub enum LaplaceError {
         /// Vertex index.
         vertex: usize,
     },
-    /// More eigenpairs were asked for than the problem has.
-    #[error("asked for {k} eigenpairs of a {n} x {n} problem")]
+    /// `k ≥ |V|` eigenpairs were asked for: at most |V| − 1 are served.
+    #[error("asked for {k} eigenpairs of a {n} x {n} problem (mesh of {n} vertices): k must be below |V|")]
     TooManyEigenpairs {
         /// Requested number.
         k: usize,
@@ -81,6 +81,45 @@ pub enum LaplaceError {
         counted: usize,
         /// Returned eigenvalues below t.
         found: usize,
+    },
+    /// The request needs the dense solver (`k > |V| / 4`, or `Dense` asked
+    /// for) on a mesh whose dense |V| × |V| matrices exceed
+    /// [`EigsOptions::dense_max_bytes`](crate::EigsOptions::dense_max_bytes).
+    #[error(
+        "k = {k} eigenpairs of a mesh with |V| = {n} vertices need the dense eigensolver (k > |V|/4 = {quarter}, or asked for), \
+         whose |V| x |V| matrices take {matrix_mib:.0} MiB each, several at once, above the limit of {limit_mib:.0} MiB; \
+         ask for k <= {quarter} (sparse Lanczos) or raise EigsOptions::dense_max_bytes",
+        quarter = n / 4,
+        matrix_mib = *matrix_bytes as f64 / 1048576.0,
+        limit_mib = *limit_bytes as f64 / 1048576.0
+    )]
+    DenseTooLarge {
+        /// Pairs requested.
+        k: usize,
+        /// Problem size |V|.
+        n: usize,
+        /// Bytes of one dense |V| × |V| matrix.
+        matrix_bytes: usize,
+        /// The limit, `EigsOptions::dense_max_bytes`.
+        limit_bytes: usize,
+    },
+    /// The small dense eigenproblem of a Rayleigh–Ritz step inside Lanczos
+    /// failed (no convergence, or non-finite pairs).
+    #[error("the Rayleigh-Ritz eigenproblem ({size} x {size}) inside the Lanczos iteration failed: {reason}")]
+    RayleighRitz {
+        /// Size of the projected matrix.
+        size: usize,
+        /// The decomposition's reason.
+        reason: String,
+    },
+    /// `M + tL` of a heat-diffusion step could not be factored (not
+    /// positive definite).
+    #[error("M + t L could not be factored for t = {t:e}: {reason}")]
+    HeatNotPositiveDefinite {
+        /// The diffusion time.
+        t: f64,
+        /// The factorisation's reason.
+        reason: String,
     },
     /// An option out of its range.
     #[error("invalid eigensolver option: {what}")]

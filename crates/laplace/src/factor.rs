@@ -4,14 +4,17 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use std::sync::Arc;
 
 use faer::{Conj, MatMut, Par, Side};
 
+#[cfg(test)]
 use crate::SparseMat;
 
 /// Which factorisation the values hold.
@@ -30,8 +33,26 @@ pub(crate) struct Factor {
 
 /// The AMD ordering and symbolic factorisation of `a`'s pattern (shared by
 /// every shift of one pencil: ~40 % of a factorisation on 28k vertices).
+#[cfg(test)]
 pub(crate) fn analyse(a: &SparseMat) -> Result<Arc<SymbolicCholesky<usize>>, String> {
-    factorize_symbolic_cholesky(a.symbolic(), Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
+    analyse_pattern(a.symbolic(), false)
+}
+
+/// [`analyse`] of a pattern; `supernodal` forces the supernodal structure
+/// (otherwise faer chooses by its flop-ratio heuristic).
+pub(crate) fn analyse_pattern(
+    pattern: SymbolicSparseColMatRef<'_, usize>,
+    supernodal: bool,
+) -> Result<Arc<SymbolicCholesky<usize>>, String> {
+    let params = if supernodal {
+        CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        }
+    } else {
+        CholeskySymbolicParams::default()
+    };
+    factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params)
         .map(Arc::new)
         .map_err(|e| format!("symbolic factorisation: {e:?}"))
 }
@@ -40,13 +61,31 @@ impl Factor {
     /// Cholesky of a positive definite `a` (both triangles stored; the lower
     /// one is read) with the pattern analysed by [`analyse`]. Fails, naming
     /// the reason, if `a` is not positive definite.
+    #[cfg(test)]
     pub(crate) fn llt(a: &SparseMat, symbolic: &Arc<SymbolicCholesky<usize>>) -> Result<Self, String> {
+        Self::numeric(a.as_ref(), symbolic, Kind::Llt)
+    }
+
+    /// [`Factor::llt`] of a matrix given by pattern and values.
+    pub(crate) fn llt_ref(
+        a: SparseColMatRef<'_, usize, f64>,
+        symbolic: &Arc<SymbolicCholesky<usize>>,
+    ) -> Result<Self, String> {
         Self::numeric(a, symbolic, Kind::Llt)
     }
 
     /// `LDLᵀ` of a symmetric, possibly indefinite `a`, without pivoting (the
     /// AMD order only). Fails on an exactly zero or non-finite pivot.
+    #[cfg(test)]
     pub(crate) fn ldlt(a: &SparseMat, symbolic: &Arc<SymbolicCholesky<usize>>) -> Result<Self, String> {
+        Self::ldlt_ref(a.as_ref(), symbolic)
+    }
+
+    /// [`Factor::ldlt`] of a matrix given by pattern and values.
+    pub(crate) fn ldlt_ref(
+        a: SparseColMatRef<'_, usize, f64>,
+        symbolic: &Arc<SymbolicCholesky<usize>>,
+    ) -> Result<Self, String> {
         let factor = Self::numeric(a, symbolic, Kind::Ldlt)?;
         if factor.pivots().any(|d| !d.is_finite()) {
             return Err("non-finite pivot".into());
@@ -55,7 +94,11 @@ impl Factor {
     }
 
     /// The numeric factorisation of either kind on a shared symbolic one.
-    fn numeric(a: &SparseMat, symbolic: &Arc<SymbolicCholesky<usize>>, kind: Kind) -> Result<Self, String> {
+    fn numeric(
+        a: SparseColMatRef<'_, usize, f64>,
+        symbolic: &Arc<SymbolicCholesky<usize>>,
+        kind: Kind,
+    ) -> Result<Self, String> {
         let symbolic = Arc::clone(symbolic);
         let mut values = vec![0.0; symbolic.len_val()];
         let par = Par::Seq;
@@ -65,7 +108,7 @@ impl Factor {
         };
         let mut mem = MemBuffer::try_new(scratch).map_err(|e| format!("out of memory: {e:?}"))?;
         let stack = MemStack::new(&mut mem);
-        let (a, side) = (a.as_ref(), Side::Lower);
+        let side = Side::Lower;
         match kind {
             Kind::Llt => {
                 let none = LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 };

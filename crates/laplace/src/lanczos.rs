@@ -35,75 +35,19 @@ use std::time::Instant;
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par, Side};
+use modlat_observe::{Observer, Progress};
 
-use crate::eigs::{relative_residuals, spmm};
-use std::sync::Arc;
-
-use faer::sparse::linalg::cholesky::SymbolicCholesky;
-
-use crate::factor::{Factor, SolveScratch, analyse};
+use crate::block::{apply_mass, axpy_cols, col_mut, dot, relative_residuals};
+use crate::factor::{Factor, SolveScratch};
+use crate::pencil::{Pencil, Shifted, check_completeness};
 use crate::{EigsMethod, EigsOptions, EigsReport, LaplaceError, Mass, SparseMat, dense};
 
 /// Relative size below which the coefficients of the full reorthogonalisation
 /// pass are not applied (they are rounding noise while the basis is orthogonal).
 const SKIP_RELATIVE: f64 = 1e-10;
 
-/// The pencil `L − σM` on the union of both patterns, analysed once: every
-/// shift (placement, iteration, completeness check) reuses the ordering and
-/// symbolic factorisation and only refills the values.
-pub(crate) struct Pencil {
-    /// `L` on the union pattern.
-    l_part: SparseMat,
-    /// `M`'s values on the same pattern.
-    m_values: Vec<f64>,
-    symbolic: Arc<SymbolicCholesky<usize>>,
-}
-
-impl Pencil {
-    pub(crate) fn new(l: &SparseMat, mass: &Mass) -> Result<Self, LaplaceError> {
-        let l_part = add_scaled(l, &mass.matrix, 1.0, 0.0)?;
-        let m_part = add_scaled(l, &mass.matrix, 0.0, 1.0)?;
-        if l_part.symbolic().col_ptr() != m_part.symbolic().col_ptr()
-            || l_part.symbolic().row_idx() != m_part.symbolic().row_idx()
-        {
-            return Err(LaplaceError::ShapeMismatch { what: "patterns of L and M could not be merged".into() });
-        }
-        let symbolic = analyse(&l_part).map_err(|reason| LaplaceError::NotPositiveDefinite { sigma: 0.0, reason })?;
-        Ok(Self { l_part, m_values: m_part.val().to_vec(), symbolic })
-    }
-
-    /// `L − σM` factored: by Cholesky for σ below the spectrum (σ ≤ 0), by
-    /// `LDLᵀ` (with its inertia) inside it.
-    pub(crate) fn factor(&self, sigma: f64) -> Result<Shifted, LaplaceError> {
-        let t0 = Instant::now();
-        let mut a = self.l_part.clone();
-        for (v, m) in a.val_mut().iter_mut().zip(&self.m_values) {
-            *v -= sigma * m;
-        }
-        let factor = if sigma > 0.0 { Factor::ldlt(&a, &self.symbolic) } else { Factor::llt(&a, &self.symbolic) }
-            .map_err(|reason| LaplaceError::NotPositiveDefinite { sigma, reason })?;
-        Ok(Shifted { sigma, factor, seconds: t0.elapsed().as_secs_f64() })
-    }
-}
-
-/// `L − σM` factored (see [`Pencil::factor`]).
-pub(crate) struct Shifted {
-    pub(crate) sigma: f64,
-    pub(crate) factor: Factor,
-    pub(crate) seconds: f64,
-}
-
-impl Shifted {
-    /// Eigenvalues below σ (`None` below the spectrum, where it is 0 by construction).
-    pub(crate) fn below(&self) -> Option<usize> {
-        self.factor.negative_pivots()
-    }
-}
-
-/// Runs the iteration on the factored `L − σM`; see the module
-/// documentation. With σ inside the spectrum the result is checked against
-/// the inertia ([`LaplaceError::IncompleteSpectrum`] if an eigenvalue below σ
-/// is missing, i.e. the pairs nearest σ are not the k smallest).
+/// [`shift_invert_block_lanczos_observed`] without an observer.
+#[cfg(test)]
 pub(crate) fn shift_invert_block_lanczos(
     l: &SparseMat,
     mass: &Mass,
@@ -111,6 +55,26 @@ pub(crate) fn shift_invert_block_lanczos(
     pencil: &Pencil,
     shifted: &Shifted,
     options: &EigsOptions,
+) -> Result<(Vec<f64>, Mat<f64>, EigsReport), LaplaceError> {
+    shift_invert_block_lanczos_observed(l, mass, k, pencil, shifted, options, &modlat_observe::Silent)
+}
+
+/// Runs the iteration on the factored `L − σM`; see the module
+/// documentation. With σ inside the spectrum the result is checked against
+/// the inertia ([`LaplaceError::IncompleteSpectrum`] if an eigenvalue below σ
+/// is missing, i.e. the pairs nearest σ are not the k smallest).
+///
+/// Reports to `observer` after every Rayleigh–Ritz step how many of the k wanted pairs have converged
+/// (`eigensolve`, done = converged pairs, total = k); on success a last event
+/// with done = k carries the seconds per phase in its detail.
+pub(crate) fn shift_invert_block_lanczos_observed(
+    l: &SparseMat,
+    mass: &Mass,
+    k: usize,
+    pencil: &Pencil,
+    shifted: &Shifted,
+    options: &EigsOptions,
+    observer: &dyn Observer,
 ) -> Result<(Vec<f64>, Mat<f64>, EigsReport), LaplaceError> {
     let n = l.nrows();
     let b = options.block_size.max(1);
@@ -122,7 +86,7 @@ pub(crate) fn shift_invert_block_lanczos(
     if m < k + b {
         // The problem is too small for a Krylov method with this block: solve it densely.
         let t0 = Instant::now();
-        let (evals, evecs) = dense::generalized_eigen(l, mass, k)?;
+        let (evals, evecs) = dense::checked(l, mass, k, options.dense_max_bytes)?;
         let report = EigsReport::dense(t0.elapsed().as_secs_f64());
         return Ok((evals, evecs, report));
     }
@@ -145,6 +109,9 @@ pub(crate) fn shift_invert_block_lanczos(
     // without filling (and restarting) a subspace sized for the slow cases.
     let check_step = (k / 8).max(b).div_ceil(b) * b;
     let mut next_check = (2 * k).div_ceil(b) * b;
+    let report_progress = |converged: usize| {
+        observer.progress(&Progress { task: "eigensolve", done: converged as u64, total: Some(k as u64), detail: "" })
+    };
     loop {
         // Expand the basis block by block until it holds m vectors (plus the next block).
         let mut early = None;
@@ -154,8 +121,9 @@ pub(crate) fn shift_invert_block_lanczos(
             if state.expanded >= next_check && state.expanded + b <= m {
                 next_check = state.expanded + check_step;
                 let t = Instant::now();
-                let ritz = state.rayleigh_ritz(k);
+                let ritz = state.rayleigh_ritz(k)?;
                 state.timing[3] += t.elapsed().as_secs_f64();
+                report_progress(ritz.n_converged_top);
                 if ritz.n_converged_top >= k {
                     early = Some(ritz);
                     break;
@@ -165,26 +133,18 @@ pub(crate) fn shift_invert_block_lanczos(
         let t = Instant::now();
         let ritz = match early {
             Some(ritz) => ritz,
-            None => state.rayleigh_ritz(k),
+            None => {
+                let ritz = state.rayleigh_ritz(k)?;
+                report_progress(ritz.n_converged_top);
+                ritz
+            }
         };
         state.timing[3] += t.elapsed().as_secs_f64();
-        if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
-            eprintln!(
-                "cycle {restarts}: {} of top {k} converged, {} locked, solves {solves}",
-                ritz.n_converged_top, state.locked
-            );
-        }
         if ritz.n_converged_top >= k || restarts >= options.max_restarts {
             let (theta, vectors) = state.ritz_vectors(&ritz, k);
             let evals: Vec<f64> = theta.iter().map(|t| sigma + 1.0 / t).collect();
             let residuals = relative_residuals(l, mass, &evals, vectors.as_ref());
             let worst = residuals.iter().copied().fold(0.0, f64::max);
-            if std::env::var_os("MODLAT_EIGS_PROFILE").is_some() {
-                eprintln!(
-                    "eigs profile [solve, project, orthonormalise, rayleigh-ritz, restart]: {:?}, full updates {}",
-                    state.timing, state.full_updates
-                );
-            }
             if worst <= options.tol {
                 // The k Ritz values nearest σ are the k smallest eigenvalues iff
                 // they include every eigenvalue below σ (counted by the inertia).
@@ -195,6 +155,18 @@ pub(crate) fn shift_invert_block_lanczos(
                     return Err(LaplaceError::IncompleteSpectrum { sigma, below, found });
                 }
                 check_completeness(pencil, &evals)?;
+                let [solve, project, orthonormalise, ritz_seconds, restart] = state.timing;
+                let profile = format!(
+                    "seconds: solve {solve:.3}, project {project:.3}, orthonormalise {orthonormalise:.3}, \
+                     rayleigh-ritz {ritz_seconds:.3}, restart {restart:.3}; full reorthogonalisation updates {}",
+                    state.full_updates
+                );
+                observer.progress(&Progress {
+                    task: "eigensolve",
+                    done: k as u64,
+                    total: Some(k as u64),
+                    detail: &profile,
+                });
                 let report = EigsReport {
                     method: EigsMethod::Lanczos,
                     sigma,
@@ -227,52 +199,20 @@ pub(crate) fn shift_invert_block_lanczos(
     }
 }
 
-/// Certifies that no eigenvalue below the top of the returned range was
-/// missed (a cluster with more copies than the block can lose one): with
-/// `t` halfway between the largest returned eigenvalue and the next distinct
-/// one below it, the inertia of `L − tM` must count exactly the returned
-/// eigenvalues below `t` ([`LaplaceError::MissedEigenvalues`] otherwise).
-/// One more `LDLᵀ` factorisation.
-fn check_completeness(pencil: &Pencil, evals: &[f64]) -> Result<(), LaplaceError> {
-    let Some(&top) = evals.last() else { return Ok(()) };
-    let Some(&lower) = evals.iter().rev().find(|&&e| e < top - 1e-6 * top.abs()) else { return Ok(()) };
-    let t = 0.5 * (lower + top);
-    if t <= 0.0 {
-        return Ok(()); // only the kernel below t: nothing an inertia count could add
+/// The eigenpairs of the small projected matrix of Rayleigh–Ritz. A failed
+/// or non-finite decomposition is [`LaplaceError::RayleighRitz`]: taking
+/// θ = 0 instead would pass off the unconverged basis as Ritz vectors.
+fn ritz_eigen(hs: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>), LaplaceError> {
+    let size = hs.nrows();
+    let evd = hs
+        .self_adjoint_eigen(Side::Lower)
+        .map_err(|e| LaplaceError::RayleighRitz { size, reason: format!("{e:?}") })?;
+    let theta: Vec<f64> = (0..size).map(|i| evd.S()[i]).collect();
+    let vectors = evd.U().to_owned();
+    if theta.iter().any(|t| !t.is_finite()) || (0..size).any(|j| vectors.col(j).iter().any(|v| !v.is_finite())) {
+        return Err(LaplaceError::RayleighRitz { size, reason: "non-finite eigenpairs".into() });
     }
-    // An exactly singular L − tM (t on an eigenvalue missed by the solver) is
-    // moved off once, further into the gap.
-    let (t, shifted) = match pencil.factor(t) {
-        Ok(shifted) => (t, shifted),
-        Err(LaplaceError::NotPositiveDefinite { .. }) => {
-            let t = 0.5 * (lower + t);
-            (t, pencil.factor(t)?)
-        }
-        Err(other) => return Err(other),
-    };
-    let counted = shifted.below().unwrap_or(0);
-    let found = evals.iter().filter(|&&e| e < t).count();
-    if counted != found {
-        return Err(LaplaceError::MissedEigenvalues { threshold: t, counted, found });
-    }
-    Ok(())
-}
-
-/// `alpha a + gamma c` for two square sparse matrices of the same size, on
-/// the union of their patterns (explicit zeros kept).
-fn add_scaled(a: &SparseMat, c: &SparseMat, alpha: f64, gamma: f64) -> Result<SparseMat, LaplaceError> {
-    let n = a.nrows();
-    let mut triplets = Vec::with_capacity(a.val().len() + c.val().len());
-    for (mat, scale) in [(a, alpha), (c, gamma)] {
-        let r = mat.as_ref();
-        for j in 0..r.ncols() {
-            for (i, v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
-                triplets.push(faer::sparse::Triplet::new(i, j, scale * v));
-            }
-        }
-    }
-    SparseMat::try_new_from_triplets(n, n, &triplets)
-        .map_err(|e| LaplaceError::ShapeMismatch { what: format!("forming L - sigma M: {e:?}") })
+    Ok((theta, vectors))
 }
 
 /// The outcome of one Rayleigh–Ritz step.
@@ -489,7 +429,7 @@ impl<'a> State<'a> {
     }
 
     /// Rayleigh–Ritz on the active part of the basis (columns `locked..m`).
-    fn rayleigh_ritz(&mut self, k: usize) -> Ritz {
+    fn rayleigh_ritz(&mut self, k: usize) -> Result<Ritz, LaplaceError> {
         let (m, b, nl) = (self.expanded, self.b, self.locked);
         let na = m - nl;
         let mut hs = Mat::zeros(na, na);
@@ -498,10 +438,7 @@ impl<'a> State<'a> {
                 hs[(i, j)] = 0.5 * (self.h[(nl + i, nl + j)] + self.h[(nl + j, nl + i)]);
             }
         }
-        let (theta_a, s_active) = match hs.self_adjoint_eigen(Side::Lower) {
-            Ok(evd) => ((0..na).map(|i| evd.S()[i]).collect::<Vec<f64>>(), evd.U().to_owned()),
-            Err(_) => (vec![0.0; na], Mat::identity(na, na)),
-        };
+        let (theta_a, s_active) = ritz_eigen(&hs)?;
         let mut coupling = Mat::zeros(b, na);
         matmul(coupling.as_mut(), Accum::Replace, self.h.submatrix(m, nl, b, na), s_active.as_ref(), 1.0, Par::Seq);
         let mut theta = self.locked_theta.clone();
@@ -516,7 +453,7 @@ impl<'a> State<'a> {
         let converged: Vec<bool> =
             (0..m).map(|i| i < nl || residual[i] <= self.tol_estimate * theta[i].abs()).collect();
         let n_converged_top = order.iter().take(k).filter(|&&i| converged[i]).count();
-        Ritz { theta, order, s_active, converged, n_converged_top, coupling }
+        Ok(Ritz { theta, order, s_active, converged, n_converged_top, coupling })
     }
 
     /// Ritz vectors of the given basis-order indices: locked columns are
@@ -598,53 +535,6 @@ impl<'a> State<'a> {
     }
 }
 
-/// `M x` for a dense block.
-fn apply_mass(mass: &Mass, x: MatRef<'_, f64>) -> Mat<f64> {
-    if mass.is_lumped() {
-        let mut out = Mat::zeros(x.nrows(), x.ncols());
-        for j in 0..x.ncols() {
-            let dst = out.col_as_slice_mut(j);
-            match x.col(j).try_as_col_major() {
-                Some(src) => {
-                    for ((d, s), m) in dst.iter_mut().zip(src.as_slice()).zip(&mass.diagonal) {
-                        *d = s * m;
-                    }
-                }
-                None => {
-                    for (i, d) in dst.iter_mut().enumerate() {
-                        *d = x[(i, j)] * mass.diagonal[i];
-                    }
-                }
-            }
-        }
-        out
-    } else {
-        spmm(&mass.matrix, x)
-    }
-}
-
-fn dot(a: faer::ColRef<'_, f64>, b: faer::ColRef<'_, f64>) -> f64 {
-    match (a.try_as_col_major(), b.try_as_col_major()) {
-        (Some(a), Some(b)) => a.as_slice().iter().zip(b.as_slice()).map(|(x, y)| x * y).sum(),
-        _ => (0..a.nrows()).map(|i| a[i] * b[i]).sum(),
-    }
-}
-
-/// Column `j` of an owned matrix as a mutable slice (owned columns are contiguous).
-fn col_mut(v: &mut Mat<f64>, j: usize) -> &mut [f64] {
-    v.col_as_slice_mut(j)
-}
-
-/// `v[:, dst] += alpha * v[:, src]` for `src < dst`.
-fn axpy_cols(v: &mut Mat<f64>, src: usize, dst: usize, alpha: f64) {
-    let (head, mut tail) = v.as_mut().split_at_col_mut(dst);
-    let s = head.col(src);
-    let mut d = tail.as_mut().col_mut(0);
-    for i in 0..s.nrows() {
-        d[i] += alpha * s[i];
-    }
-}
-
 /// A small deterministic generator (SplitMix64) for the start block.
 struct SplitMix64(u64);
 
@@ -668,6 +558,27 @@ mod tests {
     use super::*;
     use crate::{MassKind, cotan_laplacian, dense, mass_matrix};
     use modlat_mesh::primitives;
+
+    #[test]
+    fn a_failed_rayleigh_ritz_is_an_error_not_theta_zero() {
+        // A projected matrix with a NaN (what a broken basis gives): the
+        // decomposition fails or returns NaN, and either way the step is an
+        // error naming Rayleigh–Ritz — formerly every θ silently became 0.
+        let mut hs = Mat::<f64>::identity(3, 3);
+        hs[(1, 0)] = f64::NAN;
+        hs[(0, 1)] = f64::NAN;
+        match ritz_eigen(&hs) {
+            Err(e @ LaplaceError::RayleighRitz { size: 3, .. }) => {
+                assert!(e.to_string().contains("Rayleigh-Ritz"), "{e}")
+            }
+            other => panic!("expected a Rayleigh–Ritz error, got {other:?}"),
+        }
+        // A healthy matrix: its eigenvalues, ascending.
+        let hs = Mat::from_fn(2, 2, |i, j| if i == j { [3.0, 1.0][i] } else { 0.0 });
+        let (theta, vectors) = ritz_eigen(&hs).unwrap();
+        assert_eq!(theta, vec![1.0, 3.0]);
+        assert_eq!(vectors.nrows(), 2);
+    }
 
     #[test]
     fn a_shift_above_half_of_lambda_k_is_caught_by_the_inertia() {

@@ -5,7 +5,11 @@
 //! * [`mass_matrix`]: lumped barycentric, mixed Voronoi or Galerkin mass `M`.
 //! * [`eigs`]: the `k` smallest pairs of `L φ = λ M φ` by shift-invert block
 //!   Lanczos on a sparse Cholesky factor of `L − σM` (pure Rust, on faer), with
-//!   a dense fallback for small problems.
+//!   a dense fallback for small problems (`k > |V| / 4` on a mesh whose dense
+//!   |V| × |V| matrices exceed [`EigsOptions::dense_max_bytes`] is refused);
+//!   [`eigs_observed`] reports its progress to a `modlat_observe::Observer`.
+//! * [`Pencil`]: `L` and `M` on one pattern with one shared symbolic
+//!   factorisation, for factoring `L − σM` or the heat step `M + tL`.
 //! * [`Spectrum`]: eigenvalues (ascending), M-orthonormal eigenvectors
 //!   (|V| × k, rows are vertices) and the mass matrix they are orthonormal in.
 //!
@@ -22,6 +26,7 @@
 //! assert_eq!(spectrum.evecs.nrows(), mesh.n_vertices());
 //! ```
 
+mod block;
 mod cotan;
 mod dense;
 mod eigs;
@@ -29,12 +34,17 @@ mod error;
 mod factor;
 mod lanczos;
 mod mass;
+mod options;
+mod pencil;
 mod spectrum;
 
+pub use block::relative_residuals;
 pub use cotan::cotan_laplacian;
-pub use eigs::{EigsMethod, EigsOptions, EigsReport, eigs, relative_residuals};
+pub use eigs::{eigs, eigs_observed};
 pub use error::LaplaceError;
 pub use mass::{Mass, MassKind, mass_matrix};
+pub use options::{DENSE_MAX_BYTES, EigsMethod, EigsOptions, EigsReport};
+pub use pencil::{FactorStructure, Pencil, PencilFactor};
 pub use spectrum::{Spectrum, SpectrumOptions, SpectrumTimings};
 
 /// Sparse matrices of this crate: compressed sparse column, `usize` indices.

@@ -5,7 +5,9 @@ use std::time::Instant;
 use faer::Mat;
 use modlat_mesh::TriMesh;
 
-use crate::{EigsOptions, EigsReport, LaplaceError, Mass, MassKind, cotan_laplacian, eigs, mass_matrix};
+use modlat_observe::{Observer, Silent};
+
+use crate::{EigsOptions, EigsReport, LaplaceError, Mass, MassKind, cotan_laplacian, eigs_observed, mass_matrix};
 
 /// Options of [`Spectrum::compute`].
 #[derive(Debug, Clone, Default)]
@@ -48,18 +50,39 @@ impl Spectrum {
         Ok(Self::compute_timed(mesh, k, options)?.0)
     }
 
+    /// [`Spectrum::compute`], reporting the eigensolve's progress to
+    /// `observer` (see [`crate::eigs_observed`]).
+    pub fn compute_observed(
+        mesh: &TriMesh,
+        k: usize,
+        options: &SpectrumOptions,
+        observer: &dyn Observer,
+    ) -> Result<Self, LaplaceError> {
+        Ok(Self::compute_timed_observed(mesh, k, options, observer)?.0)
+    }
+
     /// [`Spectrum::compute`], also returning the time of each phase.
     pub fn compute_timed(
         mesh: &TriMesh,
         k: usize,
         options: &SpectrumOptions,
     ) -> Result<(Self, SpectrumTimings), LaplaceError> {
+        Self::compute_timed_observed(mesh, k, options, &Silent)
+    }
+
+    /// [`Spectrum::compute_timed`] reporting to `observer`.
+    pub fn compute_timed_observed(
+        mesh: &TriMesh,
+        k: usize,
+        options: &SpectrumOptions,
+        observer: &dyn Observer,
+    ) -> Result<(Self, SpectrumTimings), LaplaceError> {
         let t0 = Instant::now();
         let stiffness = cotan_laplacian(mesh)?;
         let mass = mass_matrix(mesh, options.mass)?;
         let assemble = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let (evals, evecs, report) = eigs(&stiffness, &mass, k, &options.eigs)?;
+        let (evals, evecs, report) = eigs_observed(&stiffness, &mass, k, &options.eigs, observer)?;
         let eigensolve = t1.elapsed().as_secs_f64();
         Ok((Self { evals, evecs, mass, report }, SpectrumTimings { assemble, eigensolve }))
     }

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use faer::Mat;
 use modlat_laplace::{
-    EigsMethod, EigsOptions, LaplaceError, MassKind, Spectrum, SpectrumOptions, cotan_laplacian, eigs, mass_matrix,
+    DENSE_MAX_BYTES, EigsMethod, EigsOptions, LaplaceError, MassKind, Spectrum, SpectrumOptions, cotan_laplacian, eigs,
+    eigs_observed, mass_matrix,
 };
 use modlat_mesh::TriMesh;
 use modlat_mesh::primitives::{grid, icosphere};
@@ -307,10 +308,15 @@ fn interior_shift_gives_the_smallest_pairs() {
     assert!(matches!(eigs(&l, &m, k, &bad), Err(LaplaceError::InvalidOption { .. })));
 }
 
+/// The shared data: `$MODLAT_DATA` or `<workspace>/../shared/data`; `None`
+/// when missing, a panic then if `MODLAT_REQUIRE_DATA` is set (CI).
 fn data_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("MODLAT_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    if !dir.is_dir() && std::env::var_os("MODLAT_REQUIRE_DATA").is_some() {
+        panic!("shared data not found at {} and MODLAT_REQUIRE_DATA is set", dir.display());
+    }
     dir.is_dir().then_some(dir)
 }
 
@@ -372,4 +378,87 @@ fn more_components_than_the_block_size_still_give_every_zero_eigenvalue() {
     let s = Spectrum::compute(&mesh, count + 4, &lanczos()).unwrap();
     let zeros = s.evals.iter().filter(|e| e.abs() < 1e-8).count();
     assert_eq!(zeros, count, "eigenvalues {:?}", s.evals);
+}
+
+#[test]
+fn a_large_k_on_a_big_mesh_is_refused_not_solved_densely() {
+    // Icosphere(5): 10,242 vertices, a dense |V| x |V| matrix of 800 MiB. k > |V|/4
+    // used to fall back to the dense solver (minutes, several GiB); it is refused at once.
+    let mesh = icosphere(5);
+    let n = mesh.n_vertices();
+    assert_eq!(n, 10_242);
+    let l = cotan_laplacian(&mesh).unwrap();
+    let m = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
+    let t = std::time::Instant::now();
+    let expected = LaplaceError::DenseTooLarge { k: 3000, n, matrix_bytes: 8 * n * n, limit_bytes: DENSE_MAX_BYTES };
+    assert_eq!(eigs(&l, &m, 3000, &EigsOptions::default()).unwrap_err(), expected);
+    let text = expected.to_string();
+    for needle in ["k = 3000", "|V| = 10242", "800 MiB", "256 MiB", "k <= 2560"] {
+        assert!(text.contains(needle), "{text:?} lacks {needle:?}");
+    }
+    // Asking for the dense solver explicitly on this mesh is refused the same way.
+    let dense = EigsOptions { method: EigsMethod::Dense, ..Default::default() };
+    assert!(matches!(eigs(&l, &m, 5, &dense), Err(LaplaceError::DenseTooLarge { k: 5, n: 10_242, .. })));
+    assert!(t.elapsed().as_secs_f64() < 5.0, "refusing must not attempt the solve");
+    // Small meshes keep the dense path for k > |V|/4 (642 vertices, 3.1 MiB per matrix) ...
+    let small = icosphere(3);
+    let (ls, ms) = (cotan_laplacian(&small).unwrap(), mass_matrix(&small, MassKind::Barycentric).unwrap());
+    let (evals, _, report) = eigs(&ls, &ms, 200, &EigsOptions::default()).unwrap();
+    assert_eq!(report.method, EigsMethod::Dense);
+    assert!(evals[0].abs() < 1e-8 && (evals[1] - 2.0).abs() < 0.05, "{:?}", &evals[..4]);
+    // ... unless the limit is lowered below one of its matrices.
+    let tight = EigsOptions { dense_max_bytes: 8 * 642 * 642 - 1, ..Default::default() };
+    assert!(matches!(
+        eigs(&ls, &ms, 200, &tight),
+        Err(LaplaceError::DenseTooLarge { k: 200, n: 642, matrix_bytes, limit_bytes }) if matrix_bytes == 8 * 642 * 642 && limit_bytes + 1 == matrix_bytes
+    ));
+}
+
+#[test]
+fn k_equal_to_the_vertex_count_is_an_error() {
+    let mesh = bumpy(5);
+    let n = mesh.n_vertices();
+    let l = cotan_laplacian(&mesh).unwrap();
+    let m = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
+    let e = eigs(&l, &m, n, &EigsOptions::default()).unwrap_err();
+    assert_eq!(e, LaplaceError::TooManyEigenpairs { k: n, n });
+    assert!(e.to_string().contains("k must be below |V|"), "{e}");
+    assert_eq!(eigs(&l, &m, n - 1, &EigsOptions::default()).unwrap().0.len(), n - 1);
+}
+
+#[test]
+fn eigensolve_progress_goes_to_the_observer_not_the_environment() {
+    use std::sync::Mutex;
+    let mesh = bumpy(25);
+    let l = cotan_laplacian(&mesh).unwrap();
+    let m = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
+    let k = 20;
+    type Event = (String, u64, Option<u64>, String);
+    let events: Mutex<Vec<Event>> = Mutex::new(Vec::new());
+    let record = |p: &modlat_observe::Progress<'_>| {
+        events.lock().unwrap().push((p.task.to_string(), p.done, p.total, p.detail.to_string()));
+    };
+    let options = EigsOptions { method: EigsMethod::Lanczos, ..Default::default() };
+    let (evals, evecs, _) = eigs_observed(&l, &m, k, &options, &record).unwrap();
+    let seen = events.into_inner().unwrap();
+    assert!(seen.len() >= 2, "{seen:?}");
+    assert!(
+        seen.iter().all(|(task, done, total, _)| task == "eigensolve" && *done <= k as u64 && *total == Some(k as u64))
+    );
+    let last = seen.last().unwrap();
+    assert_eq!(last.1, k as u64);
+    assert!(last.3.contains("solve"), "the last event carries the profile: {:?}", last.3);
+    // Observing changes nothing: the same bits as the plain call.
+    let (plain_evals, plain_evecs, _) = eigs(&l, &m, k, &options).unwrap();
+    assert_eq!(evals, plain_evals);
+    assert_eq!(evecs, plain_evecs);
+    // The dense solver reports once, done = k.
+    let count = std::sync::atomic::AtomicUsize::new(0);
+    let dense = EigsOptions { method: EigsMethod::Dense, ..Default::default() };
+    let counter = |p: &modlat_observe::Progress<'_>| {
+        assert_eq!((p.task, p.done, p.total, p.detail), ("eigensolve", 5, Some(5), "dense"));
+        count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    };
+    eigs_observed(&l, &m, 5, &dense, &counter).unwrap();
+    assert_eq!(count.into_inner(), 1);
 }

@@ -1,0 +1,225 @@
+//! The pencil `(L, M)` on the union of both sparsity patterns with one
+//! symbolic factorisation (AMD ordering) shared by every matrix formed from
+//! it: `L − σM` for the eigensolver (Cholesky below the spectrum, `LDLᵀ` with
+//! its inertia inside it), and `M + tL` for heat diffusion
+//! (see [`Pencil::factor_heat`]). Also the placement of an interior shift and
+//! the completeness certificate, both of which count eigenvalues by inertia.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use faer::MatMut;
+use faer::sparse::linalg::cholesky::SymbolicCholesky;
+use faer::sparse::{SparseColMatRef, Triplet};
+
+use crate::factor::{Factor, SolveScratch, analyse_pattern};
+use crate::{LaplaceError, Mass, SparseMat};
+
+/// How the shared symbolic factorisation of a [`Pencil`] is structured.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum FactorStructure {
+    /// faer's choice between simplicial and supernodal (its flop-ratio heuristic).
+    #[default]
+    Auto,
+    /// Always supernodal: faster numeric factorisations for the very sparse
+    /// `M + tL` of heat diffusion, where faer's heuristic picks simplicial.
+    Supernodal,
+}
+
+/// `L` and `M` on the union of their patterns, analysed once: every matrix
+/// `L − σM` or `M + tL` formed from it reuses the ordering and symbolic
+/// factorisation and only refills the values.
+#[derive(Debug)]
+pub struct Pencil {
+    /// `L` on the union pattern (zeros where only `M` has entries).
+    l_part: SparseMat,
+    /// `M`'s values on the same pattern (zeros where only `L` has entries).
+    m_values: Vec<f64>,
+    symbolic: Arc<SymbolicCholesky<usize>>,
+}
+
+impl Pencil {
+    /// The pencil of stiffness `L` and mass `M` (|V| × |V| both), with
+    /// faer's choice of factor structure.
+    pub fn new(stiffness: &SparseMat, mass: &Mass) -> Result<Self, LaplaceError> {
+        Self::with_structure(stiffness, mass, FactorStructure::Auto)
+    }
+
+    /// [`Pencil::new`] with the given structure of the symbolic factorisation.
+    pub fn with_structure(
+        stiffness: &SparseMat,
+        mass: &Mass,
+        structure: FactorStructure,
+    ) -> Result<Self, LaplaceError> {
+        let n = stiffness.nrows();
+        if stiffness.ncols() != n || mass.matrix.nrows() != n || mass.matrix.ncols() != n {
+            return Err(LaplaceError::ShapeMismatch {
+                what: format!(
+                    "L is {} x {}, M is {} x {}",
+                    n,
+                    stiffness.ncols(),
+                    mass.matrix.nrows(),
+                    mass.matrix.ncols()
+                ),
+            });
+        }
+        let l_part = on_union(stiffness, &mass.matrix, true)?;
+        let m_part = on_union(stiffness, &mass.matrix, false)?;
+        if l_part.symbolic().col_ptr() != m_part.symbolic().col_ptr()
+            || l_part.symbolic().row_idx() != m_part.symbolic().row_idx()
+        {
+            return Err(LaplaceError::ShapeMismatch { what: "patterns of L and M could not be merged".into() });
+        }
+        let symbolic = analyse_pattern(l_part.symbolic(), structure == FactorStructure::Supernodal)
+            .map_err(|reason| LaplaceError::NotPositiveDefinite { sigma: 0.0, reason })?;
+        Ok(Self { l_part, m_values: m_part.val().to_vec(), symbolic })
+    }
+
+    /// Number of vertices |V|.
+    pub fn n_vertices(&self) -> usize {
+        self.l_part.nrows()
+    }
+
+    /// `L − σM` factored: by Cholesky for σ below the spectrum (σ ≤ 0), by
+    /// `LDLᵀ` (with its inertia) inside it.
+    pub(crate) fn factor(&self, sigma: f64) -> Result<Shifted, LaplaceError> {
+        let t0 = Instant::now();
+        let values: Vec<f64> = self.l_part.val().iter().zip(&self.m_values).map(|(l, m)| l - sigma * m).collect();
+        let a = SparseColMatRef::new(self.l_part.symbolic(), &values);
+        let factor = if sigma > 0.0 { Factor::ldlt_ref(a, &self.symbolic) } else { Factor::llt_ref(a, &self.symbolic) }
+            .map_err(|reason| LaplaceError::NotPositiveDefinite { sigma, reason })?;
+        Ok(Shifted { sigma, factor, seconds: t0.elapsed().as_secs_f64() })
+    }
+
+    /// `M + tL` (t ≥ 0) factored by Cholesky: the backward-Euler heat step
+    /// `(M + tL) u = M f`. Fails with [`LaplaceError::HeatNotPositiveDefinite`]
+    /// if the matrix is not positive definite.
+    pub fn factor_heat(&self, t: f64) -> Result<PencilFactor, LaplaceError> {
+        let values: Vec<f64> = self.m_values.iter().zip(self.l_part.val()).map(|(m, l)| m + t * l).collect();
+        let a = SparseColMatRef::new(self.l_part.symbolic(), &values);
+        let factor =
+            Factor::llt_ref(a, &self.symbolic).map_err(|reason| LaplaceError::HeatNotPositiveDefinite { t, reason })?;
+        Ok(PencilFactor { factor })
+    }
+}
+
+/// A factorisation of a matrix of a [`Pencil`] (see [`Pencil::factor_heat`]).
+pub struct PencilFactor {
+    factor: Factor,
+}
+
+impl PencilFactor {
+    /// Overwrites `rhs` (|V| × b) with `A⁻¹ rhs`, sequentially.
+    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        self.factor.solve_in_place(rhs, &mut SolveScratch::new());
+    }
+
+    /// Number of stored values of the factor.
+    pub fn nnz(&self) -> usize {
+        self.factor.nnz()
+    }
+}
+
+impl std::fmt::Debug for PencilFactor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PencilFactor").field("nnz", &self.nnz()).finish()
+    }
+}
+
+/// `L − σM` factored (see [`Pencil::factor`]).
+pub(crate) struct Shifted {
+    pub(crate) sigma: f64,
+    pub(crate) factor: Factor,
+    pub(crate) seconds: f64,
+}
+
+impl Shifted {
+    /// Eigenvalues below σ (`None` below the spectrum, where it is 0 by construction).
+    pub(crate) fn below(&self) -> Option<usize> {
+        self.factor.negative_pivots()
+    }
+}
+
+/// `L` (`take_l`) or `M` on the union of both patterns, explicit zeros
+/// where only the other matrix has an entry.
+fn on_union(l: &SparseMat, m: &SparseMat, take_l: bool) -> Result<SparseMat, LaplaceError> {
+    let n = l.nrows();
+    let mut triplets = Vec::with_capacity(l.val().len() + m.val().len());
+    for (mat, is_l) in [(l, true), (m, false)] {
+        let r = mat.as_ref();
+        for j in 0..r.ncols() {
+            for (i, &v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
+                triplets.push(Triplet::new(i, j, if is_l == take_l { v } else { 0.0 }));
+            }
+        }
+    }
+    SparseMat::try_new_from_triplets(n, n, &triplets)
+        .map_err(|e| LaplaceError::ShapeMismatch { what: format!("forming L - sigma M: {e:?}") })
+}
+
+/// Places σ inside the spectrum so that about `fraction · k`, and at most
+/// k/2, of the k smallest eigenvalues lie below it, and factors `L − σM`.
+///
+/// σ starts at `fraction` of Weyl's estimate `λ_k ≈ 4πk / area`; the inertia
+/// ν of the factorisation counts the eigenvalues below σ, and while ν exceeds
+/// k/2 σ is lowered to `σ · fraction k / ν` (up to 4 factorisations, ~0.05 s
+/// each on 28k vertices). For a counting function N(λ) that is
+/// concave (Weyl's `aλ + b√λ`, with b ≥ 0 for free boundaries),
+/// `N(σ) ≤ k/2` implies `N(2σ) ≤ k`, i.e. σ ≤ λ_k / 2: the k eigenvalues
+/// nearest σ are then the k smallest (checked again on the result).
+/// `None` if no such σ was found (the caller shifts below the spectrum).
+pub(crate) fn place_interior_shift(
+    pencil: &Pencil,
+    mass: &Mass,
+    k: usize,
+    fraction: f64,
+) -> Result<Option<Shifted>, LaplaceError> {
+    let aim = fraction * k as f64;
+    let mut sigma = fraction * 4.0 * std::f64::consts::PI * k as f64 / mass.total_area();
+    for _ in 0..4 {
+        match pencil.factor(sigma) {
+            Ok(shifted) => {
+                let below = shifted.below().unwrap_or(0);
+                if 2 * below <= k {
+                    return Ok((below > 0).then_some(shifted));
+                }
+                sigma *= aim / below as f64;
+            }
+            // An exactly singular L − σM: move off the eigenvalue.
+            Err(LaplaceError::NotPositiveDefinite { .. }) => sigma *= 0.99,
+            Err(other) => return Err(other),
+        }
+    }
+    Ok(None)
+}
+
+/// Certifies that no eigenvalue below the top of the returned range was
+/// missed (a cluster with more copies than the block can lose one): with
+/// `t` halfway between the largest returned eigenvalue and the next distinct
+/// one below it, the inertia of `L − tM` must count exactly the returned
+/// eigenvalues below `t` ([`LaplaceError::MissedEigenvalues`] otherwise).
+/// One more `LDLᵀ` factorisation.
+pub(crate) fn check_completeness(pencil: &Pencil, evals: &[f64]) -> Result<(), LaplaceError> {
+    let Some(&top) = evals.last() else { return Ok(()) };
+    let Some(&lower) = evals.iter().rev().find(|&&e| e < top - 1e-6 * top.abs()) else { return Ok(()) };
+    let t = 0.5 * (lower + top);
+    if t <= 0.0 {
+        return Ok(()); // only the kernel below t: nothing an inertia count could add
+    }
+    // An exactly singular L − tM (t on an eigenvalue missed by the solver) is
+    // moved off once, further into the gap.
+    let (t, shifted) = match pencil.factor(t) {
+        Ok(shifted) => (t, shifted),
+        Err(LaplaceError::NotPositiveDefinite { .. }) => {
+            let t = 0.5 * (lower + t);
+            (t, pencil.factor(t)?)
+        }
+        Err(other) => return Err(other),
+    };
+    let counted = shifted.below().unwrap_or(0);
+    let found = evals.iter().filter(|&&e| e < t).count();
+    if counted != found {
+        return Err(LaplaceError::MissedEigenvalues { threshold: t, counted, found });
+    }
+    Ok(())
+}
