@@ -14,38 +14,23 @@
 //! resolvent, not the heat semigroup `exp(−t M⁻¹L)`: it damps high
 //! frequencies like `1/(tλ)` rather than exponentially.
 
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
-};
-use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
-use faer::{Conj, Mat, MatRef, Par, Side};
-use modlat_laplace::{Mass, SparseMat};
+use faer::{Mat, MatRef};
+use modlat_laplace::{FactorStructure, LaplaceError, Mass, Pencil, SparseMat};
 use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::DescriptorError;
 
-/// Supernodal always: faer's automatic choice picks the simplicial variant
-/// for these very sparse factors, whose numeric factorisation measured
-/// 30–45 ms on cat0 against 20 ms supernodal.
-fn symbolic_params() -> CholeskySymbolicParams<'static> {
-    CholeskySymbolicParams {
-        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-        ..Default::default()
-    }
-}
-
 /// Solves `(M + tL) u = M f` for any `t ≥ 0`, reusing one symbolic
-/// factorisation (AMD ordering) of the common sparsity pattern of `L` and `M`;
+/// factorisation (AMD ordering) of the common sparsity pattern of `L` and `M`
+/// — the [`modlat_laplace::Pencil`] the eigensolver uses for `L − σM` —;
 /// each time costs one numeric factorisation and one solve.
+///
+/// The factor structure is forced supernodal: faer's automatic choice picks
+/// the simplicial variant for these very sparse factors, whose numeric
+/// factorisation measured 30–45 ms on cat0 against 20 ms supernodal.
 #[derive(Debug)]
 pub struct HeatSolver {
-    pattern: SymbolicSparseColMat<usize>,
-    l_values: Vec<f64>,
-    m_values: Vec<f64>,
-    symbolic: SymbolicCholesky<usize>,
+    pencil: Pencil,
     mass: Mass,
 }
 
@@ -64,39 +49,18 @@ impl HeatSolver {
                 ),
             });
         }
-        // The same index list twice: once carrying L's values, once M's, so
-        // both assemble onto the identical (union) pattern.
-        let mut entries: Vec<(usize, usize, f64, f64)> = Vec::new();
-        for (matrix, is_l) in [(stiffness.as_ref(), true), (mass.matrix.as_ref(), false)] {
-            for j in 0..n {
-                for (i, &v) in matrix.row_idx_of_col(j).zip(matrix.val_of_col(j)) {
-                    entries.push(if is_l { (i, j, v, 0.0) } else { (i, j, 0.0, v) });
-                }
-            }
-        }
-        let assemble = |pick: fn(&(usize, usize, f64, f64)) -> f64| {
-            let triplets: Vec<Triplet<usize, usize, f64>> =
-                entries.iter().map(|e| Triplet::new(e.0, e.1, pick(e))).collect();
-            SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
-                .map_err(|e| DescriptorError::ShapeMismatch { what: format!("assembling M + tL: {e:?}") })
-        };
-        let l = assemble(|e| e.2)?;
-        let m = assemble(|e| e.3)?;
-        let pattern = l
-            .symbolic()
-            .to_owned()
-            .map_err(|e| DescriptorError::Factorization { t: 0.0, reason: format!("copying the pattern: {e:?}") })?;
         // AMD: on cat0 (27,894 vertices) its factor has 0.78 M entries; a
         // BFS-level nested dissection tried here gave 2.2 M.
-        let symbolic =
-            factorize_symbolic_cholesky(pattern.as_ref(), Side::Lower, SymmetricOrdering::Amd, symbolic_params())
-                .map_err(|e| DescriptorError::Factorization { t: 0.0, reason: format!("symbolic: {e:?}") })?;
-        Ok(Self { l_values: l.val().to_vec(), m_values: m.val().to_vec(), pattern, symbolic, mass: mass.clone() })
+        let pencil = Pencil::with_structure(stiffness, mass, FactorStructure::Supernodal).map_err(|e| match e {
+            LaplaceError::ShapeMismatch { what } => DescriptorError::ShapeMismatch { what },
+            other => DescriptorError::Factorization { t: 0.0, reason: other.to_string() },
+        })?;
+        Ok(Self { pencil, mass: mass.clone() })
     }
 
     /// Number of vertices |V|.
     pub fn n_vertices(&self) -> usize {
-        self.pattern.nrows()
+        self.pencil.n_vertices()
     }
 
     /// `u = (M + tL)⁻¹ M f` for every column of `f` (|V| × m), at one time `t ≥ 0`.
@@ -112,26 +76,12 @@ impl HeatSolver {
                 reason: format!("time must be finite and >= 0, got {t}"),
             });
         }
-        let values: Vec<f64> = self.m_values.iter().zip(&self.l_values).map(|(m, l)| m + t * l).collect();
-        let a = SparseColMatRef::new(self.pattern.as_ref(), &values);
-        let mut factor = vec![0.0; self.symbolic.len_val()];
-        let mut buffer =
-            MemBuffer::new(self.symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
-        let llt = self
-            .symbolic
-            .factorize_numeric_llt(
-                &mut factor,
-                a,
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .map_err(|e| DescriptorError::Factorization { t, reason: format!("{e:?}") })?;
+        let factor = self.pencil.factor_heat(t).map_err(|e| match e {
+            LaplaceError::HeatNotPositiveDefinite { t, reason } => DescriptorError::Factorization { t, reason },
+            other => DescriptorError::Factorization { t, reason: other.to_string() },
+        })?;
         let mut u = self.apply_mass(f);
-        let mut buffer = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(u.ncols(), Par::Seq));
-        llt.solve_in_place_with_conj(Conj::No, u.as_mut(), Par::Seq, MemStack::new(&mut buffer));
+        factor.solve_in_place(u.as_mut());
         Ok(u)
     }
 

@@ -11,14 +11,17 @@
 //! * Each family takes the weakest input that serves ([`DescriptorInput`]):
 //!   HKS/WKS/SI-HKS read the spectrum only, curvature reads the mesh and
 //!   [`Operators`] (`L`, `M`, and one symbolic sparse Cholesky of `M + tL`
-//!   shared by every diffusion time).
+//!   shared by every diffusion time: the `modlat_laplace::Pencil`).
 //! * A spec (`hks:50,wks:50,curv:50`, or TOML) is first *resolved* into a
 //!   [`ResolvedSpec`] holding the absolute times / energies / σ. Resolve on
 //!   one shape (the source) and compute the same `ResolvedSpec` on others:
 //!   default scales depend on the spectrum, so re-resolving per shape would
 //!   break correspondence.
 //! * Spectral families are dense products `(Φ∘Φ) C` with a k × n coefficient
-//!   matrix; families run in parallel (rayon), curvature scales too.
+//!   matrix; families run in parallel (rayon), curvature scales too. The
+//!   `*_observed` forms ([`compute_all_observed`],
+//!   [`ResolvedSpec::compute_observed`], [`DescriptorSpec::compute_observed`])
+//!   report every finished family to a `modlat_observe::Observer`.
 //!
 //! ```
 //! use modlat_descriptors::{DescriptorInput, DescriptorSpec, Operators};
@@ -53,7 +56,7 @@ pub use diffusion::HeatSolver;
 pub use error::DescriptorError;
 pub use input::{Descriptor, DescriptorInput, Operators};
 pub use regions::{FaceLabels, Indicator, UserFunctions};
-pub use resolve::{ResolvedFamily, ResolvedSpec, compute_all};
+pub use resolve::{ResolvedFamily, ResolvedSpec, compute_all, compute_all_observed};
 pub use set::{CONSTANT_RELATIVE_RANGE, Column, Descriptors, Split, holdout_every};
 pub use spec::{DescriptorSpec, FamilyKind, FamilySpec};
 pub use spectral::{Hks, SIHKS_PER_OCTAVE, SiHks, WKS_VARIANCE, Wks, ZERO_EIGENVALUE_RELATIVE};

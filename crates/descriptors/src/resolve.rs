@@ -2,6 +2,9 @@
 //! times, energies and band widths), serialisable, so a run can be repeated
 //! and the same scales applied to another shape.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use modlat_observe::{Observer, Progress, Silent};
 use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 
 use crate::curvature::default_curvature_times;
@@ -141,8 +144,18 @@ impl DescriptorSpec {
 
     /// Resolves on `input` and computes there: the one-shot form.
     pub fn compute(&self, input: &DescriptorInput<'_>) -> Result<(Descriptors, ResolvedSpec), DescriptorError> {
+        self.compute_observed(input, &Silent)
+    }
+
+    /// [`DescriptorSpec::compute`], reporting each finished family to
+    /// `observer` (see [`compute_all_observed`]).
+    pub fn compute_observed(
+        &self,
+        input: &DescriptorInput<'_>,
+        observer: &dyn Observer,
+    ) -> Result<(Descriptors, ResolvedSpec), DescriptorError> {
         let resolved = self.resolve(input)?;
-        Ok((resolved.compute(input)?, resolved))
+        Ok((resolved.compute_observed(input, observer)?, resolved))
     }
 }
 
@@ -151,8 +164,18 @@ impl ResolvedSpec {
     /// spec order. Reusing one `ResolvedSpec` on several shapes gives them
     /// corresponding descriptors (same absolute scales).
     pub fn compute(&self, input: &DescriptorInput<'_>) -> Result<Descriptors, DescriptorError> {
+        self.compute_observed(input, &Silent)
+    }
+
+    /// [`ResolvedSpec::compute`], reporting each finished family to
+    /// `observer` (see [`compute_all_observed`]).
+    pub fn compute_observed(
+        &self,
+        input: &DescriptorInput<'_>,
+        observer: &dyn Observer,
+    ) -> Result<Descriptors, DescriptorError> {
         let descriptors: Vec<&(dyn Descriptor + Sync)> = self.families.iter().map(|f| f.descriptor()).collect();
-        compute_all(&descriptors, input)
+        compute_all_observed(&descriptors, input, observer)
     }
 
     /// Total number of columns.
@@ -195,8 +218,30 @@ pub fn compute_all(
     descriptors: &[&(dyn Descriptor + Sync)],
     input: &DescriptorInput<'_>,
 ) -> Result<Descriptors, DescriptorError> {
+    compute_all_observed(descriptors, input, &Silent)
+}
+
+/// [`compute_all`], reporting to `observer` once per finished family:
+/// `Progress { task: "descriptors", done: families finished so far, total:
+/// Some(number of families), detail: the family's name }`. Families run in
+/// parallel, so events arrive in completion order (from several threads).
+pub fn compute_all_observed(
+    descriptors: &[&(dyn Descriptor + Sync)],
+    input: &DescriptorInput<'_>,
+    observer: &dyn Observer,
+) -> Result<Descriptors, DescriptorError> {
     let n = input.n_vertices()?;
-    let parts = descriptors.par_iter().map(|d| d.compute(input)).collect::<Result<Vec<_>, _>>()?;
+    let total = descriptors.len() as u64;
+    let finished = AtomicU64::new(0);
+    let parts = descriptors
+        .par_iter()
+        .map(|d| {
+            let part = d.compute(input)?;
+            let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+            observer.progress(&Progress { task: "descriptors", done, total: Some(total), detail: d.name() });
+            Ok(part)
+        })
+        .collect::<Result<Vec<_>, DescriptorError>>()?;
     if parts.is_empty() {
         return Ok(Descriptors::empty(n));
     }

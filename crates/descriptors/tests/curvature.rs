@@ -157,3 +157,63 @@ fn multiscale_curvature_columns_and_soft_regions() {
     let err = Indicator { name: "bad".into(), vertices: vec![100_000], smooth: None }.compute(&input).unwrap_err();
     assert!(err.to_string().contains("vertex index 100000"), "{err}");
 }
+
+#[test]
+fn descriptor_families_report_progress_to_the_observer() {
+    use std::sync::Mutex;
+    let mesh = icosphere(2, 1.0);
+    let spectrum = Spectrum::compute(&mesh, 20, &SpectrumOptions::default()).unwrap();
+    let ops = Operators::with_mass(&mesh, spectrum.mass.clone()).unwrap();
+    let input = DescriptorInput::new().with_mesh(&mesh).with_spectrum(&spectrum).with_operators(&ops);
+    let spec =
+        modlat_descriptors::DescriptorSpec::parse("hks:3,wks:2,curv:2@t=[0.01,0.1],gauss:2@t=[0.01,0.1]").unwrap();
+    let seen: Mutex<Vec<(u64, Option<u64>, String)>> = Mutex::new(Vec::new());
+    let record = |p: &modlat_observe::Progress<'_>| {
+        assert_eq!(p.task, "descriptors");
+        seen.lock().unwrap().push((p.done, p.total, p.detail.to_string()));
+    };
+    let (observed, _) = spec.compute_observed(&input, &record).unwrap();
+    let mut seen = seen.into_inner().unwrap();
+    // One event per family, counting 1..=4 in completion order, naming the family.
+    assert_eq!(seen.iter().map(|e| e.0).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+    assert!(seen.iter().all(|e| e.1 == Some(4)));
+    seen.sort_by(|a, b| a.2.cmp(&b.2));
+    assert_eq!(seen.iter().map(|e| e.2.as_str()).collect::<Vec<_>>(), ["curv", "gauss", "hks", "wks"]);
+    // Observing changes nothing.
+    let (plain, _) = spec.compute(&input).unwrap();
+    assert_eq!(observed.values, plain.values);
+    assert_eq!(observed.columns, plain.columns);
+}
+
+#[test]
+fn the_heat_solver_refuses_a_bad_time_and_solves_on_the_shared_pencil() {
+    // The heat step on the laplace crate's pencil: (M + tL) u = M f holds to rounding.
+    let mesh = bumpy_sphere(2, 0.2, 3);
+    let ops = Operators::new(&mesh, MassKind::Galerkin).unwrap();
+    let n = mesh.n_vertices();
+    let f = Mat::from_fn(n, 1, |i, _| mesh.positions()[i][2]);
+    let t = 0.05;
+    let u = ops.heat.diffuse(f.as_ref(), t).unwrap();
+    let lhs = {
+        let mut out = Mat::<f64>::zeros(n, 1);
+        for (mat, scale) in [(&ops.mass.matrix, 1.0), (&ops.stiffness, t)] {
+            let m = mat.as_ref();
+            for j in 0..n {
+                for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+                    out[(i, 0)] += scale * v * u[(j, 0)];
+                }
+            }
+        }
+        out
+    };
+    let mut mf = Mat::<f64>::zeros(n, 1);
+    let m = ops.mass.matrix.as_ref();
+    for j in 0..n {
+        for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+            mf[(i, 0)] += v * f[(j, 0)];
+        }
+    }
+    assert!((&lhs - &mf).norm_max() < 1e-12 * mf.norm_max().max(1.0), "{:e}", (&lhs - &mf).norm_max());
+    assert!(ops.heat.diffuse(f.as_ref(), -1.0).is_err());
+    assert!(ops.heat.diffuse(f.as_ref(), f64::NAN).is_err());
+}

@@ -11,6 +11,7 @@ use modlat_mesh::TriMesh;
 
 fn load(path: &std::path::Path) -> Option<TriMesh> {
     if !path.is_file() {
+        common::require_data(false, path);
         eprintln!("skipping: {} not found", path.display());
         return None;
     }

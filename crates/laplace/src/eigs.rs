@@ -16,7 +16,8 @@ use crate::{EigsMethod, EigsOptions, EigsReport, LaplaceError, Mass, SparseMat, 
 ///
 /// Returns eigenvalues ascending, eigenvectors |V| × k with `ΦᵀMΦ = I`, and a
 /// report. Each eigenvector's sign is fixed so that its entry of largest
-/// magnitude is positive (deterministic output). `k` must lie in `1..|V|`; a
+/// magnitude is positive (deterministic output). `k` must lie in `1..|V|`
+/// (`k = |V|`, the full spectrum, only from the dense solver); a
 /// request that needs the dense solver on a mesh too large for it is refused
 /// ([`LaplaceError::DenseTooLarge`], see [`EigsOptions::dense_max_bytes`]).
 pub fn eigs(
@@ -55,9 +56,7 @@ pub fn eigs_observed(
     if k == 0 {
         return Err(LaplaceError::NoEigenpairs);
     }
-    if k >= n {
-        return Err(LaplaceError::TooManyEigenpairs { k, n });
-    }
+
     if stiffness.val().iter().any(|v| !v.is_finite()) {
         return Err(LaplaceError::NonFinite { matrix: "L" });
     }
@@ -69,6 +68,11 @@ pub fn eigs_observed(
         EigsMethod::Lanczos => false,
         EigsMethod::Auto => n <= options.dense_below || 4 * k > n,
     };
+    // All |V| pairs (the full spectrum, e.g. for exact spectral filters) only
+    // from the dense solver, i.e. on meshes small enough for it.
+    if k > n || (k == n && !use_dense) {
+        return Err(LaplaceError::TooManyEigenpairs { k, n });
+    }
     let t0 = Instant::now();
     let (evals, mut evecs, mut report) = if use_dense {
         let (evals, evecs) = dense::checked(stiffness, mass, k, options.dense_max_bytes)?;

@@ -15,8 +15,11 @@ pub enum LaplaceError {
         /// Vertex index.
         vertex: usize,
     },
-    /// `k ≥ |V|` eigenpairs were asked for: at most |V| − 1 are served.
-    #[error("asked for {k} eigenpairs of a {n} x {n} problem (mesh of {n} vertices): k must be below |V|")]
+    /// `k ≥ |V|` eigenpairs were asked for: at most |V| − 1 are served
+    /// (all |V| only by the dense solver, on meshes small enough for it).
+    #[error(
+        "asked for {k} eigenpairs of a {n} x {n} problem (mesh of {n} vertices): k must be below |V| (k = |V| only from the dense solver)"
+    )]
     TooManyEigenpairs {
         /// Requested number.
         k: usize,

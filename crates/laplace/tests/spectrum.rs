@@ -416,14 +416,32 @@ fn a_large_k_on_a_big_mesh_is_refused_not_solved_densely() {
 
 #[test]
 fn k_equal_to_the_vertex_count_is_an_error() {
+    // k = |V| is refused by the Lanczos solver (it used to fall back to the
+    // dense one silently); the full spectrum stays available from the dense
+    // solver on small meshes, and k > |V| is always an error.
     let mesh = bumpy(5);
     let n = mesh.n_vertices();
     let l = cotan_laplacian(&mesh).unwrap();
     let m = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
-    let e = eigs(&l, &m, n, &EigsOptions::default()).unwrap_err();
+    let lanczos = EigsOptions { method: EigsMethod::Lanczos, ..Default::default() };
+    let e = eigs(&l, &m, n, &lanczos).unwrap_err();
     assert_eq!(e, LaplaceError::TooManyEigenpairs { k: n, n });
     assert!(e.to_string().contains("k must be below |V|"), "{e}");
-    assert_eq!(eigs(&l, &m, n - 1, &EigsOptions::default()).unwrap().0.len(), n - 1);
+    assert_eq!(
+        eigs(&l, &m, n + 1, &EigsOptions::default()).unwrap_err(),
+        LaplaceError::TooManyEigenpairs { k: n + 1, n }
+    );
+    let dense = EigsOptions { method: EigsMethod::Dense, ..Default::default() };
+    assert_eq!(eigs(&l, &m, n, &dense).unwrap().0.len(), n);
+    assert_eq!(eigs(&l, &m, n, &EigsOptions::default()).unwrap().2.method, EigsMethod::Dense);
+    // On a mesh too large for the dense solver, k = |V| is a clear error too.
+    let big = icosphere(5);
+    let (lb, mb) = (cotan_laplacian(&big).unwrap(), mass_matrix(&big, MassKind::Barycentric).unwrap());
+    let nb = big.n_vertices();
+    assert!(
+        matches!(eigs(&lb, &mb, nb, &EigsOptions::default()), Err(LaplaceError::DenseTooLarge { k, n, .. }) if k == nb && n == nb)
+    );
+    assert_eq!(eigs(&lb, &mb, nb, &lanczos).unwrap_err(), LaplaceError::TooManyEigenpairs { k: nb, n: nb });
 }
 
 #[test]

@@ -96,12 +96,21 @@ pub fn bumpy_sphere(level: usize, amount: f64, seed: u64) -> TriMesh {
     TriMesh::new(p, f).unwrap()
 }
 
-/// The real-data directory, if present.
+/// The real-data directory, if present; when absent, a panic if
+/// `MODLAT_REQUIRE_DATA` is set (CI), else `None`.
 pub fn data_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("MODLAT_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    require_data(dir.is_dir(), &dir);
     dir.is_dir().then_some(dir)
+}
+
+/// Panics when `present` is false and `MODLAT_REQUIRE_DATA` is set.
+pub fn require_data(present: bool, path: &std::path::Path) {
+    if !present && std::env::var_os("MODLAT_REQUIRE_DATA").is_some() {
+        panic!("{} not found and MODLAT_REQUIRE_DATA is set", path.display());
+    }
 }
 
 /// The workspace fixtures directory.
