@@ -217,3 +217,89 @@ fn the_heat_solver_refuses_a_bad_time_and_solves_on_the_shared_pencil() {
     assert!(ops.heat.diffuse(f.as_ref(), -1.0).is_err());
     assert!(ops.heat.diffuse(f.as_ref(), f64::NAN).is_err());
 }
+
+/// The heat solver before it moved onto the laplace pencil, verbatim in its
+/// numerics (union pattern by triplets, AMD, forced supernodal, numeric LLᵀ
+/// of `M + tL`, one solve): the shared-pencil solver must return the same bits.
+fn heat_as_before(ops: &Operators, f: faer::MatRef<'_, f64>, t: f64) -> Mat<f64> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::sparse::linalg::SupernodalThreshold;
+    use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymmetricOrdering, factorize_symbolic_cholesky};
+    use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+    use faer::{Conj, Par, Side};
+    let n = ops.stiffness.nrows();
+    let mut entries: Vec<(usize, usize, f64, f64)> = Vec::new();
+    for (matrix, is_l) in [(ops.stiffness.as_ref(), true), (ops.mass.matrix.as_ref(), false)] {
+        for j in 0..n {
+            for (i, &v) in matrix.row_idx_of_col(j).zip(matrix.val_of_col(j)) {
+                entries.push(if is_l { (i, j, v, 0.0) } else { (i, j, 0.0, v) });
+            }
+        }
+    }
+    let assemble = |pick: fn(&(usize, usize, f64, f64)) -> f64| {
+        let triplets: Vec<Triplet<usize, usize, f64>> =
+            entries.iter().map(|e| Triplet::new(e.0, e.1, pick(e))).collect();
+        SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).unwrap()
+    };
+    let (l, m) = (assemble(|e| e.2), assemble(|e| e.3));
+    let pattern = l.symbolic().to_owned().unwrap();
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+        ..Default::default()
+    };
+    let symbolic = factorize_symbolic_cholesky(pattern.as_ref(), Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+    let values: Vec<f64> = m.val().iter().zip(l.val()).map(|(m, l)| m + t * l).collect();
+    let a = SparseColMatRef::new(pattern.as_ref(), &values);
+    let mut factor = vec![0.0; symbolic.len_val()];
+    let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+    let llt = symbolic
+        .factorize_numeric_llt(
+            &mut factor,
+            a,
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buffer),
+            Default::default(),
+        )
+        .unwrap();
+    let mut u = Mat::<f64>::zeros(n, f.ncols());
+    let mm = ops.mass.matrix.as_ref();
+    for c in 0..f.ncols() {
+        for j in 0..n {
+            for (i, v) in mm.row_idx_of_col(j).zip(mm.val_of_col(j)) {
+                u[(i, c)] += v * f[(j, c)];
+            }
+        }
+    }
+    if ops.mass.is_lumped() {
+        u = Mat::from_fn(n, f.ncols(), |i, c| ops.mass.diagonal[i] * f[(i, c)]);
+    }
+    let mut buffer = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(u.ncols(), Par::Seq));
+    llt.solve_in_place_with_conj(Conj::No, u.as_mut(), Par::Seq, MemStack::new(&mut buffer));
+    u
+}
+
+#[test]
+fn the_heat_solver_on_the_shared_pencil_gives_the_same_bits_as_its_own_copy_did() {
+    // A bumpy sphere, and a flat grid whose right angles give exactly zero
+    // cotangent weights (zero entries of L, where the sign of zero matters).
+    for mesh in [bumpy_sphere(2, 0.2, 7), modlat_mesh::primitives::grid(6, 5, 1.0, 1.0)] {
+        let n = mesh.n_vertices();
+        let f = Mat::from_fn(n, 2, |i, j| {
+            mesh.positions()[i][j] + (i % 5) as f64 * 0.3 - if i % 3 == 0 { 0.0 } else { 0.4 }
+        });
+        for kind in [MassKind::Barycentric, MassKind::Galerkin] {
+            let ops = Operators::new(&mesh, kind).unwrap();
+            for t in [0.0, 1e-3, 0.05, 2.0] {
+                let new = ops.heat.diffuse(f.as_ref(), t).unwrap();
+                let old = heat_as_before(&ops, f.as_ref(), t);
+                for c in 0..2 {
+                    for i in 0..n {
+                        assert_eq!(new[(i, c)].to_bits(), old[(i, c)].to_bits(), "{kind:?} t = {t}: ({i}, {c})");
+                    }
+                }
+            }
+        }
+    }
+}

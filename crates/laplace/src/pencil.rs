@@ -31,9 +31,9 @@ pub enum FactorStructure {
 /// factorisation and only refills the values.
 #[derive(Debug)]
 pub struct Pencil {
-    /// `L` on the union pattern (zeros where only `M` has entries).
+    /// `L + 0 · M` on the union pattern.
     l_part: SparseMat,
-    /// `M`'s values on the same pattern (zeros where only `L` has entries).
+    /// The values of `0 · L + M` on the same pattern.
     m_values: Vec<f64>,
     symbolic: Arc<SymbolicCholesky<usize>>,
 }
@@ -63,8 +63,8 @@ impl Pencil {
                 ),
             });
         }
-        let l_part = on_union(stiffness, &mass.matrix, true)?;
-        let m_part = on_union(stiffness, &mass.matrix, false)?;
+        let l_part = add_scaled(stiffness, &mass.matrix, 1.0, 0.0)?;
+        let m_part = add_scaled(stiffness, &mass.matrix, 0.0, 1.0)?;
         if l_part.symbolic().col_ptr() != m_part.symbolic().col_ptr()
             || l_part.symbolic().row_idx() != m_part.symbolic().row_idx()
         {
@@ -95,7 +95,10 @@ impl Pencil {
     /// `(M + tL) u = M f`. Fails with [`LaplaceError::HeatNotPositiveDefinite`]
     /// if the matrix is not positive definite.
     pub fn factor_heat(&self, t: f64) -> Result<PencilFactor, LaplaceError> {
-        let values: Vec<f64> = self.m_values.iter().zip(self.l_part.val()).map(|(m, l)| m + t * l).collect();
+        // `m + 0.0` turns the `0 · L` fills of `m_values` into +0 (the heat
+        // solver's own assembly had literal zeros there; the sign of a zero
+        // entry can show in the sign of a zero result).
+        let values: Vec<f64> = self.m_values.iter().zip(self.l_part.val()).map(|(m, l)| (m + 0.0) + t * l).collect();
         let a = SparseColMatRef::new(self.l_part.symbolic(), &values);
         let factor =
             Factor::llt_ref(a, &self.symbolic).map_err(|reason| LaplaceError::HeatNotPositiveDefinite { t, reason })?;
@@ -140,16 +143,16 @@ impl Shifted {
     }
 }
 
-/// `L` (`take_l`) or `M` on the union of both patterns, explicit zeros
-/// where only the other matrix has an entry.
-fn on_union(l: &SparseMat, m: &SparseMat, take_l: bool) -> Result<SparseMat, LaplaceError> {
+/// `alpha L + gamma M` on the union of both patterns (explicit zeros kept:
+/// a zero `alpha` or `gamma` leaves `0 · x` fills).
+fn add_scaled(l: &SparseMat, m: &SparseMat, alpha: f64, gamma: f64) -> Result<SparseMat, LaplaceError> {
     let n = l.nrows();
     let mut triplets = Vec::with_capacity(l.val().len() + m.val().len());
-    for (mat, is_l) in [(l, true), (m, false)] {
+    for (mat, scale) in [(l, alpha), (m, gamma)] {
         let r = mat.as_ref();
         for j in 0..r.ncols() {
-            for (i, &v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
-                triplets.push(Triplet::new(i, j, if is_l == take_l { v } else { 0.0 }));
+            for (i, v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
+                triplets.push(Triplet::new(i, j, scale * v));
             }
         }
     }
@@ -222,4 +225,58 @@ pub(crate) fn check_completeness(pencil: &Pencil, evals: &[f64]) -> Result<(), L
         return Err(LaplaceError::MissedEigenvalues { threshold: t, counted, found });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{MassKind, cotan_laplacian, mass_matrix};
+    use modlat_mesh::primitives;
+
+    /// The pencil's values as the eigensolver formed them before the pencil
+    /// moved here: `alpha L + gamma M` on the union pattern by triplets.
+    fn as_before(a: &SparseMat, c: &SparseMat, alpha: f64, gamma: f64) -> SparseMat {
+        let n = a.nrows();
+        let mut triplets = Vec::new();
+        for (mat, scale) in [(a, alpha), (c, gamma)] {
+            let r = mat.as_ref();
+            for j in 0..r.ncols() {
+                for (i, v) in r.row_idx_of_col(j).zip(r.val_of_col(j)) {
+                    triplets.push(Triplet::new(i, j, scale * v));
+                }
+            }
+        }
+        SparseMat::try_new_from_triplets(n, n, &triplets).unwrap()
+    }
+
+    #[test]
+    fn the_shifted_matrices_are_the_bits_of_the_former_pencil() {
+        // The factored matrix L − σM, entry by entry, equals what the former
+        // `L + 0·M` and `0·L + M` gave, down to the sign of zero entries (a
+        // flat grid has exactly zero cotangent weights, -0.0 in L).
+        let meshes =
+            [primitives::icosphere(2), primitives::grid(6, 5, 1.0, 1.0), primitives::cylinder(1.0, 2.0, 12, 4)];
+        for mesh in &meshes {
+            let l = cotan_laplacian(mesh).unwrap();
+            for kind in [MassKind::Barycentric, MassKind::Galerkin] {
+                let mass = mass_matrix(mesh, kind).unwrap();
+                let pencil = Pencil::new(&l, &mass).unwrap();
+                let l_old = as_before(&l, &mass.matrix, 1.0, 0.0);
+                let m_old = as_before(&l, &mass.matrix, 0.0, 1.0);
+                assert_eq!(l_old.symbolic().row_idx(), pencil.l_part.symbolic().row_idx());
+                for sigma in [-0.01, 0.0, 0.7, 3.0] {
+                    let old: Vec<u64> =
+                        l_old.val().iter().zip(m_old.val()).map(|(a, m)| (a - sigma * m).to_bits()).collect();
+                    let new: Vec<u64> = pencil
+                        .l_part
+                        .val()
+                        .iter()
+                        .zip(&pencil.m_values)
+                        .map(|(a, m)| (a - sigma * m).to_bits())
+                        .collect();
+                    assert_eq!(old, new, "{kind:?}, sigma {sigma}");
+                }
+            }
+        }
+    }
 }
