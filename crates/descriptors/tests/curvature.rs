@@ -157,3 +157,149 @@ fn multiscale_curvature_columns_and_soft_regions() {
     let err = Indicator { name: "bad".into(), vertices: vec![100_000], smooth: None }.compute(&input).unwrap_err();
     assert!(err.to_string().contains("vertex index 100000"), "{err}");
 }
+
+#[test]
+fn descriptor_families_report_progress_to_the_observer() {
+    use std::sync::Mutex;
+    let mesh = icosphere(2, 1.0);
+    let spectrum = Spectrum::compute(&mesh, 20, &SpectrumOptions::default()).unwrap();
+    let ops = Operators::with_mass(&mesh, spectrum.mass.clone()).unwrap();
+    let input = DescriptorInput::new().with_mesh(&mesh).with_spectrum(&spectrum).with_operators(&ops);
+    let spec =
+        modlat_descriptors::DescriptorSpec::parse("hks:3,wks:2,curv:2@t=[0.01,0.1],gauss:2@t=[0.01,0.1]").unwrap();
+    let seen: Mutex<Vec<(u64, Option<u64>, String)>> = Mutex::new(Vec::new());
+    let record = |p: &modlat_observe::Progress<'_>| {
+        assert_eq!(p.task, "descriptors");
+        seen.lock().unwrap().push((p.done, p.total, p.detail.to_string()));
+    };
+    let (observed, _) = spec.compute_observed(&input, &record).unwrap();
+    let mut seen = seen.into_inner().unwrap();
+    // One event per family, counting 1..=4 in completion order, naming the family.
+    assert_eq!(seen.iter().map(|e| e.0).collect::<Vec<_>>(), vec![1, 2, 3, 4]);
+    assert!(seen.iter().all(|e| e.1 == Some(4)));
+    seen.sort_by(|a, b| a.2.cmp(&b.2));
+    assert_eq!(seen.iter().map(|e| e.2.as_str()).collect::<Vec<_>>(), ["curv", "gauss", "hks", "wks"]);
+    // Observing changes nothing.
+    let (plain, _) = spec.compute(&input).unwrap();
+    assert_eq!(observed.values, plain.values);
+    assert_eq!(observed.columns, plain.columns);
+}
+
+#[test]
+fn the_heat_solver_refuses_a_bad_time_and_solves_on_the_shared_pencil() {
+    // The heat step on the laplace crate's pencil: (M + tL) u = M f holds to rounding.
+    let mesh = bumpy_sphere(2, 0.2, 3);
+    let ops = Operators::new(&mesh, MassKind::Galerkin).unwrap();
+    let n = mesh.n_vertices();
+    let f = Mat::from_fn(n, 1, |i, _| mesh.positions()[i][2]);
+    let t = 0.05;
+    let u = ops.heat.diffuse(f.as_ref(), t).unwrap();
+    let lhs = {
+        let mut out = Mat::<f64>::zeros(n, 1);
+        for (mat, scale) in [(&ops.mass.matrix, 1.0), (&ops.stiffness, t)] {
+            let m = mat.as_ref();
+            for j in 0..n {
+                for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+                    out[(i, 0)] += scale * v * u[(j, 0)];
+                }
+            }
+        }
+        out
+    };
+    let mut mf = Mat::<f64>::zeros(n, 1);
+    let m = ops.mass.matrix.as_ref();
+    for j in 0..n {
+        for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+            mf[(i, 0)] += v * f[(j, 0)];
+        }
+    }
+    assert!((&lhs - &mf).norm_max() < 1e-12 * mf.norm_max().max(1.0), "{:e}", (&lhs - &mf).norm_max());
+    assert!(ops.heat.diffuse(f.as_ref(), -1.0).is_err());
+    assert!(ops.heat.diffuse(f.as_ref(), f64::NAN).is_err());
+}
+
+/// The heat solver before it moved onto the laplace pencil, verbatim in its
+/// numerics (union pattern by triplets, AMD, forced supernodal, numeric LLᵀ
+/// of `M + tL`, one solve): the shared-pencil solver must return the same bits.
+fn heat_as_before(ops: &Operators, f: faer::MatRef<'_, f64>, t: f64) -> Mat<f64> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::sparse::linalg::SupernodalThreshold;
+    use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, SymmetricOrdering, factorize_symbolic_cholesky};
+    use faer::sparse::{SparseColMat, SparseColMatRef, Triplet};
+    use faer::{Conj, Par, Side};
+    let n = ops.stiffness.nrows();
+    let mut entries: Vec<(usize, usize, f64, f64)> = Vec::new();
+    for (matrix, is_l) in [(ops.stiffness.as_ref(), true), (ops.mass.matrix.as_ref(), false)] {
+        for j in 0..n {
+            for (i, &v) in matrix.row_idx_of_col(j).zip(matrix.val_of_col(j)) {
+                entries.push(if is_l { (i, j, v, 0.0) } else { (i, j, 0.0, v) });
+            }
+        }
+    }
+    let assemble = |pick: fn(&(usize, usize, f64, f64)) -> f64| {
+        let triplets: Vec<Triplet<usize, usize, f64>> =
+            entries.iter().map(|e| Triplet::new(e.0, e.1, pick(e))).collect();
+        SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).unwrap()
+    };
+    let (l, m) = (assemble(|e| e.2), assemble(|e| e.3));
+    let pattern = l.symbolic().to_owned().unwrap();
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+        ..Default::default()
+    };
+    let symbolic = factorize_symbolic_cholesky(pattern.as_ref(), Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+    let values: Vec<f64> = m.val().iter().zip(l.val()).map(|(m, l)| m + t * l).collect();
+    let a = SparseColMatRef::new(pattern.as_ref(), &values);
+    let mut factor = vec![0.0; symbolic.len_val()];
+    let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+    let llt = symbolic
+        .factorize_numeric_llt(
+            &mut factor,
+            a,
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buffer),
+            Default::default(),
+        )
+        .unwrap();
+    let mut u = Mat::<f64>::zeros(n, f.ncols());
+    let mm = ops.mass.matrix.as_ref();
+    for c in 0..f.ncols() {
+        for j in 0..n {
+            for (i, v) in mm.row_idx_of_col(j).zip(mm.val_of_col(j)) {
+                u[(i, c)] += v * f[(j, c)];
+            }
+        }
+    }
+    if ops.mass.is_lumped() {
+        u = Mat::from_fn(n, f.ncols(), |i, c| ops.mass.diagonal[i] * f[(i, c)]);
+    }
+    let mut buffer = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(u.ncols(), Par::Seq));
+    llt.solve_in_place_with_conj(Conj::No, u.as_mut(), Par::Seq, MemStack::new(&mut buffer));
+    u
+}
+
+#[test]
+fn the_heat_solver_on_the_shared_pencil_gives_the_same_bits_as_its_own_copy_did() {
+    // A bumpy sphere, and a flat grid whose right angles give exactly zero
+    // cotangent weights (zero entries of L, where the sign of zero matters).
+    for mesh in [bumpy_sphere(2, 0.2, 7), modlat_mesh::primitives::grid(6, 5, 1.0, 1.0)] {
+        let n = mesh.n_vertices();
+        let f = Mat::from_fn(n, 2, |i, j| {
+            mesh.positions()[i][j] + (i % 5) as f64 * 0.3 - if i % 3 == 0 { 0.0 } else { 0.4 }
+        });
+        for kind in [MassKind::Barycentric, MassKind::Galerkin] {
+            let ops = Operators::new(&mesh, kind).unwrap();
+            for t in [0.0, 1e-3, 0.05, 2.0] {
+                let new = ops.heat.diffuse(f.as_ref(), t).unwrap();
+                let old = heat_as_before(&ops, f.as_ref(), t);
+                for c in 0..2 {
+                    for i in 0..n {
+                        assert_eq!(new[(i, c)].to_bits(), old[(i, c)].to_bits(), "{kind:?} t = {t}: ({i}, {c})");
+                    }
+                }
+            }
+        }
+    }
+}
