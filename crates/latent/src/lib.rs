@@ -17,6 +17,18 @@
 //! * [`Collection`]: the JSON manifest of modules sharing one spec; adding a
 //!   shape records only its module (`modlat collection` keeps a directory).
 //!
+//! Domains: rows are the points of any finite domain (mesh vertices, the
+//! pixels of an image, samples of a signal), columns are functions on it;
+//! nothing here reads a mesh, and the two modules of a transport may have
+//! domains of different sizes (`tests/vector_domain.rs`: a 1D pulse to a 2D
+//! image). Every inner product is the plain Euclidean one of the paper
+//! (§3.4: `U_rᵀ f`), i.e. uniform weights, which is what pixels need. For a
+//! domain with point weights `w` (areas), scale row i by `√wᵢ` before
+//! building and transporting and by `1/√wᵢ` after: the dictionary is then the
+//! `w`-weighted one. For pixel frames turn `normalize` off
+//! ([`ModuleOptions::normalize`]): intensities are already on a common scale
+//! and a blank frame is a valid function.
+//!
 //! Key decision: a module depends on its own shape only; everything that
 //! involves two shapes (rank completion, the pair map) happens in the
 //! [`Transporter`], so adding a shape never touches the others.
