@@ -11,6 +11,7 @@
 //! cargo xtask table1 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig2   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table3 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask video-data [--size N] [--out DIR]
 //! ```
 
 mod common;
@@ -19,6 +20,7 @@ mod method;
 mod paper;
 mod table1;
 mod table3;
+mod video;
 
 use std::path::PathBuf;
 
@@ -57,6 +59,8 @@ enum Command {
     Fig2(ExperimentArgs),
     /// Table 3: time to build maps among n shapes, plain and efficient transport.
     Table3(ExperimentArgs),
+    /// The video sequences of §4.2 (arm and boxes, 200 frames), rendered under `target/video`.
+    VideoData(video::VideoDataArgs),
 }
 
 fn main() {
@@ -65,6 +69,7 @@ fn main() {
         Command::Table1(args) => table1::run(&args),
         Command::Fig2(args) => fig2::run(&args),
         Command::Table3(args) => table3::run(&args),
+        Command::VideoData(args) => video::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();
