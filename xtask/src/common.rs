@@ -50,6 +50,15 @@ impl Experiment {
             );
             return Ok(None);
         }
+        Self::generated_with(name, args, data).map(Some)
+    }
+
+    /// An experiment on data it generates itself: no data directory needed.
+    pub fn generated(name: &'static str, args: &ExperimentArgs) -> Result<Self> {
+        Self::generated_with(name, args, PathBuf::new())
+    }
+
+    fn generated_with(name: &'static str, args: &ExperimentArgs, data: PathBuf) -> Result<Self> {
         // A quick run must not overwrite the committed full outputs.
         let default_out = if args.quick {
             workspace_root().join("target").join("experiments-quick")
@@ -60,7 +69,7 @@ impl Experiment {
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         let exp = Self { name, data, out, quick: args.quick, start: Instant::now() };
         exp.progress(&format!("data {}, {} run", exp.data.display(), if exp.quick { "quick" } else { "full" }));
-        Ok(Some(exp))
+        Ok(exp)
     }
 
     /// Reads the `[full]` or (with `--quick`) `[quick]` table of the config file.

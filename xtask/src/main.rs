@@ -11,10 +11,12 @@
 //! cargo xtask table1 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig2   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table3 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask fig10  [--config FILE] [--quick]   (generates its data)
 //! cargo xtask video-data [--size N] [--out DIR]
 //! ```
 
 mod common;
+mod fig10;
 mod fig2;
 mod method;
 mod paper;
@@ -59,6 +61,8 @@ enum Command {
     Fig2(ExperimentArgs),
     /// Table 3: time to build maps among n shapes, plain and efficient transport.
     Table3(ExperimentArgs),
+    /// Figure 10: video interpolation / extrapolation (arm from boxes), PSNR and SSIM.
+    Fig10(ExperimentArgs),
     /// The video sequences of §4.2 (arm and boxes, 200 frames), rendered under `target/video`.
     VideoData(video::VideoDataArgs),
 }
@@ -69,6 +73,7 @@ fn main() {
         Command::Table1(args) => table1::run(&args),
         Command::Fig2(args) => fig2::run(&args),
         Command::Table3(args) => table3::run(&args),
+        Command::Fig10(args) => fig10::run_experiment(&args),
         Command::VideoData(args) => video::run(&args),
     };
     if let Err(error) = result {

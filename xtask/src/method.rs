@@ -81,6 +81,8 @@ pub struct MethodConfig {
     pub efficient: bool,
     /// De-embedding solver (default L-BFGS, as the CLI).
     pub solver: SolverKind,
+    /// Min-max normalise the training descriptors (default; off for pixel frames).
+    pub normalize: bool,
 }
 
 impl Default for MethodConfig {
@@ -96,6 +98,7 @@ impl Default for MethodConfig {
             lle: LleOptions::default(),
             efficient: false,
             solver: SolverKind::Lbfgs,
+            normalize: true,
         }
     }
 }
@@ -103,7 +106,7 @@ impl Default for MethodConfig {
 impl MethodConfig {
     /// The module options (dictionary rank, diffusion bandwidth).
     pub fn module_options(&self) -> ModuleOptions {
-        let mut o = ModuleOptions::default();
+        let mut o = ModuleOptions { normalize: self.normalize, ..ModuleOptions::default() };
         o.dictionary.max_rank = self.max_rank;
         o.embedding = DiffusionOptions { bandwidth: self.bandwidth, k: self.neighbors, ..o.embedding };
         o

@@ -23,6 +23,15 @@ impl Gray {
         Self { width, height, pixels: vec![0; width * height] }
     }
 
+    /// From intensities in [0, 1] (clamped, rounded).
+    pub fn from_unit(width: usize, height: usize, values: &[f64]) -> Result<Self> {
+        if values.len() != width * height {
+            bail!("{} values for a {width} × {height} image", values.len());
+        }
+        let pixels = values.iter().map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+        Ok(Self { width, height, pixels })
+    }
+
     /// Copies `tile` with its top-left corner at (`x`, `y`) (clipped).
     pub fn blit(&mut self, tile: &Gray, x: usize, y: usize) {
         for r in 0..tile.height.min(self.height.saturating_sub(y)) {

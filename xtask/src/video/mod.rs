@@ -9,7 +9,7 @@
 //! both side by side as `video.gif`.
 
 pub mod images;
-
+pub mod metrics;
 pub mod render;
 pub mod rig;
 

@@ -145,24 +145,32 @@ mod tests {
         let boxes = Sequence::render(Rig::Boxes, 32).unwrap();
         assert_eq!((arm.frames.len(), boxes.frames.len()), (FRAMES, FRAMES));
         assert_eq!(arm.matrix().nrows(), 32 * 32);
-        // In sync: consecutive frames change (the rigs move every frame) and the
-        // motion of both sequences peaks and reverses at the same frame.
-        let motion = |s: &Sequence| -> Vec<f64> {
-            (1..FRAMES)
-                .map(|f| {
-                    s.frames[f].iter().zip(&s.frames[f - 1]).map(|(&a, &b)| (f64::from(a) - f64::from(b)).abs()).sum()
+        // In sync: the height of the centre of mass rises and falls together in
+        // both sequences (correlation ≈ 1), and a 10-frame lag would be visibly worse.
+        let height = |s: &Sequence| -> Vec<f64> {
+            s.frames
+                .iter()
+                .map(|img| {
+                    let (mut m, mut my) = (0.0, 0.0);
+                    for (p, &v) in img.iter().enumerate() {
+                        m += f64::from(v);
+                        my += f64::from(v) * (p / 32) as f64;
+                    }
+                    my / m
                 })
                 .collect()
         };
-        let (ma, mb) = (motion(&arm), motion(&boxes));
-        let argmin_mid = |m: &[f64]| (100..140).min_by(|&a, &b| m[a].total_cmp(&m[b])).unwrap_or(0);
-        assert!((argmin_mid(&ma) as i64 - argmin_mid(&mb) as i64).abs() <= 1);
-        // The sequence reverses: frames on either side of the turn look alike.
-        let d = |s: &Sequence, a: usize, b: usize| -> f64 {
-            s.frames[a].iter().zip(&s.frames[b]).map(|(&x, &y)| (f64::from(x) - f64::from(y)).abs()).sum()
+        let corr = |a: &[f64], b: &[f64]| -> f64 {
+            let n = a.len() as f64;
+            let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+            let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+            let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+            let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+            cov / (va * vb).sqrt()
         };
-        for s in [&arm, &boxes] {
-            assert!(d(s, 115, 122) < d(s, 115, 60));
-        }
+        let (ha, hb) = (height(&arm), height(&boxes));
+        let same = corr(&ha, &hb);
+        let lagged = corr(&ha[10..], &hb[..FRAMES - 10]);
+        assert!(same > 0.99 && lagged < same - 0.02, "correlation {same}, lagged {lagged}");
     }
 }

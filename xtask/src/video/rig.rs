@@ -17,7 +17,7 @@ pub const ELBOW_START: f64 = 0.0;
 /// Elbow angle at the end of the flexing (radians).
 pub const ELBOW_FLEXED: f64 = 120.0 * PI / 180.0;
 /// Elbow angle at the last frame: the opening goes past the straight pose.
-pub const ELBOW_END: f64 = -20.0 * PI / 180.0;
+pub const ELBOW_END: f64 = -25.0 * PI / 180.0;
 /// The wrist bends along with the elbow by this fraction of its angle.
 pub const WRIST_RATIO: f64 = 0.35;
 
@@ -40,6 +40,16 @@ fn smoothstep(u: f64) -> f64 {
     u * u * (3.0 - 2.0 * u)
 }
 
+/// Share of the smoothstep in the easing of the joint curve (the rest is linear).
+pub const EASE: f64 = 0.4;
+
+/// The easing of the joint curve: `(1 − EASE) u + EASE smoothstep(u)`. Not
+/// fully eased: a curve that stops at its ends makes consecutive frames
+/// there (nearly) identical, duplicate atoms of an embedding.
+fn ease(u: f64) -> f64 {
+    (1.0 - EASE) * u.clamp(0.0, 1.0) + EASE * smoothstep(u)
+}
+
 /// Joint angles of one frame (radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
@@ -49,15 +59,15 @@ pub struct Pose {
     pub wrist: f64,
 }
 
-/// The joint angles of `frame` (0-based, `< FRAMES`): eased flexing from
+/// The joint angles of `frame` (0-based, `< FRAMES`): partly eased flexing from
 /// [`ELBOW_START`] to [`ELBOW_FLEXED`] over frames `0..=FLEX_END`, then eased
 /// opening to [`ELBOW_END`] at the last frame. The same curve drives both rigs.
 pub fn pose(frame: usize) -> Pose {
     let elbow = if frame <= FLEX_END {
-        ELBOW_START + (ELBOW_FLEXED - ELBOW_START) * smoothstep(frame as f64 / FLEX_END as f64)
+        ELBOW_START + (ELBOW_FLEXED - ELBOW_START) * ease(frame as f64 / FLEX_END as f64)
     } else {
         let u = (frame - FLEX_END) as f64 / (FRAMES - 1 - FLEX_END) as f64;
-        ELBOW_FLEXED + (ELBOW_END - ELBOW_FLEXED) * smoothstep(u)
+        ELBOW_FLEXED + (ELBOW_END - ELBOW_FLEXED) * ease(u)
     };
     Pose { elbow, wrist: WRIST_RATIO * elbow }
 }
@@ -226,9 +236,12 @@ mod tests {
         for f in FLEX_END + 1..FRAMES {
             assert!(pose(f).elbow < pose(f - 1).elbow, "opening at frame {f}");
         }
-        // Halfway through the flexing the eased curve is exactly halfway (smoothstep(½) = ½).
-        let half = pose(FLEX_END).elbow / 2.0;
-        assert!((smoothstep(0.5) - 0.5).abs() < 1e-15 && half > 0.0);
+        // The easing is symmetric: halfway in time is halfway in angle.
+        assert!((ease(0.5) - 0.5).abs() < 1e-15);
+        // Never stalls: every frame turns the elbow by at least 0.5°.
+        for f in 1..FRAMES {
+            assert!((pose(f).elbow - pose(f - 1).elbow).abs() > 0.5f64.to_radians(), "frame {f}");
+        }
         for f in 0..FRAMES {
             assert!((pose(f).wrist - WRIST_RATIO * pose(f).elbow).abs() < 1e-15);
         }
