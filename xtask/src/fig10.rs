@@ -19,6 +19,7 @@ use std::path::Path;
 use anyhow::{Result, bail};
 use faer::{Mat, MatRef};
 use modlat_deembed::Termination;
+use modlat_dictionary::{Dictionary, DictionaryOptions};
 use modlat_latent::Transporter;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -48,8 +49,11 @@ struct Config {
     embeddings: Vec<EmbeddingKind>,
     /// Method options (the embedding is overridden per row).
     method: MethodConfig,
-    /// Diffusion bandwidth neighbours k measured on both main protocols.
+    /// Diffusion bandwidth neighbours k measured on extrapolation and on the
+    /// interpolations of `neighbors_steps`.
     neighbors_sweep: Vec<usize>,
+    /// Interpolation steps the k sweep runs on.
+    neighbors_steps: Vec<usize>,
     /// Dictionary rank caps measured on extrapolation (diffusion).
     rank_sweep: Vec<usize>,
     /// Test frames shown in a contact strip.
@@ -116,6 +120,10 @@ enum Method {
     Nearest,
     /// Linear blending in time of the training frames before and after.
     Blend,
+    /// Not a method (it reads the true arm frame): its orthogonal projection on
+    /// the span of the training arm frames, the best any output in that span
+    /// (latent transport, blending, nearest) can do in PSNR.
+    Projection,
 }
 
 impl Method {
@@ -124,6 +132,7 @@ impl Method {
             Method::Latent(kind) => kind.name().to_string(),
             Method::Nearest => "nearest".into(),
             Method::Blend => "blend".into(),
+            Method::Projection => "projection (bound)".into(),
         }
     }
 }
@@ -161,6 +170,16 @@ struct Run {
     diagnostics: Option<Diagnostics>,
     /// Wall-clock seconds.
     seconds: f64,
+}
+
+impl Run {
+    /// The same without the per-frame lists (sweeps keep the means only).
+    fn summary(mut self) -> Self {
+        self.frames.clear();
+        self.psnr.clear();
+        self.ssim.clear();
+        self
+    }
 }
 
 /// Both sequences as matrices (pixels × frames).
@@ -224,6 +243,12 @@ fn synthesize(
                 (None, None) => 0.0,
             }
         }),
+        Method::Projection => {
+            let options = DictionaryOptions { max_rank: train.len(), ..DictionaryOptions::default() };
+            let (dict, _, _) = Dictionary::fit(columns(data.arm.as_ref(), train).as_ref(), &options)?;
+            let truth = columns(data.arm.as_ref(), test);
+            clamp(dict.decode_mat(dict.encode_mat(truth.as_ref())?.as_ref(), faer::Par::Seq)?.as_ref())
+        }
     };
     Ok((out, None))
 }
@@ -270,7 +295,7 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
     let data = Data { size: config.size, boxes: boxes?.matrix(), arm: arm?.matrix() };
     exp.progress(&format!("rendered 2 × {FRAMES} frames of {0} × {0}", config.size));
     let mut methods: Vec<Method> = config.embeddings.iter().map(|&k| Method::Latent(k)).collect();
-    methods.extend([Method::Nearest, Method::Blend]);
+    methods.extend([Method::Nearest, Method::Blend, Method::Projection]);
     let main =
         [Protocol::interpolation(config.interpolation_step)?, Protocol::extrapolation(config.extrapolation_train)?];
     let mut runs = Vec::new();
@@ -296,23 +321,28 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
         for &method in &methods {
             let (r, _) = run(&data, &protocol, method, &config.method)?;
             exp.progress(&format!("sweep {} {}: PSNR {:.2} dB", protocol.name, r.method, r.mean_psnr));
-            sweep.push(r);
+            sweep.push(r.summary());
         }
     }
     let mut params = Vec::new();
-    for protocol in &main {
+    let mut k_protocols = Vec::new();
+    for &step in &config.neighbors_steps {
+        k_protocols.push(Protocol::interpolation(step)?.without_duplicates(&data));
+    }
+    k_protocols.push(main[1].clone());
+    for protocol in &k_protocols {
         for &k in &config.neighbors_sweep {
             let method = MethodConfig { neighbors: k, ..config.method.clone() };
             let (r, _) = run(&data, protocol, Method::Latent(EmbeddingKind::Diffusion), &method)?;
             exp.progress(&format!("k = {k} {}: PSNR {:.2} dB", protocol.name, r.mean_psnr));
-            params.push(r);
+            params.push(r.summary());
         }
     }
     for &max_rank in &config.rank_sweep {
         let method = MethodConfig { max_rank, ..config.method.clone() };
         let (r, _) = run(&data, &main[1], Method::Latent(EmbeddingKind::Diffusion), &method)?;
         exp.progress(&format!("rank ≤ {max_rank} {}: PSNR {:.2} dB", main[1].name, r.mean_psnr));
-        params.push(r);
+        params.push(r.summary());
     }
     let markdown = report(&exp, &config, &main, &runs, &sweep, &params);
     let json = json!({
