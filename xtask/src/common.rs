@@ -68,7 +68,12 @@ impl Experiment {
         let out = args.out.clone().unwrap_or(default_out);
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         let exp = Self { name, data, out, quick: args.quick, start: Instant::now() };
-        exp.progress(&format!("data {}, {} run", exp.data.display(), if exp.quick { "quick" } else { "full" }));
+        let source = if exp.data.as_os_str().is_empty() {
+            "generated data".to_string()
+        } else {
+            format!("data {}", exp.data.display())
+        };
+        exp.progress(&format!("{source}, {} run", if exp.quick { "quick" } else { "full" }));
         Ok(exp)
     }
 

@@ -403,6 +403,10 @@ fn report(exp: &Experiment, config: &Config, main: &[Protocol], runs: &[Run], sw
                 format!("; duplicate frames left out: {:?}", protocol.duplicates)
             }
         ));
+        md.push_str(
+            "\"Inside the training range\": test frames whose elbow angle lies between the smallest and the \
+             largest angle of the training frames; \"outside\": the others (extrapolation in pose).\n\n",
+        );
         md.push_str("| method | mean PSNR (dB) | min PSNR | mean SSIM | PSNR, angles inside the training range | PSNR, outside | notes |\n");
         md.push_str("|---|---|---|---|---|---|---|\n");
         for r in runs.iter().filter(|r| r.protocol == protocol.name) {
@@ -532,10 +536,10 @@ fn plot(path: &Path, protocol: &Protocol, runs: &[Run]) -> Result<()> {
         let color = colors[i % colors.len()];
         let points: Vec<(f64, f64)> = r.frames.iter().zip(&r.psnr).map(|(&f, &p)| (f as f64, p.min(hi))).collect();
         chart
-            .draw_series(points.iter().map(|&p| Circle::new(p, 2, color.filled())))
+            .draw_series(LineSeries::new(points, color.stroke_width(1)))
             .map_err(|e| err(&e))?
             .label(r.method.clone())
-            .legend(move |(x, y)| Circle::new((x + 5, y), 3, color.filled()));
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
