@@ -12,9 +12,12 @@ Jacobian) from the nearest atom, then from the z-weighted atom barycentre. Writt
 
 Usage:
   method_numpy.py SRC.npy DST.npy [--k 10] [--rel-cutoff 1e-6] [--holdout 5]
-                  [--repeat 5] [--solver lm|lbfgs] [--json OUT.json]
+                  [--repeat 5] [--solver lm|lbfgs|trf] [--start atom|atom+bary]
+                  [--json OUT.json]
   (defaults: k = 3, as modlat; lm = least_squares(method="lm"), lbfgs =
-  minimize(method="L-BFGS-B"), the counterparts of modlat's two de-embedders)
+  minimize(method="L-BFGS-B"), the counterparts of modlat's two de-embedders;
+  trf = least_squares(method="trf") with scipy's default tolerances, an
+  independent trust-region reference)
 SRC/DST are |V| x 150 descriptor matrices (hks:50,wks:50,curv:50, the same
 resolved scales on both), e.g. from `modlat descriptors`.
 """
@@ -38,8 +41,9 @@ def normalize(f):
 class Module:
     """One shape: dictionary, diffusion embedding, E and its pseudo-inverse."""
 
-    def __init__(self, f, k=10, max_rank=60, rel_cutoff=1e-6, solver="lm"):
+    def __init__(self, f, k=10, max_rank=60, rel_cutoff=1e-6, solver="lm", start="atom+bary"):
         self.solver = solver
+        self.start = start
         f = normalize(f)
         u, s, _ = np.linalg.svd(f, full_matrices=False)
         r = min(f.shape[1], max_rank, int(np.sum(s > rel_cutoff * s[0])))
@@ -86,6 +90,11 @@ class Module:
             res.cost = 0.5 * res.fun
             res.resid = np.sqrt(res.fun)
             return res
+        if self.solver == "trf":
+            # Trust-region reflective least squares with scipy's default tolerances.
+            res = least_squares(lambda c: self.embed(c) - z, c0, jac=self.jacobian, method="trf")
+            res.resid = np.linalg.norm(res.fun)
+            return res
         res = least_squares(lambda c: self.embed(c) - z, c0, jac=self.jacobian, method="lm",
                             xtol=1e-6, ftol=1e-8, gtol=1e-15, max_nfev=100)
         res.resid = np.linalg.norm(res.fun)
@@ -99,7 +108,7 @@ class Module:
         if np.linalg.norm(self.e[:, j] - z) <= 1e-14:
             return c0
         best = self._solve(z, c0 + 1e-6 * np.sqrt(self.eps[j] / c0.size))
-        if best.resid > 1e-14:
+        if best.resid > 1e-14 and self.start == "atom+bary":
             w = np.clip(z, 0, None)
             other = self._solve(z, (w @ self.atoms) / w.sum())
             if other.cost < best.cost:
@@ -124,7 +133,8 @@ def main():
     p.add_argument("--rel-cutoff", type=float, default=1e-6)
     p.add_argument("--holdout", type=int, default=5)
     p.add_argument("--repeat", type=int, default=5)
-    p.add_argument("--solver", choices=["lm", "lbfgs"], default="lm")
+    p.add_argument("--solver", choices=["lm", "lbfgs", "trf"], default="lm")
+    p.add_argument("--start", choices=["atom", "atom+bary"], default="atom+bary")
     p.add_argument("--json")
     args = p.parse_args()
     fa, fb = np.load(args.src), np.load(args.dst)
@@ -136,8 +146,8 @@ def main():
     for _ in range(args.repeat):
         a = Module(fa[:, train], args.k, rel_cutoff=args.rel_cutoff)
     build_s = (time.perf_counter() - t) / args.repeat
-    b = Module(fb[:, train], args.k, rel_cutoff=args.rel_cutoff, solver=args.solver)
-    a.solver = args.solver
+    b = Module(fb[:, train], args.k, rel_cutoff=args.rel_cutoff, solver=args.solver, start=args.start)
+    a.solver, a.start = args.solver, args.start
     ga, gb = normalize(fa[:, test]), normalize(fb[:, test])
 
     t = time.perf_counter()
@@ -149,6 +159,7 @@ def main():
         "cond_E": float(np.linalg.cond(a.e)), "build_seconds": build_s, "transport_seconds_per_function": per_fn,
         "held_out_se": float(rel_errors(selfo, ga, ga).mean()), "held_out_ce": float(rel_errors(out, gb, ga).mean()),
         "identity_ce": float(rel_errors(ga, gb, ga).mean()),
+        "ce_per_function": [float(v) for v in rel_errors(out, gb, ga)],
     }
     print(json.dumps(result, indent=2))
     if args.json:

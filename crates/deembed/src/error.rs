@@ -25,6 +25,15 @@ pub enum DeembedError {
         /// Index of the value.
         index: usize,
     },
+    /// The solver library failed for a reason of its own (not the
+    /// embedding's, not a mere early stop).
+    #[error("{solver} failed: {what}")]
+    Solver {
+        /// Which solver.
+        solver: &'static str,
+        /// What the library said.
+        what: String,
+    },
     /// An option is out of range.
     #[error("invalid de-embedding option: {what}")]
     InvalidOption {

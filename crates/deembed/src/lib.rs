@@ -12,17 +12,21 @@
 //!   [`Termination`] as data, never as an error).
 //!
 //! Key decision: Levenberg–Marquardt rather than Gauss–Newton, because the
-//! local-scaling objective has kinks where a neighbour set changes; an
-//! optional proximal term `reg² ‖c − c₀‖² / ε₀` is off by default.
+//! local-scaling objective has kinks where a neighbour set changes; a
+//! proximal term `reg² ‖c − c₀‖² / ε₀` towards the start is on by default
+//! ([`DEFAULT_PROXIMAL`]), because a transported target lies off the image of
+//! the embedding and the plain least-squares minimiser over-fits it.
 //!
 //! ```
 //! use faer::Mat;
 //! use modlat_embedding::{DiffusionEmbedding, DiffusionOptions, Embedding};
-//! use modlat_deembed::{deembed, LevenbergMarquardt};
+//! use modlat_deembed::{deembed, LevenbergMarquardt, SolverOptions};
 //! let atoms = Mat::from_fn(2, 12, |k, j| ((j + 1) as f64 * (k + 1) as f64 * 0.37).sin());
 //! let emb = DiffusionEmbedding::fit(atoms.as_ref(), &DiffusionOptions { k: 4, ..Default::default() }).unwrap();
 //! let z = emb.embed(&[0.2, 0.1]).unwrap();
-//! let d = deembed(&emb, &LevenbergMarquardt::default(), &z).unwrap();
+//! // Exact inversion: no proximal term.
+//! let exact = SolverOptions { proximal: None, ..Default::default() };
+//! let d = deembed(&emb, &LevenbergMarquardt { options: exact }, &z).unwrap();
 //! assert!(d.report.residual < 1e-8);
 //! ```
 
@@ -37,7 +41,8 @@ pub use lbfgs::Lbfgs;
 pub use lm::LevenbergMarquardt;
 pub use report::{DeembedReport, Deembedding, Termination};
 pub use solver::{
-    DEFAULT_REACH, Deembedder, EXACT_START_RELATIVE, SolveStats, SolverOptions, StartRule, deembed, nearest_atom,
+    DEFAULT_PROXIMAL, DEFAULT_REACH, Deembedder, EXACT_START_RELATIVE, SolveStats, SolverOptions, StartRule, deembed,
+    nearest_atom,
 };
 
 #[cfg(test)]

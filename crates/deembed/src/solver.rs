@@ -14,13 +14,23 @@ pub struct SolverOptions {
     pub residual_tol: f64,
     /// Relative step tolerance: stop when `‖δ‖ ≤ xtol (‖c‖ + xtol)`.
     pub xtol: f64,
-    /// Relative cost-decrease tolerance.
+    /// Relative cost-decrease tolerance: Levenberg–Marquardt stops when an
+    /// accepted step lowers the cost by less than `ftol · cost`; L-BFGS (whose
+    /// test is absolute, `|Δ cost| < tol`) uses `tol = ftol · cost(start)`.
     pub ftol: f64,
     /// Tolerance on the largest gradient entry.
     pub gtol: f64,
     /// Proximal weight `reg`: adds `reg² ‖c − c₀‖² / ε₀` to the cost
-    /// (c₀ the initial atom, ε₀ its [`Embedding::length_scale`]); method-notes
-    /// §9 needed it with the global bandwidth only. `None` (default) = off.
+    /// (c₀ the start of the solve, ε₀ the [`Embedding::length_scale`] of the
+    /// initial atom). Default [`DEFAULT_PROXIMAL`]; `None` = off. A transported
+    /// target `z̃ = Ẽ E⁺ e(f)` of a function that is not a training descriptor
+    /// lies off the image of `e`, and the minimiser of `‖e(c) − z̃‖` alone can
+    /// be far from the function sought even when the solve starts at it (the
+    /// residual there is higher); the term keeps the answer near the atoms
+    /// that explain z̃ best, and with it Levenberg–Marquardt and L-BFGS reach
+    /// the same point (docs/experiments.md, "Held-out transport outliers").
+    /// A target exactly on an atom is returned before any solve, so training
+    /// descriptors are unaffected; exact inversion of `e` needs `None`.
     pub proximal: Option<f64>,
     /// Where the solve starts.
     pub start: StartRule,
@@ -61,6 +71,9 @@ pub enum StartRule {
 /// Default [`SolverOptions::reach`]: twice the widest atom bandwidth.
 pub const DEFAULT_REACH: f64 = 2.0;
 
+/// Default [`SolverOptions::proximal`] weight.
+pub const DEFAULT_PROXIMAL: f64 = 0.1;
+
 impl Default for SolverOptions {
     fn default() -> Self {
         Self {
@@ -69,7 +82,7 @@ impl Default for SolverOptions {
             xtol: 1e-6,
             ftol: 1e-8,
             gtol: 1e-15,
-            proximal: None,
+            proximal: Some(DEFAULT_PROXIMAL),
             start: StartRule::NearestAtomOrBarycentre,
             reach: Some(DEFAULT_REACH),
         }

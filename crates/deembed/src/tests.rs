@@ -55,7 +55,8 @@ fn proximal_term_pulls_towards_the_start() {
     )
     .unwrap();
     let target = emb.embed(&[0.3, -0.2, 0.5]).unwrap();
-    let plain = deembed(&emb, &LevenbergMarquardt::default(), &target).unwrap();
+    let off = LevenbergMarquardt { options: SolverOptions { proximal: None, ..Default::default() } };
+    let plain = deembed(&emb, &off, &target).unwrap();
     let strong = LevenbergMarquardt { options: SolverOptions { proximal: Some(10.0), ..Default::default() } };
     let prox = deembed(&emb, &strong, &target).unwrap();
     let c0: Vec<f64> = emb.atoms().col(plain.report.init_atom).iter().copied().collect();
@@ -77,15 +78,22 @@ fn solutions_beyond_reach_are_discarded() {
     let reach = crate::DEFAULT_REACH * 2.5f64.sqrt();
     let mut z = vec![0.0; 10];
     z[9] = 1.0;
-    let unguarded = SolverOptions { reach: None, ..Default::default() };
+    // The proximal term would hold the solve near the start: off, to test the guard alone.
+    let unguarded = SolverOptions { reach: None, proximal: None, ..Default::default() };
     let (lm, lbfgs) = (LevenbergMarquardt { options: unguarded }, Lbfgs { options: unguarded, ..Default::default() });
     let solvers: [&dyn Deembedder; 2] = [&lm, &lbfgs];
     for solver in solvers {
         let d = deembed(&emb, solver, &z).unwrap();
         assert!(d.coords[0] > 9.0 + reach, "{}: unguarded solve ended at {:?}", solver.name(), d.coords);
-        assert!(d.report.residual < d.report.initial_residual);
+        // The solve went down the saturating slope: the residual it reports is
+        // that of its point, and below the start's.
+        let e = emb.embed(&d.coords).unwrap();
+        let residual = e.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+        assert!((residual - d.report.residual).abs() <= 1e-12, "{residual} vs {}", d.report.residual);
+        assert!(d.report.residual < 0.9 * d.report.initial_residual, "{:?}", d.report);
     }
-    let (lm, lbfgs) = (LevenbergMarquardt::default(), Lbfgs::default());
+    let guarded = SolverOptions { proximal: None, ..Default::default() };
+    let (lm, lbfgs) = (LevenbergMarquardt { options: guarded }, Lbfgs { options: guarded, ..Default::default() });
     let solvers: [&dyn Deembedder; 2] = [&lm, &lbfgs];
     for solver in solvers {
         let d = deembed(&emb, solver, &z).unwrap();
@@ -95,7 +103,7 @@ fn solutions_beyond_reach_are_discarded() {
     }
     // A target inside the atoms' range is unaffected by the guard.
     let inside = emb.embed(&[4.3]).unwrap();
-    let d = deembed(&emb, &LevenbergMarquardt::default(), &inside).unwrap();
+    let d = deembed(&emb, &LevenbergMarquardt { options: guarded }, &inside).unwrap();
     assert!((d.coords[0] - 4.3).abs() < 1e-6, "{:?} ({:?})", d.coords, d.report.termination);
     assert!(SolverOptions { reach: Some(0.0), ..Default::default() }.validate().is_err());
 }
@@ -114,8 +122,8 @@ proptest! {
             let s: f64 = w.iter().sum::<f64>() + 1e-9;
             let c: Vec<f64> = (0..3).map(|k| (w[0] * a[(k, 3)] + w[1] * a[(k, 4)] + w[2] * a[(k, 5)]) / s).collect();
             let z = emb.embed(&c).unwrap();
-            // Tight tolerances: this checks the solvers, not the defaults.
-            let tight = SolverOptions { xtol: 1e-10, ftol: 1e-14, max_iters: 200, ..Default::default() };
+            // Tight tolerances and no proximal term: this checks the solvers, not the defaults.
+            let tight = SolverOptions { xtol: 1e-10, ftol: 1e-14, max_iters: 200, proximal: None, ..Default::default() };
             let (lm, lbfgs) = (LevenbergMarquardt { options: tight }, Lbfgs { options: tight, ..Default::default() });
             let solvers: [&dyn Deembedder; 2] = [&lm, &lbfgs];
             for solver in solvers {
@@ -123,7 +131,13 @@ proptest! {
                 let zn: f64 = z.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let tol = if solver.name() == "lm" { 1e-7 } else { 1e-3 };
                 prop_assert!(d.report.residual <= tol * zn, "{} {:?}: residual {} from {} ({:?})", solver.name(), bandwidth, d.report.residual, d.report.initial_residual, d.report.termination);
-                prop_assert!(d.report.residual <= d.report.initial_residual);
+                // The known point is recovered (not merely a point no worse than
+                // the start, which the fallback to the start guarantees anyway):
+                // within a small fraction of the atoms' length scale.
+                let scale = (0..emb.n_atoms()).map(|j| emb.length_scale(j)).fold(f64::INFINITY, f64::min).sqrt();
+                let dist = d.coords.iter().zip(&c).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+                let ctol = if solver.name() == "lm" { 1e-4 } else { 5e-2 };
+                prop_assert!(dist <= ctol * scale, "{} {:?}: recovered {:?}, expected {:?} (distance {} of scale {})", solver.name(), bandwidth, d.coords, c, dist, scale);
             }
         }
     }

@@ -20,8 +20,53 @@ pub struct Member {
     pub n_vertices: usize,
     /// Dictionary rank r.
     pub rank: usize,
-    /// cond(E).
+    /// cond(E); infinite for a singular E. Written as a JSON number when
+    /// finite and as the string `"inf"` otherwise (JSON has no infinity), so
+    /// every value reads back.
+    #[serde(with = "any_f64")]
     pub cond: f64,
+}
+
+/// Serde for an `f64` that may be infinite or NaN: finite values as JSON
+/// numbers, the others as the strings `"inf"`, `"-inf"`, `"nan"`. `null` (what
+/// a plain `f64` field gives a non-finite value in serde_json) reads as
+/// infinity, so manifests written that way still open.
+mod any_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else if v.is_nan() {
+            s.serialize_str("nan")
+        } else if *v > 0.0 {
+            s.serialize_str("inf")
+        } else {
+            s.serialize_str("-inf")
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Number(f64),
+        Text(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Option::<Repr>::deserialize(d)? {
+            Some(Repr::Number(v)) => Ok(v),
+            Some(Repr::Text(t)) => match t.as_str() {
+                "inf" => Ok(f64::INFINITY),
+                "-inf" => Ok(f64::NEG_INFINITY),
+                "nan" => Ok(f64::NAN),
+                other => {
+                    Err(serde::de::Error::custom(format!("'{other}' is not a number, \"inf\", \"-inf\" or \"nan\"")))
+                }
+            },
+            None => Ok(f64::INFINITY),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -149,5 +194,42 @@ impl Collection {
             });
         }
         Ok(module)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An infinite cond(E) (a singular E) was written as JSON `null`, and the
+    /// manifest then failed to parse ("invalid type: null, expected f64"): one
+    /// such member made the whole collection unreadable.
+    #[test]
+    fn member_with_infinite_cond_round_trips_through_the_manifest() {
+        let mut c = Collection::new("spec", &ModuleOptions::default());
+        let member = |name: &str, cond: f64| Member {
+            name: name.into(),
+            file: format!("{name}.mlsm"),
+            source: "test".into(),
+            n_vertices: 10,
+            rank: 3,
+            cond,
+        };
+        c.manifest.members.push(member("singular", f64::INFINITY));
+        c.manifest.members.push(member("fine", 213.602_928_003_559_24));
+        c.manifest.members.push(member("tiny", 1.0 + f64::EPSILON));
+        let text = c.to_json();
+        assert!(text.contains("\"cond\": \"inf\"") && !text.contains("\"cond\": null"), "{text}");
+        let back = Collection::from_json(&text).unwrap();
+        assert_eq!(back, c);
+        assert_eq!(back.member("singular").unwrap().cond, f64::INFINITY);
+        // Finite values stay JSON numbers, bit for bit.
+        assert_eq!(back.member("fine").unwrap().cond.to_bits(), 213.602_928_003_559_24f64.to_bits());
+        // A NaN reads back as NaN; a manifest written with `null` opens (as infinity).
+        c.manifest.members[0].cond = f64::NAN;
+        assert!(Collection::from_json(&c.to_json()).unwrap().members()[0].cond.is_nan());
+        let legacy = text.replacen("\"inf\"", "null", 1);
+        assert_eq!(Collection::from_json(&legacy).unwrap().member("singular").unwrap().cond, f64::INFINITY);
+        assert!(Collection::from_json(&text.replacen("\"inf\"", "\"big\"", 1)).is_err());
     }
 }

@@ -4,7 +4,7 @@
 //! scales around fixed centres (vertex v of every shape corresponds to vertex v).
 
 use faer::Mat;
-use modlat_deembed::{LevenbergMarquardt, Termination};
+use modlat_deembed::{LevenbergMarquardt, SolverOptions, Termination};
 use modlat_dictionary::{DictionaryError, min_max_normalize};
 use modlat_embedding::{DiffusionOptions, EmbeddingError};
 use proptest::prelude::*;
@@ -99,6 +99,53 @@ proptest! {
         let report = cycle_consistency(&mods, &walk, f.as_ref(), &lm(), &TransportOptions::default()).unwrap();
         prop_assert!(report.max_deviation() < 1e-9, "deviation {}", report.max_deviation());
     }
+
+    /// Held-out functions (bumps at scales between the training scales) walked
+    /// along a random walk: a training descriptor is exact at every hop, these
+    /// are not. With `E_k⁺ E_k = I`, the target embedding reached at the last
+    /// shape is the direct one plus `Σ_k E_last E_k⁺ ρ_k`, ρ_k the
+    /// de-embedding residual vector at the k-th intermediate shape (appendix A),
+    /// so the two differ by at most `Σ_k σ_max(E_last)/σ_min(E_k) ‖ρ_k‖`, with
+    /// the ‖ρ_k‖ the solver reported.
+    #[test]
+    fn cycle_consistency_of_held_out_functions_within_the_residual_bound(walk in proptest::collection::vec(0usize..4, 3..6)) {
+        let warp = |s: usize| (0.4 * s as f64, 0.5 * s as f64);
+        let shapes: Vec<ShapeModule> = (0..4).map(|s| module(&format!("s{s}"), warp(s).0, warp(s).1).0).collect();
+        let between: Vec<f64> = (0..7).map(|i| 2.0 * 1.35f64.powf(i as f64 + 0.5)).collect();
+        let (w0, p0) = warp(walk[0]);
+        let f = min_max_normalize(bumps(&points(w0, p0), &between).as_ref()).unwrap();
+        let solver = lm();
+        let last = &shapes[walk[walk.len() - 1]];
+        let s_max = last.operator().singular_values()[0];
+        let mut current = f.clone();
+        let mut bound = vec![0.0; f.ncols()];
+        for (h, pair) in walk.windows(2).enumerate() {
+            let t = Transporter::new(&shapes[pair[0]], &shapes[pair[1]], &TransportOptions::default()).unwrap();
+            prop_assert!(t.dropped().is_empty());
+            if h + 2 == walk.len() {
+                // The last hop: compare its target embeddings with the direct ones.
+                let direct = Transporter::new(&shapes[walk[0]], last, &TransportOptions::default()).unwrap();
+                for (j, &limit) in bound.iter().enumerate() {
+                    let zw = t.target_embedding(current.col_as_slice(j)).unwrap();
+                    let zd = direct.target_embedding(f.col_as_slice(j)).unwrap();
+                    let gap = zw.iter().zip(&zd).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+                    prop_assert!(gap <= limit * (1.0 + 1e-6) + 1e-11, "function {}: gap {} > bound {}", j, gap, limit);
+                }
+                break;
+            }
+            let (out, reports) = t.transport_batch(current.as_ref(), &solver).unwrap();
+            let target = &shapes[pair[1]];
+            let s_min = *target.operator().singular_values().last().unwrap();
+            for (b, r) in bound.iter_mut().zip(&reports) {
+                *b += s_max / s_min * r.residual;
+            }
+            current = out;
+        }
+        // The functions are held out: the hops are not all exact, so the bound is not vacuous.
+        if walk.len() > 2 {
+            prop_assert!(bound.iter().any(|b| *b > 0.0));
+        }
+    }
 }
 
 #[test]
@@ -134,16 +181,32 @@ fn held_out_descriptor_beats_the_identity_map() {
     );
     let t = Transporter::new(&a, &b, &TransportOptions::default()).unwrap();
     let (out, reports) = t.transport_batch(ga.as_ref(), &lm()).unwrap();
+    let exact = LevenbergMarquardt { options: SolverOptions { proximal: None, ..Default::default() } };
     let (mut ce, mut id) = (0.0, 0.0);
     for (j, report) in reports.iter().enumerate() {
         ce += rel(out.col_as_slice(j), &col(&gb, j)) / ga.ncols() as f64;
         id += rel(&col(&ga, j), &col(&gb, j)) / ga.ncols() as f64;
-        assert!(report.residual <= report.initial_residual);
         // The batch path (one encode / decode product for all columns) is the
         // per-function path up to rounding of the products.
         let single = t.transport(&col(&ga, j), &lm()).unwrap();
         assert!(rel(&single.values, out.col_as_slice(j)) < 1e-9, "column {j}");
         assert_eq!(single.report.termination, report.termination);
+        // The reported residual is that of the returned point, and the plain
+        // least-squares solve (no proximal term) gets at least as close to z̃
+        // as the coordinates of the true answer on the target, `U_bᵀ g_b`.
+        let zt = t.target_embedding(&col(&ga, j)).unwrap();
+        let dist = |c: &[f64]| {
+            let e = b.embedding().embed(c).unwrap();
+            e.iter().zip(&zt).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+        };
+        assert!((dist(&single.coords) - single.report.residual).abs() <= 1e-12, "column {j}");
+        let plain = t.transport(&col(&ga, j), &exact).unwrap();
+        let truth = dist(&b.dictionary().encode(&col(&gb, j)).unwrap());
+        assert!(
+            plain.report.residual <= truth,
+            "column {j}: residual {} above the truth's {truth}",
+            plain.report.residual
+        );
     }
     assert!(ce < 0.75 * id, "cross-error {ce} vs identity {id}");
 }

@@ -40,7 +40,7 @@ pub struct MethodArgs {
     /// docs/benchmarks.md); LM reaches lower residuals (self-errors).
     #[arg(long, default_value = "lbfgs")]
     pub solver: String,
-    /// Optional proximal weight of the de-embedding (off by default).
+    /// Proximal weight of the de-embedding (default 0.1, `modlat_deembed::DEFAULT_PROXIMAL`); 0 = off.
     #[arg(long)]
     pub proximal: Option<f64>,
     /// De-embedding start: atom (the nearest atom) or atom+bary (also the
@@ -116,7 +116,7 @@ impl MethodArgs {
             other => anyhow::bail!("unknown --start '{other}' (expected atom, atom+bary or multi:N)"),
         };
         let options = modlat_deembed::SolverOptions {
-            proximal: self.proximal,
+            proximal: self.proximal.or(modlat_deembed::SolverOptions::default().proximal),
             max_iters: self.max_iters,
             xtol: self.xtol,
             ftol: self.ftol,
