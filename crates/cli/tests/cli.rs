@@ -163,3 +163,47 @@ fn collection_refuses_a_duplicate_name_before_any_work() {
     let names: Vec<&str> = members.as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
     assert_eq!(names, ["wolf0"]);
 }
+
+/// `collection add` wrote `<name>.mlsm` with a plain `std::fs::write`: an add
+/// interrupted part-way left a truncated module file behind. Files are now
+/// written to a temporary file in the same directory and renamed (the
+/// manifest too); a failing shape after a good one leaves the good one listed
+/// and readable, the failing one absent and no temporary file.
+#[test]
+fn failed_collection_add_leaves_the_previous_state_readable() {
+    let dir = scratch("collection-atomic");
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.display().to_string();
+    let out = modlat(&["collection", "add", &d, &fixture("wolf0.off"), "--spec", "hks:6,wks:6", "--eigs", "30"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let manifest_before = std::fs::read_to_string(dir.join("collection.json")).unwrap();
+    // The module file of the next shape cannot be written: its name is taken
+    // by a non-empty directory.
+    let blocked = scratch("blocked.off");
+    std::fs::copy(fixture("wolf1.off"), &blocked).unwrap();
+    std::fs::create_dir_all(dir.join("blocked.mlsm/keep")).unwrap();
+    let out = modlat(&["collection", "add", &d, &fixture("wolf1.off"), blocked.to_str().unwrap(), "--eigs", "30"]);
+    assert!(!out.status.success());
+    assert!(stderr_line(&out).contains("blocked.mlsm"), "{}", stderr_line(&out));
+    // wolf1 (before the failure) is in, blocked is not, and nothing half-written remains.
+    let out = modlat(&["collection", "list", &d, "--json"]);
+    assert!(out.status.success(), "{}", stderr_line(&out));
+    let members: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = members.as_array().unwrap().iter().map(|m| m["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["wolf0", "wolf1"]);
+    assert_ne!(std::fs::read_to_string(dir.join("collection.json")).unwrap(), manifest_before);
+    let leftovers: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    assert!(dir.join("blocked.mlsm/keep").is_dir());
+    let text = std::fs::read_to_string(dir.join("collection.json")).unwrap();
+    let collection = modlat_latent::Collection::from_json(&text).unwrap();
+    for name in ["wolf0", "wolf1"] {
+        let bytes = std::fs::read(dir.join(format!("{name}.mlsm"))).unwrap();
+        let module = collection.module_from_bytes(name, &bytes).unwrap();
+        assert_eq!(module.n_vertices(), 4344);
+    }
+}

@@ -779,8 +779,13 @@ mod tests {
         }
 
         /// The analytic Jacobian matches central differences (away from neighbour-set changes).
+        /// A stencil across a kink is skipped, and counted: a stencil of width
+        /// 2e-6 meets a neighbour-set change only rarely, so at least 5 of the 6
+        /// stencils of a case (3 directions × 2 bandwidth rules) must be checked;
+        /// a kink test that fired everywhere would otherwise pass having checked nothing.
         #[test]
         fn jacobian_matches_finite_differences(seed in 0u64..1000, q in proptest::collection::vec(-1.0f64..1.0, 3)) {
+            let (mut checked, mut stencils) = (0usize, 0usize);
             for opts in both() {
                 let emb = DiffusionEmbedding::fit(atoms(3, 14, seed).as_ref(), &opts).unwrap();
                 let n = emb.n_atoms();
@@ -796,13 +801,17 @@ mod tests {
                     // Skip if the neighbour set changes inside the stencil (a kink).
                     let e0 = emb.embed(&q).unwrap();
                     let kink = (0..n).any(|j| ((ep[j] - e0[j]) - (e0[j] - em[j])).abs() > 1e-6);
+                    stencils += 1;
                     if kink { continue; }
+                    checked += 1;
                     for j in 0..n {
                         let fd = (ep[j] - em[j]) / (2.0 * h);
                         prop_assert!((fd - jac[(j, k)]).abs() < 1e-6 * (1.0 + fd.abs()), "{:?} j {} k {}: fd {} vs {}", opts.bandwidth, j, k, fd, jac[(j, k)]);
                     }
                 }
             }
+            prop_assert_eq!(stencils, 6);
+            prop_assert!(checked >= 5, "only {} of {} stencils were away from a kink", checked, stencils);
         }
     }
 }

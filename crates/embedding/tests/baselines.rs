@@ -149,7 +149,13 @@ proptest! {
     #[test]
     fn jacobians_match_finite_differences(seed in 0u64..1000, q in proptest::collection::vec(-1.0f64..1.0, 4)) {
         let a = atoms(4, 14, seed);
+        // Entries compared per embedding, and LLE's entries skipped at a
+        // neighbour-set change: the smooth embeddings skip none, and LLE must
+        // still compare most of its entries (a jump is a rare event for a
+        // 2e-6 step), or the test would pass having checked nothing.
+        let mut counts = Vec::new();
         for emb in all(&a) {
+            let (mut checked, mut entries) = (0usize, 0usize);
             let (d, r) = (emb.embed_dim(), emb.coord_dim());
             let mut out = vec![0.0; d];
             let mut jac = Mat::<f64>::zeros(d, r);
@@ -161,14 +167,21 @@ proptest! {
                 qm[i] -= h;
                 let (ep, em) = (emb.embed(&qp).unwrap(), emb.embed(&qm).unwrap());
                 for k in 0..d {
+                    entries += 1;
                     let fd = (ep[k] - em[k]) / (2.0 * h);
                     // LLE is piecewise smooth: skip a step across a neighbour-set change (large jump).
                     if emb.kind() == "lle" && (ep[k] - em[k]).abs() > 1e-3 {
                         continue;
                     }
+                    checked += 1;
                     prop_assert!((fd - jac[(k, i)]).abs() < 1e-5 * (1.0 + fd.abs()), "{} d{k}/dc{i}: fd {fd} vs {}", emb.kind(), jac[(k, i)]);
                 }
             }
+            prop_assert!(entries == d * r && entries > 0, "{}: {} entries for a {} x {} Jacobian", emb.kind(), entries, d, r);
+            prop_assert!(checked * 4 >= entries * 3, "{}: only {} of {} entries compared", emb.kind(), checked, entries);
+            counts.push((emb.kind(), checked, entries));
         }
+        prop_assert!(counts.iter().filter(|c| c.0 != "lle").all(|c| c.1 == c.2), "{:?}", counts);
+        prop_assert!(counts.len() >= 3, "{:?}", counts);
     }
 }

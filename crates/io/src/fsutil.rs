@@ -59,14 +59,35 @@ pub(crate) fn write_atomic(
     })
 }
 
-/// Writes all `bytes` atomically.
-pub(crate) fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+/// Writes all `bytes` to `path` atomically: into `<path>.tmp` in the same
+/// directory, synced, then renamed onto `path`. A failure (or a crash) part-way
+/// leaves `path` as it was and removes the temporary file.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
     write_atomic(path, |w| w.write_all(bytes))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A write that fails part-way leaves the previous file whole and no temporary file.
+    #[test]
+    fn failed_atomic_write_leaves_the_previous_file() {
+        let dir = std::env::temp_dir().join(format!("modlat-io-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("data.bin");
+        write_bytes_atomic(&path, b"previous contents").unwrap();
+        let result = write_atomic(&path, |w| {
+            w.write_all(b"half of the new")?;
+            Err(std::io::Error::other("interrupted"))
+        });
+        assert!(matches!(result, Err(IoError::Write { .. })), "{result:?}");
+        assert_eq!(std::fs::read(&path).unwrap(), b"previous contents");
+        assert!(!temp_path(&path).exists());
+        write_bytes_atomic(&path, b"new").unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn temp_path_appends_suffix() {

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use modlat_io::write_bytes_atomic;
 use modlat_latent::{Collection, MANIFEST};
 
 use super::build::{MethodArgs, Shape, build_module, parse_spec, resolved_of, shape_name, spec_key};
@@ -48,11 +49,9 @@ fn open(dir: &Path) -> anyhow::Result<Collection> {
     Collection::from_json(&text).with_context(|| format!("in {}", path.display()))
 }
 
-/// Writes the manifest atomically.
+/// Writes the manifest atomically (a temporary file in the same directory, renamed).
 fn write_manifest(dir: &Path, collection: &Collection) -> anyhow::Result<()> {
-    let (path, tmp) = (dir.join(MANIFEST), dir.join(format!("{MANIFEST}.tmp")));
-    std::fs::write(&tmp, collection.to_json()).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))
+    Ok(write_bytes_atomic(&dir.join(MANIFEST), collection.to_json().as_bytes())?)
 }
 
 /// Runs `modlat collection`.
@@ -104,8 +103,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let all: Vec<usize> = (0..d.len()).collect();
                 let (module, report) = build_module(&shape.name(), collection.spec(), &d, &all, &options)?;
                 let (member, bytes) = collection.add(&module, &path.display().to_string())?;
-                let file = dir.join(&member.file);
-                std::fs::write(&file, bytes).with_context(|| format!("writing {}", file.display()))?;
+                // The module file first, then the manifest that lists it, each
+                // atomically: an interrupted add leaves the previous manifest
+                // and at most an unlisted, complete module file.
+                write_bytes_atomic(&dir.join(&member.file), &bytes)?;
                 write_manifest(&dir, &collection)?;
                 println!(
                     "added {}: {} vertices, rank {}, cond(E) {:.3e} ({:.3} s build)",
