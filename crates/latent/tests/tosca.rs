@@ -1,11 +1,12 @@
 //! Real-data checks of the method on TOSCA meshes (shared connectivity, so
 //! the identity map is the ground truth and the baseline).
 //!
-//! `fixture_wolves_beat_the_identity_map` runs on `fixtures/wolf{0,1}.off`
-//! with the plain test suite. `tosca_categories` loops over
-//! `../shared/data/tosca_hires` (or `$MODLAT_DATA/tosca_hires`) and is
-//! `#[ignore]`d; run it with
-//! `cargo test --release -p modlat-latent --test tosca -- --ignored --nocapture`.
+//! `fixture_wolves_beat_the_identity_map` runs on `fixtures/wolf{0,1}.off`.
+//! `tosca_categories_pin_the_documented_errors` loops over the five categories
+//! of `../shared/data/tosca_hires` (or `$MODLAT_DATA/tosca_hires`) and pins
+//! the held-out cross-errors of docs/experiments.md; without the data it skips,
+//! or fails when `MODLAT_REQUIRE_DATA` is set. See the numbers with
+//! `cargo test --release -p modlat-latent --test tosca -- --nocapture`.
 
 // Test helpers outside #[test] functions: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -96,7 +97,10 @@ fn fixture_wolves_beat_the_identity_map() {
     // The issue's accuracy target, reached with the L-BFGS de-embedding.
     assert!(e.held_out_ce_lbfgs < e.identity / 5.0, "L-BFGS CE {} vs identity {}", e.held_out_ce_lbfgs, e.identity);
     assert!(e.in_pool_se < 0.01, "in-pool SE {}", e.in_pool_se);
-    assert!(e.held_out_se < 0.1, "held-out SE {}", e.held_out_se);
+    // The default proximal term holds a de-embedding near its start: it costs
+    // held-out self-error (0.08 % without it, 0.21 % with it) and halves the
+    // cross-error (docs/experiments.md, "Held-out transport on TOSCA hi-res").
+    assert!(e.held_out_se < 0.3, "held-out SE {}", e.held_out_se);
     assert!(e.held_out_ce < e.identity / 3.0, "held-out CE {} vs identity {}", e.held_out_ce, e.identity);
     // L(f_i) = 1_i on the real module (up to cond(E) · rounding).
     for i in [0, 41, 80, 119] {
@@ -109,24 +113,61 @@ fn fixture_wolves_beat_the_identity_map() {
     assert_eq!(ShapeModule::from_bytes(&bytes, Some("tosca")).unwrap().to_bytes(), bytes);
 }
 
-#[test]
-#[ignore = "slow: all TOSCA hi-res categories; run with --ignored --nocapture"]
-fn tosca_categories() {
+/// `$MODLAT_DATA/tosca_hires` or `<workspace>/../shared/data/tosca_hires`;
+/// `None` (after saying so) when it is missing, a panic if
+/// `MODLAT_REQUIRE_DATA` is set.
+fn tosca_hires() -> Option<PathBuf> {
     let data = std::env::var_os("MODLAT_DATA").map(PathBuf::from).unwrap_or_else(|| workspace().join("../shared/data"));
     let dir = data.join("tosca_hires");
-    if !dir.exists() {
-        eprintln!("skipped: {} not found", dir.display());
-        return;
+    if dir.exists() {
+        return Some(dir);
     }
-    for (a, b) in
-        [("wolf0", "wolf1"), ("centaur0", "centaur1"), ("horse0", "horse7"), ("dog0", "dog1"), ("cat0", "cat1")]
-    {
+    assert!(
+        std::env::var_os("MODLAT_REQUIRE_DATA").is_none(),
+        "MODLAT_REQUIRE_DATA is set and {} is missing",
+        dir.display()
+    );
+    eprintln!("skipped: {} not found", dir.display());
+    None
+}
+
+/// The first two poses of every TOSCA hi-res category, with the held-out
+/// cross-errors (%) of docs/experiments.md ("Held-out transport on TOSCA
+/// hi-res"): L-BFGS (the default solver), Levenberg–Marquardt, and the
+/// identity map. 200 eigenpairs, `hks:50,wks:50,curv:50`, every 5th column
+/// (offset 2) held out: the protocol of `modlat eval-transfer` with its
+/// defaults. Runs in about half a minute in release on two cores.
+const PAIRS: [(&str, &str, f64, f64, f64); 5] = [
+    ("wolf0", "wolf1", 0.242, 0.242, 2.02),
+    ("centaur0", "centaur1", 0.349, 0.349, 5.22),
+    ("horse0", "horse7", 0.525, 0.525, 5.79),
+    ("dog0", "dog1", 0.608, 0.608, 11.04),
+    ("cat0", "cat1", 0.382, 0.382, 7.43),
+];
+
+/// Pins the documented held-out cross-errors of all five categories (within
+/// 5 % of each value) and checks the in-pool self-error vanishes.
+#[test]
+fn tosca_categories_pin_the_documented_errors() {
+    let Some(dir) = tosca_hires() else { return };
+    let close = |x: f64, pinned: f64| (x - pinned).abs() <= 0.05 * pinned + 0.005;
+    let mut failures = Vec::new();
+    for (a, b, ce_lbfgs, ce_lm, identity) in PAIRS {
         let (e, _, _) = run_pair(&dir.join(format!("{a}.off")), &dir.join(format!("{b}.off")));
         eprintln!(
             "{a} -> {b}: in-pool SE {:.5} %, held-out SE {:.4} %, CE {:.4} % (L-BFGS {:.4} %), identity {:.4} %",
             e.in_pool_se, e.held_out_se, e.held_out_ce, e.held_out_ce_lbfgs, e.identity
         );
-        assert!(e.in_pool_se < 0.01);
-        assert!(e.held_out_ce < e.identity, "{a}: CE {} vs identity {}", e.held_out_ce, e.identity);
+        assert!(e.in_pool_se < 0.01, "{a}: in-pool SE {}", e.in_pool_se);
+        for (what, x, pinned) in [
+            ("L-BFGS CE", e.held_out_ce_lbfgs, ce_lbfgs),
+            ("LM CE", e.held_out_ce, ce_lm),
+            ("identity", e.identity, identity),
+        ] {
+            if !close(x, pinned) {
+                failures.push(format!("{a} -> {b}: {what} {x:.4} % vs documented {pinned} %"));
+            }
+        }
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
