@@ -201,9 +201,9 @@ pub struct SolveConfig {
     /// Where a de-embedding starts: atom, atom+bary or multi:N.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = StartKind::AtomBary))]
     pub start: StartKind,
-    /// Proximal weight of the de-embedding (off by default).
-    #[cfg_attr(feature = "cli", arg(long))]
-    pub proximal: Option<f64>,
+    /// Proximal weight of the de-embedding (docs/method.md §9); 0 = off.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = modlat_deembed::DEFAULT_PROXIMAL))]
+    pub proximal: f64,
     /// Relative step tolerance.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = SolverOptions::default().xtol))]
     pub xtol: f64,
@@ -225,7 +225,7 @@ impl Default for SolveConfig {
         Self {
             solver: SolverKind::Lbfgs,
             start: StartKind::AtomBary,
-            proximal: None,
+            proximal: modlat_deembed::DEFAULT_PROXIMAL,
             xtol: s.xtol,
             ftol: s.ftol,
             max_iters: s.max_iters,
@@ -318,10 +318,8 @@ impl SolveConfig {
         if self.max_iters == 0 {
             return Err(invalid("max_iters", "must be at least 1"));
         }
-        if let Some(p) = self.proximal
-            && !(p.is_finite() && p >= 0.0)
-        {
-            return Err(invalid("proximal", format!("must be a non-negative number, got {p}")));
+        if !(self.proximal.is_finite() && self.proximal >= 0.0) {
+            return Err(invalid("proximal", format!("must be ≥ 0 (0 = off), got {}", self.proximal)));
         }
         if !(self.reach.is_finite() && self.reach >= 0.0) {
             return Err(invalid("reach", format!("must be ≥ 0 (0 = no limit), got {}", self.reach)));
@@ -330,7 +328,7 @@ impl SolveConfig {
             max_iters: self.max_iters,
             xtol: self.xtol,
             ftol: self.ftol,
-            proximal: self.proximal,
+            proximal: (self.proximal != 0.0).then_some(self.proximal),
             start: match self.start {
                 StartKind::Atom => StartRule::NearestAtom,
                 StartKind::AtomBary => StartRule::NearestAtomOrBarycentre,
@@ -519,6 +517,13 @@ mod tests {
             assert_eq!(s.to_string().parse::<StartKind>(), Ok(s));
         }
         assert!("multi:0".parse::<StartKind>().is_err());
+    }
+
+    #[test]
+    fn the_defaults_are_the_component_defaults() {
+        let m = MethodConfig::default().check().unwrap();
+        assert_eq!(m.solve.options(), &SolverOptions::default());
+        assert_eq!(m.module.options(), &ModuleOptions::default());
     }
 
     #[test]
