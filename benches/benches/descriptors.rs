@@ -22,7 +22,7 @@ fn matrix(m: &Mat<f64>) -> NpyArray {
 
 fn descriptors(c: &mut Criterion) {
     let Some(data) = data_dir() else {
-        eprintln!("skipping descriptor benches: shared data not found (set MODLAT_DATA)");
+        eprintln!("skipping descriptor benches");
         return;
     };
     let off = data.join("tosca_hires/cat0.off");

@@ -8,7 +8,7 @@ use modlat_io::{NpyArray, PlyOptions, read_mesh, read_npz, write_npz, write_off,
 
 fn io(c: &mut Criterion) {
     let Some(data) = data_dir() else {
-        eprintln!("skipping io benches: shared data not found (set MODLAT_DATA)");
+        eprintln!("skipping io benches");
         return;
     };
     let off = data.join("tosca_hires/cat0.off");

@@ -5,13 +5,18 @@ use std::path::{Path, PathBuf};
 
 use modlat_mesh::TriMesh;
 
-/// `MODLAT_DATA`, or `../shared/data` beside the repository, if present.
+/// The shared data directory ([`modlat_io::require_shared_data`]: `MODLAT_DATA`, or
+/// `../shared/data` beside the repository), if present. A missing directory is a
+/// skip (with a message), or a panic when `MODLAT_REQUIRE_DATA` is set.
 pub fn data_dir() -> Option<PathBuf> {
-    let dir = match std::env::var_os("MODLAT_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"),
-    };
-    dir.is_dir().then_some(dir)
+    match modlat_io::require_shared_data() {
+        Ok(Some(dir)) => Some(dir),
+        Ok(None) => {
+            eprintln!("shared data not found at {} (set MODLAT_DATA)", modlat_io::shared_data_dir().display());
+            None
+        }
+        Err(e) => panic!("{e}"),
+    }
 }
 
 /// A file of `fixtures/`.
@@ -31,7 +36,8 @@ pub fn bench_meshes() -> Vec<(&'static str, TriMesh)> {
             Ok(mesh) => out.push(("cat0", mesh)),
             Err(e) => eprintln!("skipping cat0: {e}"),
         },
-        _ => eprintln!("skipping cat0: ../shared/data not found (set MODLAT_DATA)"),
+        Some(path) => eprintln!("skipping cat0: {} not found", path.display()),
+        None => eprintln!("skipping cat0"),
     }
     out
 }

@@ -1,6 +1,7 @@
-//! Plumbing shared by the experiments: locating data and config, progress
-//! on stderr, loading shapes with their spectra and descriptors, errors in
-//! the paper's sense, and writing the outputs.
+//! Plumbing shared by the experiments: locating data (through
+//! [`modlat_io::require_shared_data`]) and config, progress on stderr,
+//! loading shapes with their spectra and descriptors, and writing the
+//! outputs. Errors in the paper's sense come from `modlat-eval`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -33,23 +34,26 @@ pub struct Experiment {
 }
 
 impl Experiment {
-    /// Locates the data; `None` (after printing why) when it is absent, so
-    /// callers skip cleanly.
+    /// Locates the data (`--data`, else [`modlat_io::require_shared_data`]).
+    /// `None` (after printing why) when the default directory is absent, so
+    /// callers skip cleanly; an error when `--data` names a missing directory
+    /// or `MODLAT_REQUIRE_DATA` is set.
     pub fn start(name: &'static str, args: &ExperimentArgs) -> Result<Option<Self>> {
         let data = match &args.data {
-            Some(d) => d.clone(),
-            None => match std::env::var_os("MODLAT_DATA") {
-                Some(d) => PathBuf::from(d),
-                None => workspace_root().join("..").join("shared").join("data"),
+            Some(d) if d.is_dir() => d.clone(),
+            Some(d) => bail!("data directory {} (--data) not found", d.display()),
+            None => match modlat_io::require_shared_data()? {
+                Some(d) => d,
+                None => {
+                    eprintln!(
+                        "xtask {name}: data directory {} not found: skipping (pass --data DIR or set MODLAT_DATA; \
+                         MODLAT_REQUIRE_DATA=1 makes this an error)",
+                        modlat_io::shared_data_dir().display()
+                    );
+                    return Ok(None);
+                }
             },
         };
-        if !data.is_dir() {
-            eprintln!(
-                "xtask {name}: data directory {} not found: skipping (pass --data DIR or set MODLAT_DATA)",
-                data.display()
-            );
-            return Ok(None);
-        }
         // A quick run must not overwrite the committed full outputs.
         let default_out = if args.quick {
             workspace_root().join("target").join("experiments-quick")
@@ -164,41 +168,6 @@ pub fn columns(m: MatRef<'_, f64>, indices: &[usize]) -> Mat<f64> {
     Mat::from_fn(m.nrows(), indices.len(), |i, j| m[(i, indices[j])])
 }
 
-/// Rows `indices` of `m` as a new matrix.
-pub fn rows(m: MatRef<'_, f64>, indices: &[usize]) -> Mat<f64> {
-    Mat::from_fn(indices.len(), m.ncols(), |i, j| m[(indices[i], j)])
-}
-
-/// Per column `‖got_k − want_k‖₂ / ‖reference_k‖₂`, in % (the paper's SE /
-/// CE terms, section 4.1). `reference` is the source descriptor.
-pub fn relative_errors(got: MatRef<'_, f64>, want: MatRef<'_, f64>, reference: MatRef<'_, f64>) -> Result<Vec<f64>> {
-    if got.ncols() != want.ncols() || got.nrows() != want.nrows() || reference.ncols() != got.ncols() {
-        bail!("error of {}x{} against {}x{}", got.nrows(), got.ncols(), want.nrows(), want.ncols());
-    }
-    if got.ncols() == 0 {
-        bail!("no test functions");
-    }
-    (0..got.ncols())
-        .map(|k| {
-            let num = (got.col(k) - want.col(k)).norm_l2();
-            let den = reference.col(k).norm_l2();
-            if den.is_nan() || den <= 0.0 {
-                bail!("test function {k} is zero");
-            }
-            let e = 100.0 * num / den;
-            if !e.is_finite() {
-                bail!("non-finite error on test function {k}");
-            }
-            Ok(e)
-        })
-        .collect()
-}
-
-/// Mean of [`relative_errors`] (the paper's SE / CE, in %).
-pub fn mean_relative_error(got: MatRef<'_, f64>, want: MatRef<'_, f64>, reference: MatRef<'_, f64>) -> Result<f64> {
-    Ok(mean(&relative_errors(got, want, reference)?))
-}
-
 /// Arithmetic mean (0 for an empty slice).
 pub fn mean(v: &[f64]) -> f64 {
     if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
@@ -212,27 +181,5 @@ pub fn cell(v: Option<f64>) -> String {
         Some(v) if v >= 10.0 => format!("{v:.1}"),
         Some(v) if v >= 0.01 => format!("{v:.2}"),
         Some(v) => format!("{v:.3}"),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn relative_errors_match_a_hand_computation() {
-        // Column 0: got (1, 2), want (1, 0), reference (3, 4): |(0, 2)| / 5 = 40 %.
-        // Column 1: exact: 0 %.
-        let got = Mat::from_fn(2, 2, |i, j| [[1.0, 7.0], [2.0, -1.0]][i][j]);
-        let want = Mat::from_fn(2, 2, |i, j| [[1.0, 7.0], [0.0, -1.0]][i][j]);
-        let reference = Mat::from_fn(2, 2, |i, j| [[3.0, 1.0], [4.0, 0.0]][i][j]);
-        let e = relative_errors(got.as_ref(), want.as_ref(), reference.as_ref()).expect("errors");
-        assert!((e[0] - 40.0).abs() < 1e-12 && e[1] == 0.0, "{e:?}");
-        assert!(
-            (mean_relative_error(got.as_ref(), want.as_ref(), reference.as_ref()).expect("mean") - 20.0).abs() < 1e-12
-        );
-        // A zero reference is an error, not a NaN.
-        let zero = Mat::<f64>::zeros(2, 2);
-        assert!(relative_errors(got.as_ref(), want.as_ref(), zero.as_ref()).is_err());
     }
 }

@@ -16,9 +16,13 @@ use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+use modlat::{EmbeddingKind, MethodConfig};
+use modlat_eval::{Correspondence, map_baseline_errors_percent, transfer_errors};
+use modlat_fmap::FmapTransfer;
+
 use crate::ExperimentArgs;
-use crate::common::{Experiment, cell, load_shapes, mean_relative_error};
-use crate::method::{EmbeddingKind, MethodConfig, MethodErrors, MethodInputs, method_errors};
+use crate::common::{Experiment, cell, load_shapes, mean};
+use crate::method::{MethodErrors, MethodInputs, check, method_errors, with_embedding};
 
 /// Parameters of the experiment (`xtask/config/fig2.toml`).
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -37,7 +41,8 @@ struct Config {
     test_count: usize,
     /// Embeddings to compare.
     embeddings: Vec<EmbeddingKind>,
-    /// Method options (the embedding field is overridden per curve).
+    /// Method options (the façade's [`MethodConfig`]; `module.embedding` is overridden per curve).
+    #[serde(default)]
     method: MethodConfig,
     /// Functional-map baseline options.
     fmap: modlat_fmap::FmapOptions,
@@ -95,8 +100,13 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let test_times: Vec<f64> = grid.windows(2).map(|w| (w[0] * w[1]).sqrt()).collect();
     let test_spec = hks(test_times.clone());
     let (test_f, test_ft) = (src.descriptors(&test_spec)?, tgt.descriptors(&test_spec)?);
-    let ident: Vec<usize> = (0..src.mesh.n_vertices()).collect();
-    let identity_ce = mean_relative_error(test_f.values.as_ref(), test_ft.values.as_ref(), test_f.values.as_ref())?;
+    let ident = Correspondence::identity(src.mesh.n_vertices());
+    let identity_ce = mean(&map_baseline_errors_percent(test_f.values.as_ref(), test_ft.values.as_ref(), &ident)?);
+    let methods = config
+        .embeddings
+        .iter()
+        .map(|&kind| Ok((kind, check(&with_embedding(&config.method, kind))?)))
+        .collect::<Result<Vec<_>>>()?;
     exp.progress(&format!("identity map CE on the test HKS: {identity_ce:.3}%"));
     let mut points = Vec::new();
     let mut fmap_points = Vec::new();
@@ -105,8 +115,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         let (f, ft) = (src.descriptors(&train_spec)?, tgt.descriptors(&train_spec)?);
         let all_f = concat(&f.values, &test_f.values);
         let all_ft = concat(&ft.values, &test_ft.values);
-        let inputs =
-            MethodInputs { src, tgt, f: all_f.as_ref(), ft: all_ft.as_ref(), src_idx: &ident, tgt_idx: &ident };
+        let inputs = MethodInputs { src, tgt, f: all_f.as_ref(), ft: all_ft.as_ref(), map: &ident };
         let (fmap, _) = modlat_fmap::FunctionalMap::fit(
             &src.spectrum,
             &tgt.spectrum,
@@ -114,14 +123,15 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             ft.values.as_ref(),
             &config.fmap,
         )?;
-        let moved = fmap.transport(&src.spectrum, &tgt.spectrum, test_f.values.as_ref())?;
-        let ce = mean_relative_error(moved.as_ref(), test_ft.values.as_ref(), test_f.values.as_ref())?;
+        let seam = FmapTransfer::new(&fmap, &src.spectrum, &tgt.spectrum);
+        let ce = mean(&transfer_errors(&seam, test_f.values.as_ref(), test_ft.values.as_ref(), &ident)?.errors);
         exp.progress(&format!("N = {n:3} fmaps    : CE {ce:8.3}%"));
         fmap_points.push(FmapPoint { n_train: n, ce });
         let train: Vec<usize> = (0..n).collect();
         let test: Vec<usize> = (n..n + config.test_count).collect();
-        for &kind in &config.embeddings {
-            let result = method_errors(&config.method.with_embedding(kind), &inputs, &train, &test);
+        for (kind, method) in &methods {
+            let kind = *kind;
+            let result = method_errors(method, &inputs, &train, &test);
             let point = match result {
                 Ok(e) => {
                     exp.progress(&format!("N = {n:3} {:9}: SE {:8.3}%  CE {:8.3}%", kind.name(), e.se, e.ce));

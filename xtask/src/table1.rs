@@ -13,15 +13,20 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use faer::MatRef;
-use modlat_descriptors::{DescriptorSpec, holdout_every};
-use modlat_fmap::{FmapOptions, FunctionalMap, ground_truth_map, landmark_map, project, reconstruct};
+use faer::Mat;
+use modlat::{Method, MethodConfig, Transfer};
+use modlat_descriptors::{DescriptorSpec, Descriptors, Split, holdout_every};
+use modlat_dictionary::min_max_normalize;
+use modlat_eval::{
+    Correspondence, column_errors_percent, map_baseline_errors_percent, relative_errors_percent, transfer_errors,
+};
+use modlat_fmap::{FmapOptions, FmapTransfer, FunctionalMap, ground_truth_map, landmark_map, project, reconstruct};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::ExperimentArgs;
-use crate::common::{Experiment, cell, columns, load_shapes, mean, mean_relative_error, relative_errors, rows};
-use crate::method::{MethodConfig, MethodErrors, MethodInputs, method_errors, method_errors_on};
+use crate::common::{Experiment, Shape, cell, columns, load_shapes, mean};
+use crate::method::{MethodErrors, MethodInputs, method_errors, method_errors_on};
 use crate::paper;
 
 /// One source → target pair of a category.
@@ -54,8 +59,12 @@ struct Config {
     /// Weight ν of a second functional map with descriptor commutativity (0: not run).
     #[serde(default)]
     fmap_commutativity: f64,
-    /// Our method's options.
+    /// Our method's options (the façade's [`MethodConfig`]: `module`, `solve`, `transport`).
+    #[serde(default)]
     method: MethodConfig,
+    /// Skip our method entirely (functional-map rows only).
+    #[serde(default)]
+    skip_ours: bool,
     /// Pairs of `tosca_hires` (identity ground truth).
     hires: Vec<Pair>,
     /// Pairs of `tosca_5k` (ground truth through `.vts` maps).
@@ -182,6 +191,75 @@ enum Truth {
     Barycentric(Vec<(usize, [f64; 3])>),
 }
 
+/// What every protocol of a pair reads: both shapes, their normalised
+/// descriptors, the held-out split and the ground truth.
+struct PairData<'a> {
+    src: &'a Shape,
+    tgt: &'a Shape,
+    /// Normalised descriptors of the pool on the source and the target.
+    f: Descriptors,
+    ft: Descriptors,
+    split: Split,
+    /// Every column of the pool (the in-pool protocol).
+    all: Vec<usize>,
+    /// The evaluation pairs (all vertices, landmarks, or partial-shape vertices).
+    map: Correspondence,
+    /// Whether the truth is the identity (shared connectivity).
+    identity: bool,
+}
+
+impl PairData<'_> {
+    /// Columns `cols` of the source pool.
+    fn source(&self, cols: &[usize]) -> Mat<f64> {
+        columns(self.f.values.as_ref(), cols)
+    }
+
+    /// Columns `cols` of the target pool.
+    fn target(&self, cols: &[usize]) -> Mat<f64> {
+        columns(self.ft.values.as_ref(), cols)
+    }
+
+    /// Per-column CE of `transfer` on columns `cols` of the pool.
+    fn transfer_columns(&self, transfer: &dyn Transfer, cols: &[usize]) -> Result<Vec<f64>> {
+        Ok(transfer_errors(transfer, self.source(cols).as_ref(), self.target(cols).as_ref(), &self.map)?.errors)
+    }
+
+    /// Mean CE of `transfer` on columns `cols` of the pool.
+    fn transfer_mean(&self, transfer: &dyn Transfer, cols: &[usize]) -> Result<f64> {
+        Ok(mean(&self.transfer_columns(transfer, cols)?))
+    }
+}
+
+/// The evaluation pairs of a ground truth, checked against both shapes.
+fn correspondence(src: &Shape, tgt: &Shape, truth: Truth) -> Result<Correspondence> {
+    let (ns, nt) = (src.mesh.n_vertices(), tgt.mesh.n_vertices());
+    let map = match truth {
+        Truth::Landmarks(a, b) => Correspondence::from_index_lists(&a, &b, ns, nt),
+        Truth::Identity => {
+            if ns != nt {
+                bail!("{} and {} do not share connectivity", src.name, tgt.name);
+            }
+            Ok(Correspondence::identity(ns))
+        }
+        Truth::Barycentric(rows) => {
+            if rows.len() != nt {
+                bail!("{} ground-truth rows for {nt} vertices of {}", rows.len(), tgt.name);
+            }
+            let faces = src.mesh.faces();
+            let a = rows
+                .iter()
+                .map(|(t, w)| {
+                    let face = faces.get(*t).with_context(|| format!("triangle {t} of {} out of range", src.name))?;
+                    let corner = (0..3).fold(0, |best, c| if w[c] > w[best] { c } else { best });
+                    Ok(face[corner])
+                })
+                .collect::<Result<Vec<usize>>>()?;
+            Correspondence::from_index_lists(&a, &(0..nt).collect::<Vec<_>>(), ns, nt)
+        }
+    };
+    map.with_context(|| format!("ground truth {} -> {}", src.name, tgt.name))
+}
+
 fn run_pair(
     exp: &Experiment,
     config: &Config,
@@ -205,89 +283,10 @@ fn run_pair(
         split.train.len(),
         split.test.len()
     ));
-    let all: Vec<usize> = (0..f.len()).collect();
     let identity = matches!(truth, Truth::Identity);
-    let (src_idx, tgt_idx): (Vec<usize>, Vec<usize>) = match truth {
-        Truth::Landmarks(a, b) => (a, b),
-        Truth::Identity => {
-            if src.mesh.n_vertices() != tgt.mesh.n_vertices() {
-                bail!("{} and {} do not share connectivity", src.name, tgt.name);
-            }
-            ((0..src.mesh.n_vertices()).collect(), (0..tgt.mesh.n_vertices()).collect())
-        }
-        Truth::Barycentric(rows) => {
-            if rows.len() != tgt.mesh.n_vertices() {
-                bail!("{} ground-truth rows for {} vertices of {}", rows.len(), tgt.mesh.n_vertices(), tgt.name);
-            }
-            let faces = src.mesh.faces();
-            let a = rows
-                .iter()
-                .map(|(t, w)| {
-                    let face = faces.get(*t).with_context(|| format!("triangle {t} of {} out of range", src.name))?;
-                    let corner = (0..3).fold(0, |best, c| if w[c] > w[best] { c } else { best });
-                    Ok(face[corner])
-                })
-                .collect::<Result<Vec<usize>>>()?;
-            (a, (0..tgt.mesh.n_vertices()).collect())
-        }
-    };
-    for (&a, &b) in src_idx.iter().zip(&tgt_idx) {
-        if a >= src.mesh.n_vertices() || b >= tgt.mesh.n_vertices() {
-            bail!("ground-truth pair ({a}, {b}) out of range for {} / {}", src.name, tgt.name);
-        }
-    }
-    // Errors of transported functions at the evaluation rows.
-    let eval_columns = |moved: MatRef<'_, f64>, cols: &[usize]| -> Result<Vec<f64>> {
-        let got = rows(moved, &tgt_idx);
-        let want = rows(columns(ft.values.as_ref(), cols).as_ref(), &tgt_idx);
-        let reference = rows(columns(f.values.as_ref(), cols).as_ref(), &src_idx);
-        relative_errors(got.as_ref(), want.as_ref(), reference.as_ref())
-    };
-    let eval = |moved: MatRef<'_, f64>, cols: &[usize]| -> Result<f64> { Ok(mean(&eval_columns(moved, cols)?)) };
-    let fm = &config.fmap;
-    let k = fm.k_source;
-    // Classical functional maps.
-    let fit = |cols: &[usize], options: &FmapOptions| {
-        let a = columns(f.values.as_ref(), cols);
-        let b = columns(ft.values.as_ref(), cols);
-        FunctionalMap::fit(&src.spectrum, &tgt.spectrum, a.as_ref(), b.as_ref(), options)
-    };
-    let (fmap_all, report) = fit(&all, fm)?;
-    let (fmap_train, _) = fit(&split.train, fm)?;
-    let dc_options = FmapOptions { commutativity_weight: config.fmap_commutativity, ..*fm };
-    let fmap_dc = if config.fmap_commutativity > 0.0 {
-        Some((fit(&all, &dc_options)?.0, fit(&split.train, &dc_options)?.0))
-    } else {
-        None
-    };
-    let transport = |fmap: &FunctionalMap, cols: &[usize]| {
-        fmap.transport(&src.spectrum, &tgt.spectrum, columns(f.values.as_ref(), cols).as_ref())
-    };
-    let projection_loss = |cols: &[usize]| -> Result<f64> {
-        let x = columns(f.values.as_ref(), cols);
-        let back = reconstruct(&src.spectrum, project(&src.spectrum, k, x.as_ref())?.as_ref())?;
-        mean_relative_error(back.as_ref(), x.as_ref(), x.as_ref())
-    };
-    // The floor: the best map on the same bases, from the true correspondence.
-    let floor = if identity {
-        ground_truth_map(&src.spectrum, &tgt.spectrum, k, fm.k_target, &src_idx)?
-    } else {
-        landmark_map(&src.spectrum, &tgt.spectrum, k, fm.k_target, &src_idx, &tgt_idx)?
-    };
-    // Truncation: the target descriptors projected on the target basis.
-    let truncation_columns = |cols: &[usize]| -> Result<Vec<f64>> {
-        let y = columns(ft.values.as_ref(), cols);
-        let back = reconstruct(&tgt.spectrum, project(&tgt.spectrum, fm.k_target, y.as_ref())?.as_ref())?;
-        eval_columns(back.as_ref(), cols)
-    };
-    let truncation = |cols: &[usize]| -> Result<f64> { Ok(mean(&truncation_columns(cols)?)) };
-    // Baseline: identity (shared connectivity) / the true point map at the landmarks.
-    let baseline_columns = |cols: &[usize]| -> Result<Vec<f64>> {
-        let got = rows(columns(f.values.as_ref(), cols).as_ref(), &src_idx);
-        let want = rows(columns(ft.values.as_ref(), cols).as_ref(), &tgt_idx);
-        relative_errors(got.as_ref(), want.as_ref(), got.as_ref())
-    };
-    let baseline = |cols: &[usize]| -> Result<f64> { Ok(mean(&baseline_columns(cols)?)) };
+    let map = correspondence(src, tgt, truth)?;
+    let all: Vec<usize> = (0..f.len()).collect();
+    let data = PairData { src, tgt, f, ft, split, all, map, identity };
     let mut r = PairResult {
         dataset: dataset.to_string(),
         category: pair.category.clone(),
@@ -295,42 +294,115 @@ fn run_pair(
         target: tgt.name.clone(),
         n_source: src.mesh.n_vertices(),
         n_target: tgt.mesh.n_vertices(),
-        n_train: split.train.len(),
-        n_test: split.test.len(),
-        n_eval: tgt_idx.len(),
-        fmap_se_in_pool: projection_loss(&all)?,
-        fmap_ce_in_pool: eval(transport(&fmap_all, &all)?.as_ref(), &all)?,
-        fmap_se_held_out: projection_loss(&split.test)?,
-        fmap_ce_held_out: eval(transport(&fmap_train, &split.test)?.as_ref(), &split.test)?,
-        fmap_descriptor_residual: report.descriptor_residual,
-        fmap_dc_ce_held_out: match &fmap_dc {
-            Some((_, train)) => Some(eval(transport(train, &split.test)?.as_ref(), &split.test)?),
-            None => None,
-        },
-        floor_ce_in_pool: eval(transport(&floor, &all)?.as_ref(), &all)?,
-        floor_ce_held_out: eval(transport(&floor, &split.test)?.as_ref(), &split.test)?,
-        truncation_ce_in_pool: truncation(&all)?,
-        truncation_ce_held_out: truncation(&split.test)?,
-        baseline_ce_in_pool: baseline(&all)?,
-        baseline_ce_held_out: baseline(&split.test)?,
+        n_train: data.split.train.len(),
+        n_test: data.split.test.len(),
+        n_eval: data.map.pairs().len(),
         ..PairResult::default()
     };
+    let maps = fmap_rows(config, &data, &mut r)?;
     exp.progress(&format!(
         "  fmaps CE in-pool {:.2}% held-out {:.2}%, gt-map floor {:.2}%, truncation {:.2}%, baseline {:.2}%",
         r.fmap_ce_in_pool, r.fmap_ce_held_out, r.floor_ce_held_out, r.truncation_ce_held_out, r.baseline_ce_held_out
     ));
-    let desc =
-        MethodInputs { src, tgt, f: f.values.as_ref(), ft: ft.values.as_ref(), src_idx: &src_idx, tgt_idx: &tgt_idx };
-    if config.method.skip {
-        r.ours_error = Some("skipped by the config (method.skip)".into());
+    let method = if config.skip_ours { None } else { Some(crate::method::check(&config.method)?) };
+    ours_rows(exp, method.as_ref(), &data, &mut r);
+    if config.bumps > 0 {
+        r.other_kind = Some(other_kind(exp, config, method.as_ref(), &data, &maps, &pair.category)?);
+    }
+    r.held_out_by_family = by_family(config, &data, &maps, r.ours_held_out.as_ref())?;
+    r.seconds = t0.elapsed().as_secs_f64();
+    Ok(r)
+}
+
+/// The functional maps of a pair: fitted on every column, on the training
+/// columns, with descriptor commutativity, and the ground-truth floor.
+struct Maps {
+    all: FunctionalMap,
+    train: FunctionalMap,
+    /// With descriptor commutativity (on all columns, on the training columns).
+    dc: Option<(FunctionalMap, FunctionalMap)>,
+    floor: FunctionalMap,
+}
+
+/// Target descriptors projected on the target basis: the truncation floor
+/// (no rank-k̃ output does better), per column of `cols`.
+fn truncation_columns(config: &Config, data: &PairData<'_>, cols: &[usize]) -> Result<Vec<f64>> {
+    let y = data.target(cols);
+    let spectrum = &data.tgt.spectrum;
+    let back = reconstruct(spectrum, project(spectrum, config.fmap.k_target, y.as_ref())?.as_ref())?;
+    Ok(relative_errors_percent(back.as_ref(), y.as_ref(), data.source(cols).as_ref(), &data.map)?)
+}
+
+/// Baseline: the identity (shared connectivity) / the true point map at the
+/// landmarks, per column of `cols`.
+fn baseline_columns(data: &PairData<'_>, cols: &[usize]) -> Result<Vec<f64>> {
+    Ok(map_baseline_errors_percent(data.source(cols).as_ref(), data.target(cols).as_ref(), &data.map)?)
+}
+
+/// The functional-map rows (SE = basis projection loss, CE), the floor, the
+/// truncation and the baseline, both protocols.
+fn fmap_rows(config: &Config, data: &PairData<'_>, r: &mut PairResult) -> Result<Maps> {
+    let (src, tgt) = (&data.src.spectrum, &data.tgt.spectrum);
+    let fm = &config.fmap;
+    let k = fm.k_source;
+    let fit = |cols: &[usize], options: &FmapOptions| {
+        FunctionalMap::fit(src, tgt, data.source(cols).as_ref(), data.target(cols).as_ref(), options)
+    };
+    let (all, report) = fit(&data.all, fm)?;
+    let (train, _) = fit(&data.split.train, fm)?;
+    let dc_options = FmapOptions { commutativity_weight: config.fmap_commutativity, ..*fm };
+    let dc = if config.fmap_commutativity > 0.0 {
+        Some((fit(&data.all, &dc_options)?.0, fit(&data.split.train, &dc_options)?.0))
     } else {
-        match method_errors(&config.method, &desc, &all, &all) {
+        None
+    };
+    // The floor: the best map on the same bases, from the true correspondence.
+    let floor = if data.identity {
+        let src_idx: Vec<usize> = data.map.pairs().iter().map(|p| p.0).collect();
+        ground_truth_map(src, tgt, k, fm.k_target, &src_idx)?
+    } else {
+        let (a, b): (Vec<usize>, Vec<usize>) = data.map.pairs().iter().copied().unzip();
+        landmark_map(src, tgt, k, fm.k_target, &a, &b)?
+    };
+    let projection_loss = |cols: &[usize]| -> Result<f64> {
+        let x = data.source(cols);
+        let back = reconstruct(src, project(src, k, x.as_ref())?.as_ref())?;
+        Ok(mean(&column_errors_percent(back.as_ref(), x.as_ref(), x.as_ref())?))
+    };
+    fn seam<'m>(m: &'m FunctionalMap, data: &'m PairData<'_>) -> FmapTransfer<'m> {
+        FmapTransfer::new(m, &data.src.spectrum, &data.tgt.spectrum)
+    }
+    let (all_cols, test) = (&data.all, &data.split.test);
+    r.fmap_se_in_pool = projection_loss(all_cols)?;
+    r.fmap_ce_in_pool = data.transfer_mean(&seam(&all, data), all_cols)?;
+    r.fmap_se_held_out = projection_loss(test)?;
+    r.fmap_ce_held_out = data.transfer_mean(&seam(&train, data), test)?;
+    r.fmap_descriptor_residual = report.descriptor_residual;
+    r.fmap_dc_ce_held_out = match &dc {
+        Some((_, train)) => Some(data.transfer_mean(&seam(train, data), test)?),
+        None => None,
+    };
+    r.floor_ce_in_pool = data.transfer_mean(&seam(&floor, data), all_cols)?;
+    r.floor_ce_held_out = data.transfer_mean(&seam(&floor, data), test)?;
+    r.truncation_ce_in_pool = mean(&truncation_columns(config, data, all_cols)?);
+    r.truncation_ce_held_out = mean(&truncation_columns(config, data, test)?);
+    r.baseline_ce_in_pool = mean(&baseline_columns(data, all_cols)?);
+    r.baseline_ce_held_out = mean(&baseline_columns(data, test)?);
+    Ok(Maps { all, train, dc, floor })
+}
+
+/// Our method's rows, in-pool then held-out (a failure is recorded, not fatal).
+fn ours_rows(exp: &Experiment, method: Option<&Method>, data: &PairData<'_>, r: &mut PairResult) {
+    let inputs = method_inputs(data);
+    match method {
+        None => r.ours_error = Some("skipped by the config (skip_ours)".into()),
+        Some(method) => match method_errors(method, &inputs, &data.all, &data.all) {
             Ok(e) => r.ours_in_pool = Some(e),
             Err(e) => r.ours_error = Some(format!("{e:#}")),
-        }
+        },
     }
-    if r.ours_error.is_none() {
-        match method_errors(&config.method, &desc, &split.train, &split.test) {
+    if let (Some(method), None) = (method, &r.ours_error) {
+        match method_errors(method, &inputs, &data.split.train, &data.split.test) {
             Ok(e) => r.ours_held_out = Some(e),
             Err(e) => r.ours_error = Some(format!("{e:#}")),
         }
@@ -342,121 +414,134 @@ fn run_pair(
         (_, _, Some(e)) => exp.progress(&format!("  ours: not run ({e})")),
         _ => {}
     }
-    // Functions of another kind, against the ground-truth map.
-    if config.bumps > 0 {
-        let n_eval = src_idx.len();
-        let centers: Vec<usize> =
-            (0..config.bumps).map(|j| (j * n_eval) / config.bumps + n_eval / (2 * config.bumps)).collect();
-        let n_src = src.mesh.n_vertices();
-        let delta = faer::Mat::from_fn(n_src, centers.len(), |i, j| if i == src_idx[centers[j]] { 1.0 } else { 0.0 });
-        let t = config.bump_time * src.spectrum.mass.total_area();
-        let once = src.operators.heat.diffuse(delta.as_ref(), t)?;
-        let mut g = src.operators.heat.diffuse(once.as_ref(), t)?;
+}
+
+fn method_inputs<'a>(data: &'a PairData<'a>) -> MethodInputs<'a> {
+    MethodInputs {
+        src: data.src,
+        tgt: data.tgt,
+        f: data.f.values.as_ref(),
+        ft: data.ft.values.as_ref(),
+        map: &data.map,
+    }
+}
+
+/// Functions of another kind (heat-diffused vertex indicators), against the ground-truth map.
+fn other_kind(
+    exp: &Experiment,
+    config: &Config,
+    method: Option<&Method>,
+    data: &PairData<'_>,
+    maps: &Maps,
+    category: &str,
+) -> Result<OtherKind> {
+    let (src, tgt) = (data.src, data.tgt);
+    let pairs = data.map.pairs();
+    let n_eval = pairs.len();
+    let centers: Vec<usize> =
+        (0..config.bumps).map(|j| (j * n_eval) / config.bumps + n_eval / (2 * config.bumps)).collect();
+    let n_src = src.mesh.n_vertices();
+    let delta = Mat::from_fn(n_src, centers.len(), |i, j| if i == pairs[centers[j]].0 { 1.0 } else { 0.0 });
+    let t = config.bump_time * src.spectrum.mass.total_area();
+    let once = src.operators.heat.diffuse(delta.as_ref(), t)?;
+    let g = min_max_normalize(src.operators.heat.diffuse(once.as_ref(), t)?.as_ref()).context("the bumps")?;
+    // Truth on the target: g pulled back along the correspondence (defined at the evaluation rows).
+    let mut truth = Mat::<f64>::zeros(tgt.mesh.n_vertices(), g.ncols());
+    for &(a, b) in pairs {
         for j in 0..g.ncols() {
-            let (lo, hi) = g.col(j).iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-            if hi.is_nan() || hi <= lo {
-                bail!("bump {j} is constant");
-            }
-            for v in g.col_mut(j).iter_mut() {
-                *v = (*v - lo) / (hi - lo);
-            }
+            truth[(b, j)] = g[(a, j)];
         }
-        // Truth on the target: g pulled back along the correspondence (defined at the evaluation rows).
-        let mut truth = faer::Mat::<f64>::zeros(tgt.mesh.n_vertices(), g.ncols());
-        for (l, (&a, &b)) in src_idx.iter().zip(&tgt_idx).enumerate() {
-            let _ = l;
-            for j in 0..g.ncols() {
-                truth[(b, j)] = g[(a, j)];
-            }
-        }
-        let score = |moved: MatRef<'_, f64>| -> Result<f64> {
-            let got = rows(moved, &tgt_idx);
-            let want = rows(truth.as_ref(), &tgt_idx);
-            let reference = rows(g.as_ref(), &src_idx);
-            mean_relative_error(got.as_ref(), want.as_ref(), reference.as_ref())
-        };
-        let fmap_moved = fmap_all.transport(&src.spectrum, &tgt.spectrum, g.as_ref())?;
-        let fmaps = score(fmap_moved.as_ref())?;
-        let fmaps_dc = match &fmap_dc {
-            Some((all_map, _)) => Some(score(all_map.transport(&src.spectrum, &tgt.spectrum, g.as_ref())?.as_ref())?),
-            None => None,
-        };
-        // The mirror-image truth: target vertex j matches source vertex sym(j) (hires only).
-        let sym_path = exp.data.join("tosca_hires").join("symmetry").join(format!("{}.sym", pair.category));
-        let sym = if identity && sym_path.is_file() {
-            let m = modlat_io::read_index_map(&sym_path)?;
-            (m.len() == tgt.mesh.n_vertices() && m.iter().all(|&i| i < src.mesh.n_vertices())).then_some(m)
-        } else {
-            None
-        };
-        let sym_truth = sym.as_ref().map(|m| faer::Mat::from_fn(m.len(), g.ncols(), |j, c| g[(m[j], c)]));
-        let score_sym = |moved: MatRef<'_, f64>| -> Option<f64> {
-            let t = sym_truth.as_ref()?;
-            mean_relative_error(moved, t.as_ref(), g.as_ref()).ok()
-        };
-        let fmaps_vs_symmetric = score_sym(fmap_moved.as_ref());
-        let floor_e = score(floor.transport(&src.spectrum, &tgt.spectrum, g.as_ref())?.as_ref())?;
-        let mut ours_vs_symmetric = None;
-        let (ours, ours_self) = if config.method.skip {
-            (None, None)
-        } else {
-            let inputs = MethodInputs {
-                src,
-                tgt,
-                f: f.values.as_ref(),
-                ft: ft.values.as_ref(),
-                src_idx: &src_idx,
-                tgt_idx: &tgt_idx,
-            };
+    }
+    let (ss, ts) = (&src.spectrum, &tgt.spectrum);
+    let score = |transfer: &dyn Transfer| -> Result<f64> {
+        Ok(mean(&transfer_errors(transfer, g.as_ref(), truth.as_ref(), &data.map)?.errors))
+    };
+    let fmaps = score(&FmapTransfer::new(&maps.all, ss, ts))?;
+    let fmaps_dc = match &maps.dc {
+        Some((all_map, _)) => Some(score(&FmapTransfer::new(all_map, ss, ts))?),
+        None => None,
+    };
+    // The mirror-image truth: target vertex j matches source vertex sym(j) (hires only).
+    let sym_path = exp.data.join("tosca_hires").join("symmetry").join(format!("{category}.sym"));
+    let sym = if data.identity && sym_path.is_file() {
+        let m = modlat_io::read_index_map(&sym_path)?;
+        (m.len() == tgt.mesh.n_vertices() && m.iter().all(|&i| i < n_src)).then_some(m)
+    } else {
+        None
+    };
+    let sym_truth = sym.as_ref().map(|m| Mat::from_fn(m.len(), g.ncols(), |j, c| g[(m[j], c)]));
+    let fmaps_vs_symmetric = sym_truth.as_ref().and_then(|t| {
+        let every = Correspondence::identity(n_src);
+        transfer_errors(&FmapTransfer::new(&maps.all, ss, ts), g.as_ref(), t.as_ref(), &every)
+            .ok()
+            .map(|e| mean(&e.errors))
+    });
+    let floor = score(&FmapTransfer::new(&maps.floor, ss, ts))?;
+    let mut ours_vs_symmetric = None;
+    let (ours, ours_self) = match method {
+        None => (None, None),
+        Some(method) => {
+            let inputs = method_inputs(data);
             if let Some(t) = &sym_truth {
                 ours_vs_symmetric =
-                    method_errors_on(&config.method, &inputs, &all, g.as_ref(), t.as_ref()).ok().map(|e| e.ce);
+                    method_errors_on(method, &inputs, &data.all, g.as_ref(), t.as_ref()).ok().map(|e| e.ce);
             }
-            match method_errors_on(&config.method, &inputs, &all, g.as_ref(), truth.as_ref()) {
+            match method_errors_on(method, &inputs, &data.all, g.as_ref(), truth.as_ref()) {
                 Ok(e) => (Some(e.ce), Some(e.se)),
                 Err(e) => {
                     exp.progress(&format!("  ours on bumps failed: {e:#}"));
                     (None, None)
                 }
             }
-        };
-        exp.progress(&format!(
-            "  bumps: ours CE {} (SE {}), fmaps {fmaps:.2}%, floor {floor_e:.2}%",
-            cell(ours),
-            cell(ours_self)
-        ));
-        r.other_kind = Some(OtherKind {
-            n_functions: g.ncols(),
-            relative_time: config.bump_time,
-            ours,
-            ours_self,
-            fmaps,
-            fmaps_dc,
-            floor: floor_e,
-            fmaps_vs_symmetric,
-            ours_vs_symmetric,
-        });
-    }
-    // Held-out errors by family.
-    let fmap_cols = eval_columns(transport(&fmap_train, &split.test)?.as_ref(), &split.test)?;
-    let trunc_cols = truncation_columns(&split.test)?;
-    let base_cols = baseline_columns(&split.test)?;
-    let mut families: Vec<String> = split.test.iter().map(|&c| f.columns[c].family.clone()).collect();
+        }
+    };
+    exp.progress(&format!(
+        "  bumps: ours CE {} (SE {}), fmaps {fmaps:.2}%, floor {floor:.2}%",
+        cell(ours),
+        cell(ours_self)
+    ));
+    Ok(OtherKind {
+        n_functions: g.ncols(),
+        relative_time: config.bump_time,
+        ours,
+        ours_self,
+        fmaps,
+        fmaps_dc,
+        floor,
+        fmaps_vs_symmetric,
+        ours_vs_symmetric,
+    })
+}
+
+/// Held-out errors by descriptor family.
+fn by_family(
+    config: &Config,
+    data: &PairData<'_>,
+    maps: &Maps,
+    ours: Option<&MethodErrors>,
+) -> Result<Vec<FamilyErrors>> {
+    let test = &data.split.test;
+    let fmap_cols =
+        data.transfer_columns(&FmapTransfer::new(&maps.train, &data.src.spectrum, &data.tgt.spectrum), test)?;
+    let trunc_cols = truncation_columns(config, data, test)?;
+    let base_cols = baseline_columns(data, test)?;
+    let mut families: Vec<String> = test.iter().map(|&c| data.f.columns[c].family.clone()).collect();
     families.dedup();
-    for family in families {
-        let at: Vec<usize> = (0..split.test.len()).filter(|&i| f.columns[split.test[i]].family == family).collect();
-        let pick = |v: &[f64]| mean(&at.iter().map(|&i| v[i]).collect::<Vec<_>>());
-        r.held_out_by_family.push(FamilyErrors {
-            family,
-            n_test: at.len(),
-            ours: r.ours_held_out.as_ref().map(|e| pick(&e.ce_columns)),
-            fmaps: pick(&fmap_cols),
-            truncation: pick(&trunc_cols),
-            baseline: pick(&base_cols),
-        });
-    }
-    r.seconds = t0.elapsed().as_secs_f64();
-    Ok(r)
+    Ok(families
+        .into_iter()
+        .map(|family| {
+            let at: Vec<usize> = (0..test.len()).filter(|&i| data.f.columns[test[i]].family == family).collect();
+            let pick = |v: &[f64]| mean(&at.iter().map(|&i| v[i]).collect::<Vec<_>>());
+            FamilyErrors {
+                family,
+                n_test: at.len(),
+                ours: ours.map(|e| pick(&e.ce_columns)),
+                fmaps: pick(&fmap_cols),
+                truncation: pick(&trunc_cols),
+                baseline: pick(&base_cols),
+            }
+        })
+        .collect())
 }
 
 fn render(config: &Config, results: &[PairResult], quick: bool) -> String {

@@ -21,7 +21,9 @@ use serde_json::json;
 
 use crate::ExperimentArgs;
 use crate::common::{Experiment, load_shapes};
-use crate::method::{MethodConfig, build_module};
+use modlat::{Method, MethodConfig};
+
+use crate::method::{build_module, check};
 use crate::paper;
 
 /// Parameters of the experiment (`xtask/config/table3.toml`).
@@ -40,7 +42,8 @@ struct Config {
     repeats: usize,
     /// Sizes above this run once.
     repeat_up_to: usize,
-    /// Method options.
+    /// Method options (the façade's [`MethodConfig`]).
+    #[serde(default)]
     method: MethodConfig,
 }
 
@@ -89,13 +92,14 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let preprocessing = t0.elapsed().as_secs_f64();
     exp.progress(&format!("pre-processing of {} shapes: {preprocessing:.1} s", shapes.len()));
     let spec_name = config.descriptors.clone();
+    let method = check(&config.method)?;
     let mut rows = Vec::new();
     for &n in &config.sizes {
         let mut best: Option<Row> = None;
         let repeats = if n <= config.repeat_up_to { config.repeats.max(1) } else { 1 };
         for _ in 0..repeats {
             let row = time_size(
-                &config.method,
+                &method,
                 &shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
                 &descriptors,
                 n,
@@ -125,7 +129,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     exp.write(&markdown, &json)
 }
 
-fn time_size(method: &MethodConfig, names: &[&str], descriptors: &[Mat<f64>], n: usize, spec: &str) -> Result<Row> {
+fn time_size(method: &Method, names: &[&str], descriptors: &[Mat<f64>], n: usize, spec: &str) -> Result<Row> {
     let t0 = Instant::now();
     let modules: Vec<ShapeModule> = (0..n)
         .into_par_iter()
@@ -135,7 +139,7 @@ fn time_size(method: &MethodConfig, names: &[&str], descriptors: &[Mat<f64>], n:
     let pairs: Vec<(usize, usize)> =
         (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect();
     let setup = |mode: TransportMode| -> Result<(f64, usize)> {
-        let options = TransportOptions { mode, ..method.transport_options() };
+        let options = TransportOptions { mode, ..method.transport.clone() };
         let t = Instant::now();
         let dropped: usize = pairs
             .par_iter()

@@ -9,12 +9,9 @@ use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, Operators
 use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
 use modlat_mesh::TriMesh;
 
-fn load(path: &std::path::Path) -> Option<TriMesh> {
-    if !path.is_file() {
-        eprintln!("skipping: {} not found", path.display());
-        return None;
-    }
-    Some(modlat_io::read_mesh(path).unwrap())
+/// A mesh of the data directory (present when the directory is: a missing file fails the test).
+fn load(path: &std::path::Path) -> TriMesh {
+    modlat_io::read_mesh(path).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn compute(mesh: &TriMesh, k: usize, spec: &str, resolved: Option<&ResolvedSpec>) -> (Descriptors, ResolvedSpec) {
@@ -43,7 +40,7 @@ fn median_relative_difference(a: &Descriptors, b: &Descriptors, cols: std::ops::
 #[test]
 fn two_wolf_poses_have_close_hks() {
     let dir = common::fixtures();
-    let (Some(w0), Some(w1)) = (load(&dir.join("wolf0.off")), load(&dir.join("wolf1.off"))) else { return };
+    let (w0, w1) = (load(&dir.join("wolf0.off")), load(&dir.join("wolf1.off")));
     let spec = "hks:10,wks:10,curv:5";
     let (a, resolved) = compute(&w0, 60, spec, None);
     let (b, _) = compute(&w1, 60, spec, Some(&resolved));
@@ -72,14 +69,8 @@ fn two_wolf_poses_have_close_hks() {
 #[test]
 #[ignore = "cat0 has 27,894 vertices: spectrum + 150 descriptors take tens of seconds"]
 fn cat0_full_set_is_finite_normalisable_and_close_to_cat1() {
-    let Some(data) = common::data_dir() else {
-        eprintln!("skipping: no data dir");
-        return;
-    };
-    let (Some(c0), Some(c1)) = (load(&data.join("tosca_hires/cat0.off")), load(&data.join("tosca_hires/cat1.off")))
-    else {
-        return;
-    };
+    let Some(data) = common::data_dir() else { return };
+    let (c0, c1) = (load(&data.join("tosca_hires/cat0.off")), load(&data.join("tosca_hires/cat1.off")));
     let (a, resolved) = compute(&c0, 200, "hks:50,wks:50,curv:50", None);
     assert_eq!((a.n_vertices(), a.len()), (27_894, 150));
     a.normalized_min_max().unwrap();

@@ -45,4 +45,12 @@ pub enum EvalError {
         /// What is empty.
         what: &'static str,
     },
+    /// The transfer being scored failed.
+    #[error("transfer by {method} failed: {why}")]
+    Transfer {
+        /// The transfer method's name.
+        method: String,
+        /// Its error, in words.
+        why: String,
+    },
 }

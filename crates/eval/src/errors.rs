@@ -1,6 +1,7 @@
-//! Relative L2 errors in % (paper §4.1, method-notes §7).
+//! Relative L2 errors in % (paper §4.1).
 
 use faer::MatRef;
+use modlat_transfer::{Transfer, Transferred};
 
 use crate::{Correspondence, EvalError};
 
@@ -100,6 +101,51 @@ pub fn relative_errors_percent(
         .collect()
 }
 
+/// Per-function relative errors in % of matrices with the same rows (no
+/// correspondence: row i of each is the same vertex, or the same compared
+/// pair): `100 · ‖predicted_k − truth_k‖ / ‖reference_k‖`. With
+/// `reference = truth` this is the self-error SE of paper §4.1.
+pub fn column_errors_percent(
+    predicted: MatRef<'_, f64>,
+    truth: MatRef<'_, f64>,
+    reference: MatRef<'_, f64>,
+) -> Result<Vec<f64>, EvalError> {
+    if reference.nrows() != predicted.nrows() {
+        return Err(EvalError::ShapeMismatch {
+            what: "rows of reference vs predicted",
+            expected: predicted.nrows(),
+            found: reference.nrows(),
+        });
+    }
+    relative_errors_percent(predicted, truth, reference, &Correspondence::identity(predicted.nrows()))
+}
+
+/// A transfer's output with its per-function errors (see [`transfer_errors`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferErrors {
+    /// Per-function cross-error in % ([`relative_errors_percent`]).
+    pub errors: Vec<f64>,
+    /// What the transfer returned: the values on the target and one report per function.
+    pub transferred: Transferred,
+}
+
+/// Carries `functions` (|V_src| × m) with `transfer` and scores the result
+/// against `truth` (|V_dst| × m) on the pairs of `map`, normalised by the
+/// source functions: the cross-error CE of paper §4.1 of any method behind the
+/// [`Transfer`] seam.
+pub fn transfer_errors(
+    transfer: &dyn Transfer,
+    functions: MatRef<'_, f64>,
+    truth: MatRef<'_, f64>,
+    map: &Correspondence,
+) -> Result<TransferErrors, EvalError> {
+    let transferred = transfer
+        .transfer(functions)
+        .map_err(|e| EvalError::Transfer { method: transfer.method().to_string(), why: e.to_string() })?;
+    let errors = relative_errors_percent(transferred.values.as_ref(), truth, functions, map)?;
+    Ok(TransferErrors { errors, transferred })
+}
+
 /// Errors in % of transporting the source functions by the ground-truth map
 /// itself: `100 · ‖f[s_k] − truth[t_k]‖ / ‖f[s_k]‖`. With
 /// [`Correspondence::identity`] this is the identity-map baseline
@@ -173,6 +219,42 @@ mod tests {
         assert_eq!(pushed, vec![None, Some(2.0), None, Some(1.0)]);
         assert!(!map.covers_target_once());
         assert!(Correspondence::identity(4).covers_target_once());
+    }
+
+    #[test]
+    fn column_errors_need_no_correspondence() {
+        // Column 0: got (1, 2), want (1, 0), reference (3, 4): |(0, 2)| / 5 = 40 %. Column 1: exact.
+        let got = Mat::from_fn(2, 2, |i, j| [[1.0, 7.0], [2.0, -1.0]][i][j]);
+        let want = Mat::from_fn(2, 2, |i, j| [[1.0, 7.0], [0.0, -1.0]][i][j]);
+        let reference = Mat::from_fn(2, 2, |i, j| [[3.0, 1.0], [4.0, 0.0]][i][j]);
+        let e = column_errors_percent(got.as_ref(), want.as_ref(), reference.as_ref()).unwrap();
+        assert!((e[0] - 40.0).abs() < 1e-12 && e[1] == 0.0, "{e:?}");
+        let short = Mat::<f64>::ones(3, 2);
+        assert!(matches!(
+            column_errors_percent(got.as_ref(), want.as_ref(), short.as_ref()),
+            Err(EvalError::ShapeMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn transfer_errors_score_what_the_transfer_returns() {
+        use modlat_transfer::{PointMap, PullBack};
+        // A (3 vertices) → B (2 vertices) along B's map to A: b0 ← a2, b1 ← a0.
+        let pull = PullBack::new(PointMap::new(vec![2, 0], 3).unwrap());
+        let f = Mat::from_fn(3, 1, |i, _| [3.0, 9.0, 4.0][i]);
+        // Moved: (4, 3). Truth (4, 1): error |(0, 2)| over ‖f‖ on the pairs (2→0), (0→1) = 5: 40 %.
+        let truth = Mat::from_fn(2, 1, |i, _| [4.0, 1.0][i]);
+        let map = Correspondence::from_pairs(3, 2, vec![(2, 0), (0, 1)]).unwrap();
+        let r = transfer_errors(&pull, f.as_ref(), truth.as_ref(), &map).unwrap();
+        assert!((r.errors[0] - 40.0).abs() < 1e-12, "{:?}", r.errors);
+        assert_eq!((r.transferred.values[(0, 0)], r.transferred.values[(1, 0)]), (4.0, 3.0));
+        assert_eq!(r.transferred.reports.len(), 1);
+        // A failing transfer (wrong row count) is a named error.
+        let wrong = Mat::<f64>::ones(2, 1);
+        assert!(matches!(
+            transfer_errors(&pull, wrong.as_ref(), truth.as_ref(), &map),
+            Err(EvalError::Transfer { method, .. }) if method == "pointmap"
+        ));
     }
 
     #[test]

@@ -1,4 +1,4 @@
-//! Error metrics of descriptor transfer (paper §4.1, method-notes §7). This
+//! Error metrics of descriptor transfer (paper §4.1). This
 //! crate knows no method: it compares matrices of functions (|V| × m, rows are
 //! vertices, f64) given a ground-truth correspondence.
 //!
@@ -8,6 +8,10 @@
 //!   on the compared vertices: the cross-error CE (or self-error SE with S̃ = S).
 //! * [`map_baseline_errors_percent`]: the same for transport by the map itself
 //!   (the identity-map baseline on shared connectivity).
+//! * [`column_errors_percent`]: the same on matrices with the same rows (no
+//!   correspondence), e.g. the self-error of a reconstruction.
+//! * [`transfer_errors`]: carries functions with any [`modlat_transfer::Transfer`]
+//!   and scores them: the one evaluation of every method behind the seam.
 //! * [`ErrorSummary`]: mean (the paper's number), median, max.
 //!
 //! Key decision: errors normalise by the *source* function's norm, as the
@@ -27,4 +31,7 @@ mod errors;
 
 pub use correspondence::Correspondence;
 pub use error::EvalError;
-pub use errors::{ErrorSummary, map_baseline_errors_percent, relative_errors_percent};
+pub use errors::{
+    ErrorSummary, TransferErrors, column_errors_percent, map_baseline_errors_percent, relative_errors_percent,
+    transfer_errors,
+};

@@ -68,6 +68,12 @@ pub enum IoError {
         /// The extension found (empty if there is none).
         extension: String,
     },
+    /// The shared data directory is missing although `MODLAT_REQUIRE_DATA` asks for it.
+    #[error("{}: data directory not found, and MODLAT_REQUIRE_DATA is set (set MODLAT_DATA to the data directory)", path.display())]
+    DataMissing {
+        /// The directory looked for.
+        path: PathBuf,
+    },
     /// An in-memory array was built with a shape that does not match its data length.
     #[error("array shape {shape:?} needs {expected} values, but {len} were given")]
     Shape {

@@ -1,5 +1,6 @@
 //! File input and output for modlat — the only library crate that touches files: meshes (OFF,
-//! OBJ, PLY), NumPy arrays (`.npy`, `.npz`) and the ground-truth files of the shared data sets.
+//! OBJ, PLY), NumPy arrays (`.npy`, `.npz`), the ground-truth files of the shared data sets, and
+//! where that data directory is ([`shared_data_dir`], [`require_shared_data`]).
 //!
 //! Key decisions:
 //! - Reading is two-stage. [`read_raw`] parses a file into a [`RawMesh`] *without* mesh
@@ -25,6 +26,7 @@
 //! ```
 
 mod colormap;
+mod data;
 mod error;
 mod fsutil;
 mod gt;
@@ -39,6 +41,7 @@ use std::path::Path;
 use modlat_mesh::TriMesh;
 
 pub use colormap::Colormap;
+pub use data::{DATA_ENV, REQUIRE_DATA_ENV, check_data_dir, require_shared_data, shared_data_dir};
 pub use error::IoError;
 pub use gt::{read_barycentric_gt, read_index_map, read_segmentation};
 pub use npy::{NpyArray, read_npy, write_npy, write_npy_i64};

@@ -307,11 +307,21 @@ fn interior_shift_gives_the_smallest_pairs() {
     assert!(matches!(eigs(&l, &m, k, &bad), Err(LaplaceError::InvalidOption { .. })));
 }
 
+/// The real-data directory ([`modlat_io::require_shared_data`]): `None` (with a skip message)
+/// if absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
 fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("MODLAT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    dir.is_dir().then_some(dir)
+    match modlat_io::require_shared_data() {
+        Ok(Some(dir)) => Some(dir),
+        Ok(None) => {
+            eprintln!(
+                "skipping: shared data not found at {} (set MODLAT_DATA)",
+                modlat_io::shared_data_dir().display()
+            );
+            None
+        }
+        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+        Err(e) => panic!("{e}"),
+    }
 }
 
 fn read_off(path: &std::path::Path) -> TriMesh {
@@ -334,10 +344,7 @@ fn read_off(path: &std::path::Path) -> TriMesh {
 
 #[test]
 fn real_mesh_cat0_k100_meets_the_residual_target() {
-    let Some(dir) = data_dir() else {
-        eprintln!("skipping: ../shared/data not found (set MODLAT_DATA)");
-        return;
-    };
+    let Some(dir) = data_dir() else { return };
     let mesh = read_off(&dir.join("tosca_hires/cat0.off"));
     let s = Spectrum::compute(&mesh, 100, &SpectrumOptions::default()).unwrap();
     assert_eq!(s.report.method, EigsMethod::Lanczos);

@@ -83,11 +83,8 @@ fn workspace() -> PathBuf {
 #[test]
 fn fixture_wolves_beat_the_identity_map() {
     let dir = workspace().join("fixtures");
+    // The fixtures are part of the repository: no skip.
     let (a, b) = (dir.join("wolf0.off"), dir.join("wolf1.off"));
-    if !a.exists() || !b.exists() {
-        eprintln!("skipped: {} not found", a.display());
-        return;
-    }
     let (e, module, train) = run_pair(&a, &b);
     eprintln!(
         "wolf0 -> wolf1: in-pool SE {:.5} %, held-out SE {:.4} %, CE {:.4} % (L-BFGS {:.4} %), identity {:.4} %",
@@ -112,12 +109,16 @@ fn fixture_wolves_beat_the_identity_map() {
 #[test]
 #[ignore = "slow: all TOSCA hi-res categories; run with --ignored --nocapture"]
 fn tosca_categories() {
-    let data = std::env::var_os("MODLAT_DATA").map(PathBuf::from).unwrap_or_else(|| workspace().join("../shared/data"));
+    let data = match modlat_io::require_shared_data() {
+        Ok(Some(data)) => data,
+        Ok(None) => {
+            eprintln!("skipped: {} not found (set MODLAT_DATA)", modlat_io::shared_data_dir().display());
+            return;
+        }
+        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+        Err(e) => panic!("{e}"),
+    };
     let dir = data.join("tosca_hires");
-    if !dir.exists() {
-        eprintln!("skipped: {} not found", dir.display());
-        return;
-    }
     for (a, b) in
         [("wolf0", "wolf1"), ("centaur0", "centaur1"), ("horse0", "horse7"), ("dog0", "dog1"), ("cat0", "cat1")]
     {

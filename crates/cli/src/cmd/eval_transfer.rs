@@ -8,9 +8,9 @@ use anyhow::Context;
 use faer::Mat;
 use modlat_deembed::Deembedder;
 use modlat_descriptors::{Descriptors, holdout_every};
-use modlat_eval::{Correspondence, ErrorSummary, map_baseline_errors_percent, relative_errors_percent};
+use modlat_eval::{Correspondence, ErrorSummary, column_errors_percent, map_baseline_errors_percent, transfer_errors};
 use modlat_io::read_index_map;
-use modlat_latent::{BuildReport, ShapeModule, TransportMode, TransportOptions, Transporter};
+use modlat_latent::{BuildReport, LatentTransfer, ShapeModule, TransportMode, TransportOptions, Transporter};
 
 use super::build::{MethodArgs, Shape, build_module, parse_spec, spec_key};
 use crate::progress::Phase;
@@ -131,53 +131,51 @@ pub fn correspondence(
     })
 }
 
-/// The errors of one protocol: test functions `fa` on the source, `fb` their partners on the target.
+/// The errors of one protocol: test functions `fa` on the source, `fb` their
+/// partners on the target. Every error goes through the transfer seam
+/// ([`modlat_eval::transfer_errors`] on a [`LatentTransfer`]); `new_solver`
+/// makes the de-embedding solver of each transfer.
 pub fn protocol(
     a: &ShapeModule,
     b: &ShapeModule,
     fa: &Mat<f64>,
     fb: &Mat<f64>,
     map: &Correspondence,
-    solver: &dyn Deembedder,
+    new_solver: &dyn Fn() -> anyhow::Result<Box<dyn Deembedder>>,
 ) -> anyhow::Result<(ProtocolErrors, Mat<f64>)> {
-    let self_t = Transporter::new(a, a, &TransportOptions::default())?;
-    let (se_out, se_reports) = self_t.transport_batch(fa.as_ref(), solver)?;
-    let se =
-        relative_errors_percent(se_out.as_ref(), fa.as_ref(), fa.as_ref(), &Correspondence::identity(a.n_vertices()))?;
-    let plain = Transporter::new(a, b, &TransportOptions::default())?;
-    let (ce_out, reports) = plain.transport_batch(fa.as_ref(), solver)?;
-    let ce = relative_errors_percent(ce_out.as_ref(), fb.as_ref(), fa.as_ref(), map)?;
-    let eff = Transporter::new(a, b, &TransportOptions { mode: TransportMode::Efficient, ..Default::default() })?;
-    let (eff_out, _) = eff.transport_batch(fa.as_ref(), solver)?;
-    let ce_eff = relative_errors_percent(eff_out.as_ref(), fb.as_ref(), fa.as_ref(), map)?;
-    let diff = relative_errors_percent(
-        eff_out.as_ref(),
-        ce_out.as_ref(),
-        ce_out.as_ref(),
-        &Correspondence::identity(b.n_vertices()),
-    )?;
+    let efficient = TransportOptions { mode: TransportMode::Efficient, ..Default::default() };
+    let self_t = LatentTransfer::new(a, a, &TransportOptions::default(), new_solver()?)?;
+    let se = transfer_errors(&self_t, fa.as_ref(), fa.as_ref(), &Correspondence::identity(a.n_vertices()))?;
+    let plain = LatentTransfer::new(a, b, &TransportOptions::default(), new_solver()?)?;
+    let ce = transfer_errors(&plain, fa.as_ref(), fb.as_ref(), map)?;
+    let eff = LatentTransfer::new(a, b, &efficient, new_solver()?)?;
+    let ce_eff = transfer_errors(&eff, fa.as_ref(), fb.as_ref(), map)?;
+    let (ce_out, eff_out) = (ce.transferred.values.as_ref(), ce_eff.transferred.values.as_ref());
+    let diff = column_errors_percent(eff_out, ce_out, ce_out)?;
     let baseline = map_baseline_errors_percent(fa.as_ref(), fb.as_ref(), map)?;
+    let reports = &ce.transferred.reports;
     let mut terminations = std::collections::BTreeMap::new();
-    for (kind, list) in [("self", &se_reports), ("cross", &reports)] {
+    for (kind, list) in [("self", &se.transferred.reports), ("cross", reports)] {
         for r in list.iter() {
-            *terminations.entry(format!("{kind}: {:?}", r.termination)).or_insert(0) += 1;
+            *terminations.entry(format!("{kind}: {}", r.termination)).or_insert(0) += 1;
         }
     }
+    let n = reports.len().max(1) as f64;
     let errors = ProtocolErrors {
         terminations,
-        mean_residual: reports.iter().map(|r| r.residual).sum::<f64>() / reports.len().max(1) as f64,
-        ce_per_function: ce.clone(),
+        mean_residual: reports.iter().filter_map(|r| r.residual).sum::<f64>() / n,
+        ce_per_function: ce.errors.clone(),
         baseline_per_function: baseline.clone(),
         count: fa.ncols(),
-        se: ErrorSummary::of(&se)?,
-        ce: ErrorSummary::of(&ce)?,
-        ce_efficient: ErrorSummary::of(&ce_eff)?,
+        se: ErrorSummary::of(&se.errors)?,
+        ce: ErrorSummary::of(&ce.errors)?,
+        ce_efficient: ErrorSummary::of(&ce_eff.errors)?,
         efficient_vs_plain: diff.iter().copied().fold(0.0, f64::max) / 100.0,
         baseline: ErrorSummary::of(&baseline)?,
-        converged: reports.iter().filter(|r| r.termination.converged()).count(),
-        mean_iterations: reports.iter().map(|r| r.iterations as f64).sum::<f64>() / reports.len().max(1) as f64,
+        converged: reports.iter().filter(|r| r.converged).count(),
+        mean_iterations: reports.iter().filter_map(|r| r.iterations).map(|i| i as f64).sum::<f64>() / n,
     };
-    Ok((errors, ce_out))
+    Ok((errors, ce.transferred.values))
 }
 
 /// Held-out test functions of both shapes and the evaluation, for two loaded
@@ -210,11 +208,12 @@ pub fn evaluate(
     let options = method.module_options();
     let (a, ra) = build_module(&src.name(), &spec, &da, &train_cols, &options)?;
     let (b, rb) = build_module(&dst.name(), &spec, &db, &train_cols, &options)?;
-    let solver = method.solver()?;
+    method.solver()?;
+    let new_solver = || method.solver();
     let t0 = std::time::Instant::now();
     let (pa, pb) = (normalized(&da, &train_cols)?, normalized(&db, &train_cols)?);
-    let (in_pool, _) = protocol(&a, &b, &pa, &pb, map, solver.as_ref())?;
-    let (held_out, _) = protocol(&a, &b, &ta, &tb, map, solver.as_ref())?;
+    let (in_pool, _) = protocol(&a, &b, &pa, &pb, map, &new_solver)?;
+    let (held_out, _) = protocol(&a, &b, &ta, &tb, map, &new_solver)?;
     let dropped = Transporter::new(&a, &b, &TransportOptions::default())?.dropped().len();
     let evaluation = Evaluation {
         src: src.path.display().to_string(),

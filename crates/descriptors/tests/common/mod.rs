@@ -96,12 +96,21 @@ pub fn bumpy_sphere(level: usize, amount: f64, seed: u64) -> TriMesh {
     TriMesh::new(p, f).unwrap()
 }
 
-/// The real-data directory, if present.
+/// The real-data directory ([`modlat_io::require_shared_data`]): `None` (with a skip message)
+/// if absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
 pub fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("MODLAT_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    dir.is_dir().then_some(dir)
+    match modlat_io::require_shared_data() {
+        Ok(Some(dir)) => Some(dir),
+        Ok(None) => {
+            eprintln!(
+                "skipping: shared data not found at {} (set MODLAT_DATA)",
+                modlat_io::shared_data_dir().display()
+            );
+            None
+        }
+        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+        Err(e) => panic!("{e}"),
+    }
 }
 
 /// The workspace fixtures directory.

@@ -34,18 +34,20 @@ pub fn write(dir: &Path, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
     path
 }
 
-/// The shared data directory: `$MODLAT_DATA`, else `<workspace>/../shared/data`; `None` (with a
-/// skip message) if absent.
+/// The shared data directory ([`modlat_io::require_shared_data`]): `None` (with a skip message)
+/// if absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
 pub fn data_dir() -> Option<PathBuf> {
-    let dir = match std::env::var_os("MODLAT_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-    };
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipping: shared data not found at {} (set MODLAT_DATA)", dir.display());
-        None
+    match modlat_io::require_shared_data() {
+        Ok(Some(dir)) => Some(dir),
+        Ok(None) => {
+            eprintln!(
+                "skipping: shared data not found at {} (set MODLAT_DATA)",
+                modlat_io::shared_data_dir().display()
+            );
+            None
+        }
+        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+        Err(e) => panic!("{e}"),
     }
 }
 
