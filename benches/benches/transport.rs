@@ -10,16 +10,18 @@
 //! `modlat descriptors wolf1.off --resolved w0.json --out target/modlat-bench/wolf1.npy`.
 //! Training = every column except every 5th of each family (offset 2); the 30
 //! held-out columns are the transported functions. A missing pair is skipped.
+//! Modules, solvers and transport options come from the façade's checked
+//! configuration (`modlat::MethodConfig`), as in the CLI and xtask.
 
 use std::hint::black_box;
 use std::path::PathBuf;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use faer::Mat;
-use modlat_deembed::{Lbfgs, LevenbergMarquardt};
+use modlat::{Method, MethodConfig, SolveConfig, SolverKind, TransportConfig};
 use modlat_dictionary::min_max_normalize;
 use modlat_io::read_npy;
-use modlat_latent::{ModuleOptions, ShapeModule, TransportMode, TransportOptions, Transporter};
+use modlat_latent::{TransportMode, Transporter};
 
 fn data_dir() -> PathBuf {
     std::env::var_os("MODLAT_BENCH_DATA")
@@ -42,7 +44,15 @@ fn cols(f: &Mat<f64>, idx: &[usize]) -> Mat<f64> {
     Mat::from_fn(f.nrows(), idx.len(), |i, j| f[(i, idx[j])])
 }
 
+/// The façade's default method with solver `kind` (the options every front end checks the same way).
+fn method(kind: SolverKind) -> Method {
+    let config =
+        MethodConfig { solve: SolveConfig { solver: kind, ..SolveConfig::default() }, ..MethodConfig::default() };
+    config.check().expect("the default options with either solver are valid")
+}
+
 fn bench(c: &mut Criterion) {
+    let (lm, lbfgs_method) = (method(SolverKind::Lm), method(SolverKind::Lbfgs));
     for (a_name, b_name) in [("wolf0", "wolf1"), ("cat0", "cat1")] {
         let (Some(fa), Some(fb)) = (load(a_name), load(b_name)) else {
             eprintln!("transport bench: {a_name}/{b_name} .npy not found in {}, skipped", data_dir().display());
@@ -50,18 +60,15 @@ fn bench(c: &mut Criterion) {
         };
         let (train, test) = split(fa.ncols());
         let (ta, tb) = (cols(&fa, &train), cols(&fb, &train));
-        let opts = ModuleOptions::default();
         let nv = fa.nrows();
         let mut group = c.benchmark_group("module_build");
         group.sample_size(10);
         group.bench_function(format!("{a_name}/{nv}v/n{}", train.len()), |bch| {
-            bch.iter(|| {
-                ShapeModule::build(a_name, "bench", vec![], black_box(ta.as_ref()), &opts).map(|m| m.0.n_vertices())
-            })
+            bch.iter(|| lm.module.build(a_name, "bench", vec![], black_box(ta.as_ref())).map(|m| m.0.n_vertices()))
         });
         group.finish();
-        let Ok((a, _)) = ShapeModule::build(a_name, "bench", vec![], ta.as_ref(), &opts) else { continue };
-        let Ok((b, _)) = ShapeModule::build(b_name, "bench", vec![], tb.as_ref(), &opts) else { continue };
+        let Ok((a, _)) = lm.module.build(a_name, "bench", vec![], ta.as_ref()) else { continue };
+        let Ok((b, _)) = lm.module.build(b_name, "bench", vec![], tb.as_ref()) else { continue };
         let Ok(held) = min_max_normalize(cols(&fa, &test).as_ref()) else { continue };
         {
             // One evaluation of e(c) and ∂e/∂c at a point between two atoms.
@@ -80,10 +87,12 @@ fn bench(c: &mut Criterion) {
             group.finish();
         }
         let functions: Vec<Vec<f64>> = (0..held.ncols()).map(|j| held.col_as_slice(j).to_vec()).collect();
-        let solver = LevenbergMarquardt::default();
+        let solver = lm.solve.solver();
+        let solver = solver.as_ref();
         let pair = format!("{a_name}-{b_name}");
-        for (label, mode) in [("plain", TransportMode::Plain), ("efficient", TransportMode::Efficient)] {
-            let topts = TransportOptions { mode, ..Default::default() };
+        for (label, efficient) in [("plain", false), ("efficient", true)] {
+            let topts = TransportConfig { efficient }.options();
+            let mode = topts.mode;
             let mut group = c.benchmark_group("pair_setup");
             group.bench_function(format!("{label}/{pair}/n{}", train.len()), |bch| {
                 bch.iter(|| Transporter::new(black_box(&a), &b, &topts).map(|t| t.kept().len()))
@@ -98,13 +107,13 @@ fn bench(c: &mut Criterion) {
                 bch.iter(|| {
                     functions
                         .iter()
-                        .map(|f| t.transport(black_box(f), &solver).map(|o| o.values[0]).unwrap_or(0.0))
+                        .map(|f| t.transport(black_box(f), solver).map(|o| o.values[0]).unwrap_or(0.0))
                         .sum::<f64>()
                 })
             });
             if mode == TransportMode::Plain {
                 group.bench_function(format!("{label}/{pair}/held_out{}/rayon", functions.len()), |bch| {
-                    bch.iter(|| t.transport_batch(black_box(held.as_ref()), &solver).map(|o| o.0.nrows()))
+                    bch.iter(|| t.transport_batch(black_box(held.as_ref()), solver).map(|o| o.0.nrows()))
                 });
                 // The batch path on one thread: encode and decode as one matrix
                 // product each instead of one matrix–vector product per function.
@@ -112,26 +121,27 @@ fn bench(c: &mut Criterion) {
                 if let Some(pool) = &one {
                     group.bench_function(format!("{label}/{pair}/held_out{}/batch1", functions.len()), |bch| {
                         bch.iter(|| {
-                            pool.install(|| t.transport_batch(black_box(held.as_ref()), &solver).map(|o| o.0.nrows()))
+                            pool.install(|| t.transport_batch(black_box(held.as_ref()), solver).map(|o| o.0.nrows()))
                         })
                     });
                 }
-                let lbfgs = Lbfgs::default();
+                let lbfgs = lbfgs_method.solve.solver();
+                let lbfgs = lbfgs.as_ref();
                 group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/seq", functions.len()), |bch| {
                     bch.iter(|| {
                         functions
                             .iter()
-                            .map(|f| t.transport(black_box(f), &lbfgs).map(|o| o.values[0]).unwrap_or(0.0))
+                            .map(|f| t.transport(black_box(f), lbfgs).map(|o| o.values[0]).unwrap_or(0.0))
                             .sum::<f64>()
                     })
                 });
                 group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/rayon", functions.len()), |bch| {
-                    bch.iter(|| t.transport_batch(black_box(held.as_ref()), &lbfgs).map(|o| o.0.nrows()))
+                    bch.iter(|| t.transport_batch(black_box(held.as_ref()), lbfgs).map(|o| o.0.nrows()))
                 });
                 if let Some(pool) = &one {
                     group.bench_function(format!("{label}-lbfgs/{pair}/held_out{}/batch1", functions.len()), |bch| {
                         bch.iter(|| {
-                            pool.install(|| t.transport_batch(black_box(held.as_ref()), &lbfgs).map(|o| o.0.nrows()))
+                            pool.install(|| t.transport_batch(black_box(held.as_ref()), lbfgs).map(|o| o.0.nrows()))
                         })
                     });
                 }

@@ -62,3 +62,31 @@ fn descriptor_fmap_between_wolf_poses_is_close_to_the_ground_truth() {
     let loose_rel = (loose.matrix() - truth.matrix()).norm_l2() / truth.matrix().norm_l2();
     assert!(loose_rel > rel, "μ = 1e-3 gives {loose_rel}, the default {rel}");
 }
+
+/// The Laplacian-weight sweep that docs/experiments.md quotes: mean point-map
+/// error (in % of √area) of the map fitted from HKS + WKS at k = 30, for
+/// μ = 1e-3, 1e-2, 0.1, 1, 10.
+#[test]
+fn laplacian_weight_sweep_matches_the_documented_point_map_errors() {
+    let (m0, s0) = load("wolf0.off");
+    let (_m1, s1) = load("wolf1.off");
+    let k = 30;
+    let spec: DescriptorSpec = "hks:40,wks:40".parse().unwrap();
+    let input = |s| modlat_descriptors::DescriptorInput::new().with_spectrum(s);
+    let resolved = spec.resolve(&input(&s0)).unwrap();
+    let f0 = resolved.compute(&input(&s0)).unwrap().normalized_min_max().unwrap();
+    let f1 = resolved.compute(&input(&s1)).unwrap().normalized_min_max().unwrap();
+    let errors: Vec<f64> = [1e-3, 1e-2, 0.1, 1.0, 10.0]
+        .iter()
+        .map(|&mu| {
+            let options = FmapOptions { laplacian_weight: mu, ..FmapOptions::with_k(k) };
+            let (fmap, _) = FunctionalMap::fit(&s0, &s1, f0.values.as_ref(), f1.values.as_ref(), &options).unwrap();
+            100.0 * mean_point_error(&m0, &point_map(&s0, &s1, &fmap).unwrap())
+        })
+        .collect();
+    eprintln!("mean point error (% of sqrt(area)) for mu = 1e-3 .. 10: {errors:?}");
+    // docs/experiments.md: 51 / 49 / 42 / 4.4 / 4.9 %.
+    for (got, want) in errors.iter().zip([51.0, 49.0, 42.0, 4.4, 4.9]) {
+        assert!((got - want).abs() <= 0.05 * want + 0.1, "sweep {errors:?}: {got} vs the documented {want}");
+    }
+}
