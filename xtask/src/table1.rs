@@ -260,6 +260,10 @@ fn correspondence(src: &Shape, tgt: &Shape, truth: Truth) -> Result<Corresponden
     map.with_context(|| format!("ground truth {} -> {}", src.name, tgt.name))
 }
 
+/// One pair: load both shapes and the pool, then the protocols in turn —
+/// functional maps with their floors ([`fmap_rows`]), ours ([`ours_rows`]),
+/// functions of another kind ([`other_kind`]) and the held-out errors by
+/// family ([`by_family`]).
 fn run_pair(
     exp: &Experiment,
     config: &Config,
