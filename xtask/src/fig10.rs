@@ -27,7 +27,9 @@ use serde_json::json;
 
 use crate::ExperimentArgs;
 use crate::common::{Experiment, columns};
-use crate::method::{EmbeddingKind, MethodConfig, build_module};
+use modlat::{EmbeddingKind, MethodConfig};
+
+use crate::method::{build_module, check, with_embedding};
 use crate::video::images::{Gray, write_gif, write_png};
 use crate::video::metrics::{psnr, ssim};
 use crate::video::render::{Rig, Sequence};
@@ -199,7 +201,7 @@ fn synthesize(
     let (train, test) = (&protocol.train, &protocol.test);
     let out = match method {
         Method::Latent(kind) => {
-            let config = config.with_embedding(kind);
+            let config = check(&with_embedding(config, kind))?;
             let spec = format!("frames {:?}", train);
             let (boxes_train, arm_train) = (columns(data.boxes.as_ref(), train), columns(data.arm.as_ref(), train));
             let (a, b) = rayon::join(
@@ -207,8 +209,8 @@ fn synthesize(
                 || build_module(&config, "arm", &spec, arm_train.as_ref()),
             );
             let ((src, src_report), (dst, dst_report)) = (a?, b?);
-            let transporter = Transporter::new(&src, &dst, &config.transport_options())?;
-            let solver = config.solver();
+            let transporter = Transporter::new(&src, &dst, &config.transport)?;
+            let solver = config.solve.solver();
             let (moved, reports) =
                 transporter.transport_batch(columns(data.boxes.as_ref(), test).as_ref(), solver.as_ref())?;
             let diagnostics = Diagnostics {
@@ -271,8 +273,8 @@ fn run(data: &Data, protocol: &Protocol, method: Method, config: &MethodConfig) 
     let run = Run {
         method: method.name(),
         protocol: protocol.name.clone(),
-        k: latent.then_some(config.neighbors),
-        max_rank: latent.then_some(config.max_rank),
+        k: latent.then_some(config.module.neighbors),
+        max_rank: latent.then_some(config.module.max_rank),
         n_train: protocol.train.len(),
         mean_psnr: scores.iter().map(|s| s.0).sum::<f64>() / n,
         mean_ssim: scores.iter().map(|s| s.1).sum::<f64>() / n,
@@ -332,14 +334,16 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
     k_protocols.push(main[1].clone());
     for protocol in &k_protocols {
         for &k in &config.neighbors_sweep {
-            let method = MethodConfig { neighbors: k, ..config.method.clone() };
+            let mut method = config.method.clone();
+            method.module.neighbors = k;
             let (r, _) = run(&data, protocol, Method::Latent(EmbeddingKind::Diffusion), &method)?;
             exp.progress(&format!("k = {k} {}: PSNR {:.2} dB", protocol.name, r.mean_psnr));
             params.push(r.summary());
         }
     }
     for &max_rank in &config.rank_sweep {
-        let method = MethodConfig { max_rank, ..config.method.clone() };
+        let mut method = config.method.clone();
+        method.module.max_rank = max_rank;
         let (r, _) = run(&data, &main[1], Method::Latent(EmbeddingKind::Diffusion), &method)?;
         exp.progress(&format!("rank ≤ {max_rank} {}: PSNR {:.2} dB", main[1].name, r.mean_psnr));
         params.push(r.summary());
@@ -387,8 +391,8 @@ fn report(exp: &Experiment, config: &Config, main: &[Protocol], runs: &[Run], sw
         size = config.size,
         kind = if exp.quick { "quick" } else { "full" },
         secs = exp.elapsed(),
-        k = config.method.neighbors,
-        rank = config.method.max_rank,
+        k = config.method.module.neighbors,
+        rank = config.method.module.max_rank,
     ));
     for protocol in main {
         let stem = protocol.name.split('/').next().unwrap_or("protocol");

@@ -84,11 +84,8 @@ fn workspace() -> PathBuf {
 #[test]
 fn fixture_wolves_beat_the_identity_map() {
     let dir = workspace().join("fixtures");
+    // The fixtures are part of the repository: no skip.
     let (a, b) = (dir.join("wolf0.off"), dir.join("wolf1.off"));
-    if !a.exists() || !b.exists() {
-        eprintln!("skipped: {} not found", a.display());
-        return;
-    }
     let (e, module, train) = run_pair(&a, &b);
     eprintln!(
         "wolf0 -> wolf1: in-pool SE {:.5} %, held-out SE {:.4} %, CE {:.4} % (L-BFGS {:.4} %), identity {:.4} %",
@@ -117,18 +114,15 @@ fn fixture_wolves_beat_the_identity_map() {
 /// `None` (after saying so) when it is missing, a panic if
 /// `MODLAT_REQUIRE_DATA` is set.
 fn tosca_hires() -> Option<PathBuf> {
-    let data = std::env::var_os("MODLAT_DATA").map(PathBuf::from).unwrap_or_else(|| workspace().join("../shared/data"));
-    let dir = data.join("tosca_hires");
-    if dir.exists() {
-        return Some(dir);
+    match modlat_io::require_shared_data() {
+        Ok(Some(data)) => Some(data.join("tosca_hires")),
+        Ok(None) => {
+            eprintln!("skipped: {} not found (set MODLAT_DATA)", modlat_io::shared_data_dir().display());
+            None
+        }
+        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+        Err(e) => panic!("{e}"),
     }
-    assert!(
-        std::env::var_os("MODLAT_REQUIRE_DATA").is_none(),
-        "MODLAT_REQUIRE_DATA is set and {} is missing",
-        dir.display()
-    );
-    eprintln!("skipped: {} not found", dir.display());
-    None
 }
 
 /// The first two poses of every TOSCA hi-res category, with the held-out

@@ -163,6 +163,11 @@ pub struct ModuleConfig {
     /// How the dictionary SVD is computed.
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = SvdKind::Gram))]
     pub svd: SvdKind,
+    /// Min-max normalise every training descriptor first (paper §4; the
+    /// default). Off for domains where a constant column is meaningful, such
+    /// as blank video frames (configs only).
+    #[cfg_attr(feature = "cli", arg(skip = true))]
+    pub normalize: bool,
     /// PCA baseline options (configs only).
     #[cfg_attr(feature = "cli", arg(skip))]
     pub pca: PcaOptions,
@@ -183,6 +188,7 @@ impl Default for ModuleConfig {
             max_rank: 60,
             rel_cutoff: 1e-6,
             svd: SvdKind::Gram,
+            normalize: true,
             pca: PcaOptions::default(),
             mds: MdsOptions::default(),
             lle: LleOptions::default(),
@@ -287,6 +293,7 @@ impl ModuleConfig {
             ));
         }
         let options = ModuleOptions {
+            normalize: self.normalize,
             dictionary: DictionaryOptions {
                 max_rank: self.max_rank,
                 rel_cutoff: self.rel_cutoff,
