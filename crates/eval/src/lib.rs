@@ -9,6 +9,9 @@
 //! * [`map_baseline_errors_percent`]: the same for transport by the map itself
 //!   (the identity-map baseline on shared connectivity).
 //! * [`ErrorSummary`]: mean (the paper's number), median, max.
+//! * [`segmentation_scores`]: the partition metrics of the Princeton
+//!   Segmentation Benchmark (Rand index error, Hamming distance, GCE, LCE)
+//!   between two per-face labellings, by face count or any face weights.
 //!
 //! Key decision: errors normalise by the *source* function's norm, as the
 //! paper's formula does, restricted to the compared vertices.
@@ -24,7 +27,9 @@
 mod correspondence;
 mod error;
 mod errors;
+mod segmentation;
 
 pub use correspondence::Correspondence;
 pub use error::EvalError;
 pub use errors::{ErrorSummary, map_baseline_errors_percent, relative_errors_percent};
+pub use segmentation::{SegmentationScores, segmentation_scores};
