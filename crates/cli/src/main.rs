@@ -37,6 +37,8 @@ enum Command {
     Transfer(cmd::transfer::Args),
     /// Self- and cross-errors of descriptor transfer between two meshes (in-pool, held-out, baseline).
     EvalTransfer(cmd::eval_transfer::Args),
+    /// Carry a per-face segmentation (.seg) from one mesh to another (point map or latent spaces).
+    TransferSeg(cmd::transfer_seg::Args),
 }
 
 fn main() {
@@ -50,6 +52,7 @@ fn main() {
         Command::Collection(args) => cmd::collection::run(args),
         Command::Transfer(args) => cmd::transfer::run(args),
         Command::EvalTransfer(args) => cmd::eval_transfer::run(args),
+        Command::TransferSeg(args) => cmd::transfer_seg::run(args),
     };
     if let Err(error) = result {
         // One line: the chain of causes joined by ": ", skipping causes that

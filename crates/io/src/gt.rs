@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use crate::IoError;
-use crate::fsutil::read_text;
+use crate::fsutil::{read_text, write_atomic};
 
 /// The records of a line-per-record file: `(line number, trimmed content)`; trailing blank lines
 /// are dropped, inner blank lines are an error.
@@ -75,6 +75,17 @@ pub fn read_segmentation(path: &Path) -> Result<Vec<usize>, IoError> {
     Ok(out)
 }
 
+/// Writes a PSB `.seg` segmentation: one segment id per line, in face order (atomically).
+pub fn write_segmentation(path: &Path, labels: &[usize]) -> Result<(), IoError> {
+    use std::io::Write;
+    write_atomic(path, |w| {
+        for l in labels {
+            writeln!(w, "{l}")?;
+        }
+        Ok(())
+    })
+}
+
 /// Reads a SHREC'16 `.baryc_gt` file: one row `t w1 w2 w3` per partial-shape vertex, `t` a 1-based
 /// triangle index into the full shape. Returns `(t - 1, [w1, w2, w3])` per row.
 ///
@@ -121,5 +132,14 @@ mod tests {
         let p = Path::new("x.vts");
         assert_eq!(records(p, "1\n2\n\n\n").unwrap().len(), 2);
         assert!(matches!(records(p, "1\n\n2\n"), Err(IoError::Parse { line: 2, .. })));
+    }
+
+    #[test]
+    fn a_written_segmentation_reads_back() {
+        let p = std::env::temp_dir().join(format!("modlat-io-seg-{}.seg", std::process::id()));
+        write_segmentation(&p, &[3, 0, 12, 3]).unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "3\n0\n12\n3\n");
+        assert_eq!(read_segmentation(&p).unwrap(), vec![3, 0, 12, 3]);
+        std::fs::remove_file(&p).unwrap();
     }
 }

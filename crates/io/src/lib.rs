@@ -40,7 +40,7 @@ use modlat_mesh::TriMesh;
 
 pub use colormap::Colormap;
 pub use error::IoError;
-pub use gt::{read_barycentric_gt, read_index_map, read_segmentation};
+pub use gt::{read_barycentric_gt, read_index_map, read_segmentation, write_segmentation};
 pub use npy::{NpyArray, read_npy, write_npy, write_npy_i64};
 pub use npz::{crc32, read_npz, write_npz};
 pub use off::write_off;

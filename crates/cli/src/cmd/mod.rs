@@ -8,3 +8,4 @@ pub mod eval_transfer;
 pub mod info;
 pub mod spectrum;
 pub mod transfer;
+pub mod transfer_seg;
