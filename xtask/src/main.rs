@@ -11,12 +11,15 @@
 //! cargo xtask table1 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig2   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table3 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
 //! ```
 
 mod common;
 mod fig2;
+mod fig8;
 mod method;
 mod paper;
+mod render;
 mod table1;
 mod table3;
 
@@ -57,6 +60,8 @@ enum Command {
     Fig2(ExperimentArgs),
     /// Table 3: time to build maps among n shapes, plain and efficient transport.
     Table3(ExperimentArgs),
+    /// Figure 8: segmentation transfer on the Princeton Segmentation Benchmark (latent, point map, humans).
+    Fig8(ExperimentArgs),
 }
 
 fn main() {
@@ -65,6 +70,7 @@ fn main() {
         Command::Table1(args) => table1::run(&args),
         Command::Fig2(args) => fig2::run(&args),
         Command::Table3(args) => table3::run(&args),
+        Command::Fig8(args) => fig8::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();

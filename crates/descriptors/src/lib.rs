@@ -1,5 +1,6 @@
 //! Descriptor functions on a shape: HKS, WKS, SI-HKS, multi-scale mean and
-//! Gaussian curvature, indicator / soft-region functions and user functions,
+//! Gaussian curvature, contextual features (principal curvatures, local PCA,
+//! shape diameter function), indicator / soft-region functions and user functions,
 //! behind one [`Descriptor`] trait, composed by a short spec language.
 //!
 //! Every result is a [`Descriptors`]: a |V| × n `f64` matrix (rows are
@@ -36,6 +37,7 @@
 //! assert!(descriptors.columns[0].name.starts_with("hks[t="));
 //! ```
 
+mod contextual;
 mod curvature;
 mod diffusion;
 mod error;
@@ -46,6 +48,9 @@ mod set;
 mod spec;
 mod spectral;
 
+pub use contextual::{
+    FaceBvh, LocalPca, PrincipalCurvatures, ShapeDiameter, principal_from_mean_gauss, shape_diameter,
+};
 pub use curvature::{
     GaussCurvature, MeanCurvature, default_curvature_times, gaussian_curvature, mean_curvature, vertex_normals,
 };

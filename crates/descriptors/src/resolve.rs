@@ -8,7 +8,7 @@ use crate::curvature::default_curvature_times;
 use crate::spectral::{geomspace, linspace};
 use crate::{
     Descriptor, DescriptorError, DescriptorInput, DescriptorSpec, Descriptors, FamilyKind, FamilySpec, GaussCurvature,
-    Hks, MeanCurvature, SIHKS_PER_OCTAVE, SiHks, WKS_VARIANCE, Wks,
+    Hks, LocalPca, MeanCurvature, PrincipalCurvatures, SIHKS_PER_OCTAVE, ShapeDiameter, SiHks, WKS_VARIANCE, Wks,
 };
 
 /// One family with absolute scales.
@@ -25,6 +25,12 @@ pub enum ResolvedFamily {
     Curv(MeanCurvature),
     /// Multi-scale Gaussian curvature.
     Gauss(GaussCurvature),
+    /// Principal curvatures and derived quantities.
+    Princ(PrincipalCurvatures),
+    /// PCA of local neighbourhoods.
+    Pca(LocalPca),
+    /// Shape diameter function.
+    Sdf(ShapeDiameter),
 }
 
 impl ResolvedFamily {
@@ -36,6 +42,9 @@ impl ResolvedFamily {
             ResolvedFamily::Sihks(d) => d,
             ResolvedFamily::Curv(d) => d,
             ResolvedFamily::Gauss(d) => d,
+            ResolvedFamily::Princ(d) => d,
+            ResolvedFamily::Pca(d) => d,
+            ResolvedFamily::Sdf(d) => d,
         }
     }
 
@@ -47,6 +56,9 @@ impl ResolvedFamily {
             ResolvedFamily::Sihks(d) => d.n_freq,
             ResolvedFamily::Curv(d) => d.times.len(),
             ResolvedFamily::Gauss(d) => d.times.len(),
+            ResolvedFamily::Princ(d) => 4 * d.times.len(),
+            ResolvedFamily::Pca(d) => 3 * d.radii.len(),
+            ResolvedFamily::Sdf(d) => d.times.len(),
         }
     }
 }
@@ -119,6 +131,37 @@ impl FamilySpec {
                 } else {
                     ResolvedFamily::Gauss(GaussCurvature { times })
                 }
+            }
+            FamilyKind::Princ => {
+                let times = match self.t {
+                    Some([a, b]) => geomspace(a, b, n),
+                    None => default_curvature_times(input.mesh_for("princ")?, "princ", n)?,
+                };
+                ResolvedFamily::Princ(PrincipalCurvatures { times })
+            }
+            FamilyKind::Pca => {
+                // Default radii: 2 % to 20 % of √area, log-spaced.
+                let radii = match self.r {
+                    Some([a, b]) => geomspace(a, b, n),
+                    None => {
+                        let s = input.mesh_for("pca")?.total_area().sqrt();
+                        geomspace(0.02 * s, 0.2 * s, n)
+                    }
+                };
+                ResolvedFamily::Pca(LocalPca { radii })
+            }
+            FamilyKind::Sdf => {
+                // Default: the raw function, then n − 1 curvature-default times.
+                let times = match self.t {
+                    Some([a, b]) => geomspace(a, b, n),
+                    None if n == 1 => vec![0.0],
+                    None => {
+                        let mut t = vec![0.0];
+                        t.extend(default_curvature_times(input.mesh_for("sdf")?, "sdf", n - 1)?);
+                        t
+                    }
+                };
+                ResolvedFamily::Sdf(ShapeDiameter { times })
             }
         })
     }

@@ -5,8 +5,9 @@
 //! ```text
 //! spec   := family ("," family)*
 //! family := kind ":" count ("@" option)*
-//! kind   := hks | wks | sihks | curv | gauss
-//! option := "t=[" a "," b "]"       times (hks, sihks, curv, gauss), 0 < a <= b
+//! kind   := hks | wks | sihks | curv | gauss | princ | pca | sdf
+//! option := "t=[" a "," b "]"       times (hks, sihks, curv, gauss, princ, sdf), 0 < a <= b
+//!         | "r=[" a "," b "]"       neighbourhood radii (pca), 0 < a <= b
 //!         | "e=[" a "," b "]"       log-energies (wks), a <= b
 //!         | "sigma=" x              WKS band width (wks), x > 0
 //!         | "scaled"                divide HKS by the heat trace (hks)
@@ -33,12 +34,27 @@ pub enum FamilyKind {
     Curv,
     /// Multi-scale Gaussian curvature.
     Gauss,
+    /// Principal curvatures, curvedness and shape index at several scales
+    /// (four columns per scale).
+    Princ,
+    /// PCA of local neighbourhoods at several radii (three columns per radius).
+    Pca,
+    /// Shape diameter function at several diffusion times.
+    Sdf,
 }
 
 impl FamilyKind {
     /// Every kind, in the order of the grammar.
-    pub const ALL: [FamilyKind; 5] =
-        [FamilyKind::Hks, FamilyKind::Wks, FamilyKind::Sihks, FamilyKind::Curv, FamilyKind::Gauss];
+    pub const ALL: [FamilyKind; 8] = [
+        FamilyKind::Hks,
+        FamilyKind::Wks,
+        FamilyKind::Sihks,
+        FamilyKind::Curv,
+        FamilyKind::Gauss,
+        FamilyKind::Princ,
+        FamilyKind::Pca,
+        FamilyKind::Sdf,
+    ];
 
     /// The spec-language name.
     pub fn name(self) -> &'static str {
@@ -48,6 +64,20 @@ impl FamilyKind {
             FamilyKind::Sihks => "sihks",
             FamilyKind::Curv => "curv",
             FamilyKind::Gauss => "gauss",
+            FamilyKind::Princ => "princ",
+            FamilyKind::Pca => "pca",
+            FamilyKind::Sdf => "sdf",
+        }
+    }
+
+    /// Columns per unit of a family's count: 4 for `princ` (κ₁, κ₂,
+    /// curvedness, shape index per scale), 3 for `pca` (three eigenvalue
+    /// ratios per radius), 1 otherwise.
+    pub fn columns_per_count(self) -> usize {
+        match self {
+            FamilyKind::Princ => 4,
+            FamilyKind::Pca => 3,
+            _ => 1,
         }
     }
 
@@ -63,11 +93,15 @@ impl FamilyKind {
 pub struct FamilySpec {
     /// The family.
     pub kind: FamilyKind,
-    /// Number of columns (frequencies for `sihks`).
+    /// Number of columns (frequencies for `sihks`; scales for `princ` and
+    /// `pca`, see [`FamilyKind::columns_per_count`]).
     pub count: usize,
     /// Absolute time range `[a, b]`, log-spaced (hks, sihks, curv, gauss).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t: Option<[f64; 2]>,
+    /// Absolute neighbourhood radii `[a, b]`, log-spaced (pca).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r: Option<[f64; 2]>,
     /// Absolute log-energy range `[a, b]`, evenly spaced (wks).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub e: Option<[f64; 2]>,
@@ -85,7 +119,7 @@ pub struct FamilySpec {
 impl FamilySpec {
     /// `count` columns of `kind` with automatic scales.
     pub fn new(kind: FamilyKind, count: usize) -> Self {
-        Self { kind, count, t: None, e: None, sigma: None, scaled: false, per_octave: None }
+        Self { kind, count, t: None, r: None, e: None, sigma: None, scaled: false, per_octave: None }
     }
 
     /// Checks option applicability and domains; on failure returns the
@@ -100,8 +134,19 @@ impl FamilySpec {
             if k == FamilyKind::Wks {
                 return Err(("t", "wks takes log-energies e=[a,b], not times".into()));
             }
+            if k == FamilyKind::Pca {
+                return Err(("t", "pca takes radii r=[a,b], not times".into()));
+            }
             if !(a > 0.0 && a <= b && b.is_finite()) {
                 return Err(("t", format!("time range must satisfy 0 < a <= b < inf, got [{a}, {b}]")));
+            }
+        }
+        if let Some([a, b]) = self.r {
+            if k != FamilyKind::Pca {
+                return Err(("r", format!("{kind} takes no radii (only pca does)")));
+            }
+            if !(a > 0.0 && a <= b && b.is_finite()) {
+                return Err(("r", format!("radius range must satisfy 0 < a <= b < inf, got [{a}, {b}]")));
             }
         }
         if let Some([a, b]) = self.e {
@@ -146,6 +191,9 @@ impl fmt::Display for FamilySpec {
         write!(f, "{}:{}", self.kind.name(), self.count)?;
         if let Some([a, b]) = self.t {
             write!(f, "@t=[{a:?},{b:?}]")?;
+        }
+        if let Some([a, b]) = self.r {
+            write!(f, "@r=[{a:?},{b:?}]")?;
         }
         if let Some([a, b]) = self.e {
             write!(f, "@e=[{a:?},{b:?}]")?;
@@ -314,6 +362,10 @@ impl<'a> Parser<'a> {
                     fam.e = Some(self.range(v)?);
                     "e"
                 }
+                ("r", Some(v)) => {
+                    fam.r = Some(self.range(v)?);
+                    "r"
+                }
                 ("sigma", Some(v)) => {
                     fam.sigma = Some(self.number(v)?);
                     "sigma"
@@ -328,13 +380,14 @@ impl<'a> Parser<'a> {
                     "scaled"
                 }
                 ("scaled", Some(_)) => return Err(self.error(opt, "scaled is a flag: write @scaled")),
-                ("t" | "e" | "sigma" | "per_octave", None) => {
+                ("t" | "r" | "e" | "sigma" | "per_octave", None) => {
                     return Err(self.error(opt, format!("{} needs a value, e.g. {}=…", key.text, key.text)));
                 }
                 _ => {
-                    return Err(
-                        self.error(key, "unknown option (expected t=[a,b], e=[a,b], sigma=x, scaled, per_octave=n)")
-                    );
+                    return Err(self.error(
+                        key,
+                        "unknown option (expected t=[a,b], r=[a,b], e=[a,b], sigma=x, scaled, per_octave=n)",
+                    ));
                 }
             };
             if seen(name) {
@@ -393,6 +446,6 @@ impl DescriptorSpec {
 
     /// Total number of columns the spec asks for.
     pub fn n_columns(&self) -> usize {
-        self.families.iter().map(|f| f.count).sum()
+        self.families.iter().map(|f| f.count * f.kind.columns_per_count()).sum()
     }
 }

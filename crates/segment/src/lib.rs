@@ -44,7 +44,7 @@ pub use labels::{
     LabelSet, argmax, columns_to_ids, face_label_shares, face_to_vertex_labels, indicators, vertex_to_face_labels,
 };
 pub use postprocess::{
-    LabelComponents, PostProcessOptions, PostProcessReport, fixed_components, label_components,
+    LabelComponents, PostProcessOptions, PostProcessReport, fixed_components, label_components, largest_of_each_label,
     part_adjacency_of_faces, postprocess, propagate, unlabel_small, unlabel_violations,
 };
 pub use transfer::{IndicatorKind, SegmentTransferOptions, TransferredSegmentation, transfer_segmentation};

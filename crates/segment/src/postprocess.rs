@@ -21,6 +21,8 @@
 //! island inside a part, the tip of a limb) take that neighbour's label
 //! (`fill_single_neighbour`), and a component with no labelled neighbour at
 //! all (a whole connected piece of the mesh) gets its initial label back.
+//! An option outside the paper, [`PostProcessOptions::keep_largest_per_label`],
+//! spares the largest component of every label from step 2.
 
 use std::collections::{BTreeSet, VecDeque};
 
@@ -43,11 +45,21 @@ pub struct PostProcessOptions {
     /// After propagation stops, let components with a single labelled
     /// neighbour take its label (not in the paper, which leaves them open).
     pub fill_single_neighbour: bool,
+    /// Spare the largest component of every label from step 2, so a part
+    /// smaller than `small_fraction` (a finger, a leg) is not erased
+    /// outright (not in the paper; off by default).
+    pub keep_largest_per_label: bool,
 }
 
 impl Default for PostProcessOptions {
     fn default() -> Self {
-        Self { small_fraction: 0.05, large_fraction: 0.15, min_labelled_neighbours: 2, fill_single_neighbour: true }
+        Self {
+            small_fraction: 0.05,
+            large_fraction: 0.15,
+            min_labelled_neighbours: 2,
+            fill_single_neighbour: true,
+            keep_largest_per_label: false,
+        }
     }
 }
 
@@ -197,6 +209,23 @@ pub fn unlabel_small(components: &LabelComponents, small_fraction: f64) -> Vec<O
     components.label.iter().zip(&components.size).map(|(&l, &s)| ((s as f64) >= limit).then_some(l)).collect()
 }
 
+/// Which components are the largest of their label (ties by smaller index):
+/// the ones [`PostProcessOptions::keep_largest_per_label`] spares from step 2.
+pub fn largest_of_each_label(components: &LabelComponents) -> Vec<bool> {
+    let mut best: std::collections::BTreeMap<usize, usize> = std::collections::BTreeMap::new();
+    for c in 0..components.len() {
+        let e = best.entry(components.label[c]).or_insert(c);
+        if components.size[c] > components.size[*e] {
+            *e = c;
+        }
+    }
+    let mut out = vec![false; components.len()];
+    for &c in best.values() {
+        out[c] = true;
+    }
+    out
+}
+
 /// Step 3: which components are fixed, those with more than
 /// `large_fraction · |V|` vertices.
 pub fn fixed_components(components: &LabelComponents, large_fraction: f64) -> Vec<bool> {
@@ -303,6 +332,13 @@ pub fn postprocess(
     options.check()?;
     let components = label_components(neighbors, initial)?;
     let mut labels = unlabel_small(&components, options.small_fraction);
+    if options.keep_largest_per_label {
+        for (c, keep) in largest_of_each_label(&components).into_iter().enumerate() {
+            if keep {
+                labels[c] = Some(components.label[c]);
+            }
+        }
+    }
     let small = labels.iter().filter(|l| l.is_none()).count();
     let fixed = fixed_components(&components, options.large_fraction);
     let violations = unlabel_violations(&components, &mut labels, &fixed, allowed).len();
@@ -459,6 +495,22 @@ mod tests {
         assert_eq!(propagate(&c, &mut labels, 3), 0);
         assert_eq!(propagate(&c, &mut labels, 2), 1);
         assert_eq!(labels[1], Some(2));
+    }
+
+    #[test]
+    fn keeping_the_largest_of_each_label_spares_a_sole_small_part() {
+        // Label 2 only as an 8-vertex island: the paper's rule erases label 2,
+        // the option keeps it (it breaks no adjacency when 0–2 are allowed).
+        let (mesh, _, labels) = patched(4..6, 4, 7);
+        let nb = vertex_neighbors(mesh.n_vertices(), mesh.faces());
+        let c = label_components(&nb, &labels).unwrap();
+        assert_eq!(largest_of_each_label(&c), vec![true, true, true, true]);
+        let allowed: BTreeSet<_> = [(0, 1), (1, 2), (0, 7)].into_iter().collect();
+        let paper = postprocess(&nb, &labels, &allowed, &PostProcessOptions::default()).unwrap().0;
+        assert!(!paper.contains(&7));
+        let keep = PostProcessOptions { keep_largest_per_label: true, ..PostProcessOptions::default() };
+        let (kept, report) = postprocess(&nb, &labels, &allowed, &keep).unwrap();
+        assert_eq!((kept, report.small), (labels, 0));
     }
 
     #[test]

@@ -106,12 +106,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 ResolvedFamily::Sihks(_) => FamilyKind::Sihks,
                 ResolvedFamily::Curv(_) => FamilyKind::Curv,
                 ResolvedFamily::Gauss(_) => FamilyKind::Gauss,
+                ResolvedFamily::Princ(_) => FamilyKind::Princ,
+                ResolvedFamily::Pca(_) => FamilyKind::Pca,
+                ResolvedFamily::Sdf(_) => FamilyKind::Sdf,
             })
             .collect(),
         _ => Vec::new(),
     };
     let needs_spectrum = kinds.iter().any(|k| matches!(k, FamilyKind::Hks | FamilyKind::Wks | FamilyKind::Sihks));
-    let needs_operators = kinds.iter().any(|k| matches!(k, FamilyKind::Curv | FamilyKind::Gauss));
+    let needs_operators =
+        kinds.iter().any(|k| matches!(k, FamilyKind::Curv | FamilyKind::Gauss | FamilyKind::Princ | FamilyKind::Sdf));
 
     let spectrum: Option<Spectrum> = match (&args.spectrum, needs_spectrum) {
         (Some(path), _) => {

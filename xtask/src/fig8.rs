@@ -1,0 +1,524 @@
+//! Figure 8 (paper §4.2): segmentation transfer on the Princeton
+//! Segmentation Benchmark, scored with the benchmark's partition metrics.
+//!
+//! Protocol: every category of `psb/` (3 meshes, 3 human segmentations
+//! each); every mesh scaled to unit area (so the descriptor scales resolved
+//! on the category's first mesh mean the same on all three). For every
+//! ordered pair of meshes and every human segmentation of the source, the
+//! part indicators (area shares) travel to the target by
+//! * `latent`: the two shapes' latent spaces (modules trained on the
+//!   configured descriptors; transport of Eq. 8), argmax;
+//! * `pointmap`: pull-back along the point map of the classical functional
+//!   map fitted on the same descriptors, argmax;
+//!
+//! each with and without the §4.2 post-processing (`+post`). Every
+//! transferred labelling is scored against every human segmentation of the
+//! target. `human` scores each human segmentation against the other humans'
+//! on the same mesh (the benchmark's consistency of people). Metrics count
+//! faces (the benchmark's Rand index, GCE, LCE); the area-weighted Rand
+//! index error and Hamming distance are in the JSON. One picture per
+//! category (source labels, the two post-processed transfers, a human on the
+//! target) and coloured PLYs of every pair under `target/fig8-ply/`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use faer::{Mat, MatRef};
+use modlat_deembed::Deembedder;
+use modlat_descriptors::{DescriptorSpec, Operators};
+use modlat_eval::{SegmentationScores, segmentation_scores};
+use modlat_fmap::{FmapOptions, FunctionalMap, point_map};
+use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
+use modlat_latent::{ShapeModule, Transporter};
+use modlat_segment::{
+    LabelSet, PostProcessOptions, SegmentTransferOptions, part_adjacency_of_faces, postprocess, transfer_segmentation,
+    vertex_to_face_labels,
+};
+use modlat_transfer::{
+    FunctionReport, PointMap, PullBack, Transfer, TransferError, Transferred, ValueRange, check_functions,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use crate::ExperimentArgs;
+use crate::common::{Experiment, Shape, workspace_root};
+use crate::method::{MethodConfig, build_module};
+use crate::render;
+
+/// Parameters (`xtask/config/fig8.toml`).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct Config {
+    /// Categories (directories of `psb/`); empty = all.
+    categories: Vec<String>,
+    /// Eigenpairs per shape.
+    k_spectrum: usize,
+    /// Descriptors: the latent spaces' training set and the functional map's
+    /// descriptors (resolved on the first mesh of each category).
+    descriptors: String,
+    /// Functional-map options.
+    fmap: FmapOptions,
+    /// Run the latent route.
+    latent: bool,
+    /// Method options of the latent route.
+    method: MethodConfig,
+    /// Pixel size of one picture panel.
+    picture_size: usize,
+    /// Write coloured PLYs of every pair (first human segmentation of the source).
+    plys: bool,
+    /// Training descriptors of the latent route, when not `descriptors`
+    /// (resolved the same way).
+    #[serde(default)]
+    latent_descriptors: Option<String>,
+}
+
+/// Routes, in table order.
+const ROUTES: [&str; 7] =
+    ["latent", "latent+post", "latent+keep", "pointmap", "pointmap+post", "pointmap+keep", "human"];
+
+/// A mesh of a category with its human segmentations.
+struct Member {
+    shape: Shape,
+    segs: Vec<Vec<usize>>,
+    areas: Vec<f64>,
+}
+
+/// Latent transport as a [`Transfer`] (indicators are in [0, 1] already).
+struct LatentRoute<'a> {
+    transporter: Transporter<'a>,
+    solver: &'a dyn Deembedder,
+}
+
+impl Transfer for LatentRoute<'_> {
+    fn method(&self) -> &str {
+        "latent"
+    }
+    fn source_vertices(&self) -> usize {
+        self.transporter.source().n_vertices()
+    }
+    fn target_vertices(&self) -> usize {
+        self.transporter.target().n_vertices()
+    }
+    fn transfer(&self, functions: MatRef<'_, f64>) -> Result<Transferred, TransferError> {
+        check_functions(functions, self.source_vertices(), "part indicators")?;
+        let (values, reports) =
+            self.transporter.transport_batch(functions, self.solver).map_err(|e| TransferError::method("latent", e))?;
+        let reports = reports
+            .iter()
+            .map(|r| FunctionReport {
+                residual: Some(r.residual),
+                iterations: Some(r.iterations),
+                converged: r.termination.converged(),
+                termination: format!("{:?}", r.termination),
+            })
+            .collect();
+        Ok(Transferred { values, reports, range: ValueRange::Normalized })
+    }
+}
+
+/// Scores of one category.
+#[derive(Debug, Clone, Default, Serialize)]
+struct CategoryResult {
+    category: String,
+    meshes: Vec<String>,
+    /// Mean face-count scores per route.
+    routes: BTreeMap<String, SegmentationScores>,
+    /// Mean area-weighted scores per route.
+    routes_area: BTreeMap<String, SegmentationScores>,
+    /// Scored (transfer, human) comparisons per route.
+    comparisons: BTreeMap<String, usize>,
+    /// Mean labels of the source missing on the target, per route.
+    missing_labels: BTreeMap<String, f64>,
+    /// Problems met (a route that failed on a pair).
+    failures: Vec<String>,
+    seconds: f64,
+}
+
+fn load_member(dir: &Path, id: &str, k: usize) -> Result<Member> {
+    let path = dir.join(format!("{id}.off"));
+    let raw = modlat_io::read_mesh(&path).with_context(|| format!("reading {}", path.display()))?;
+    let s = 1.0 / raw.total_area().sqrt();
+    let mesh = raw.map_positions(|p| p.map(|c| c * s))?;
+    let (spectrum, timings) =
+        Spectrum::compute_timed(&mesh, k, &SpectrumOptions::default()).with_context(|| format!("spectrum of {id}"))?;
+    let operators = Operators::new(&mesh, MassKind::Barycentric).with_context(|| format!("operators of {id}"))?;
+    let mut segs = Vec::new();
+    for h in 0..32 {
+        let p = dir.join("seg").join(format!("{id}_{h}.seg"));
+        if !p.is_file() {
+            continue;
+        }
+        let seg = modlat_io::read_segmentation(&p)?;
+        if seg.len() != mesh.n_faces() {
+            bail!("{}: {} labels for {} faces", p.display(), seg.len(), mesh.n_faces());
+        }
+        segs.push(seg);
+    }
+    if segs.is_empty() {
+        bail!("no segmentation of {id} in {}", dir.join("seg").display());
+    }
+    let areas = (0..mesh.n_faces()).map(|f| mesh.face_area(f)).collect();
+    Ok(Member {
+        shape: Shape { name: id.to_string(), mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve },
+        segs,
+        areas,
+    })
+}
+
+fn mesh_ids(dir: &Path) -> Result<Vec<String>> {
+    let mut ids: Vec<(u64, String)> = std::fs::read_dir(dir)
+        .with_context(|| format!("listing {}", dir.display()))?
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let p = e.path();
+            (p.extension().is_some_and(|x| x == "off"))
+                .then(|| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+                .flatten()
+        })
+        .map(|s| (s.parse().unwrap_or(u64::MAX), s))
+        .collect();
+    ids.sort();
+    Ok(ids.into_iter().map(|(_, s)| s).collect())
+}
+
+/// Accumulates scores per route.
+#[derive(Default)]
+struct Tally {
+    faces: BTreeMap<String, Vec<SegmentationScores>>,
+    area: BTreeMap<String, Vec<SegmentationScores>>,
+    missing: BTreeMap<String, Vec<f64>>,
+}
+
+impl Tally {
+    fn score(
+        &mut self,
+        route: &str,
+        got: &[usize],
+        truths: &[&[usize]],
+        areas: &[f64],
+        n_source_labels: usize,
+    ) -> Result<()> {
+        for truth in truths {
+            self.faces.entry(route.into()).or_default().push(segmentation_scores(got, truth, None)?);
+            self.area.entry(route.into()).or_default().push(segmentation_scores(got, truth, Some(areas))?);
+        }
+        let present = LabelSet::of(got)?.len();
+        self.missing.entry(route.into()).or_default().push(n_source_labels.saturating_sub(present) as f64);
+        Ok(())
+    }
+}
+
+fn label_colours(labels: &[usize], ids: &LabelSet) -> Vec<[u8; 3]> {
+    labels.iter().map(|&l| render::colour(ids.column(l).unwrap_or(0))).collect()
+}
+
+fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Path) -> Result<CategoryResult> {
+    let t0 = std::time::Instant::now();
+    let dir = exp.data.join("psb").join(category);
+    let ids = mesh_ids(&dir)?;
+    let members: Vec<Member> =
+        ids.par_iter().map(|id| load_member(&dir, id, config.k_spectrum)).collect::<Result<_>>()?;
+    exp.progress(&format!("{category}: {} meshes loaded", members.len()));
+    let spec = DescriptorSpec::parse(&config.descriptors)?;
+    let resolved = spec.resolve(&members[0].shape.input()).with_context(|| format!("resolving on {}", ids[0]))?;
+    let descriptors: Vec<Mat<f64>> =
+        members.par_iter().map(|m| Ok(m.shape.descriptors(&resolved)?.values)).collect::<Result<_>>()?;
+    let solver = config.method.solver();
+    let latent_spec = config.latent_descriptors.clone().unwrap_or_else(|| config.descriptors.clone());
+    let latent_train: Vec<Mat<f64>> = if config.latent_descriptors.is_some() && config.latent {
+        let resolved = DescriptorSpec::parse(&latent_spec)?
+            .resolve(&members[0].shape.input())
+            .with_context(|| format!("resolving the latent descriptors on {}", ids[0]))?;
+        members.par_iter().map(|m| Ok(m.shape.descriptors(&resolved)?.values)).collect::<Result<_>>()?
+    } else {
+        Vec::new()
+    };
+    let train = if latent_train.is_empty() { &descriptors } else { &latent_train };
+    let modules: Vec<Option<ShapeModule>> = if config.latent {
+        members
+            .par_iter()
+            .zip(train)
+            .map(|(m, d)| build_module(&config.method, &m.shape.name, &latent_spec, d.as_ref()).ok().map(|x| x.0))
+            .collect()
+    } else {
+        members.iter().map(|_| None).collect()
+    };
+    let mut result = CategoryResult { category: category.into(), meshes: ids.clone(), ..Default::default() };
+    for (i, m) in modules.iter().enumerate() {
+        if config.latent && m.is_none() {
+            result.failures.push(format!("latent module of {}", ids[i]));
+        }
+    }
+    let mut tally = Tally::default();
+    let paper = SegmentTransferOptions::paper();
+    let keep = PostProcessOptions { keep_largest_per_label: true, ..PostProcessOptions::default() };
+    let neighbours: Vec<Vec<Vec<usize>>> = members
+        .iter()
+        .map(|m| modlat_mesh::vertex_neighbors(m.shape.mesh.n_vertices(), m.shape.mesh.faces()))
+        .collect();
+    let mut picture: Option<Vec<Vec<[u8; 3]>>> = None;
+    for i in 0..members.len() {
+        for j in 0..members.len() {
+            if i == j {
+                continue;
+            }
+            let (src, tgt) = (&members[i], &members[j]);
+            let mut routes: Vec<(&str, Box<dyn Transfer + '_>)> = Vec::new();
+            if let (Some(a), Some(b)) = (&modules[i], &modules[j]) {
+                match Transporter::new(a, b, &config.method.transport_options()) {
+                    Ok(t) => routes.push(("latent", Box::new(LatentRoute { transporter: t, solver: solver.as_ref() }))),
+                    Err(e) => result.failures.push(format!("latent {} -> {}: {e}", ids[i], ids[j])),
+                }
+            }
+            let fmap = FunctionalMap::fit(
+                &src.shape.spectrum,
+                &tgt.shape.spectrum,
+                descriptors[i].as_ref(),
+                descriptors[j].as_ref(),
+                &config.fmap,
+            )
+            .and_then(|(c, _)| point_map(&src.shape.spectrum, &tgt.shape.spectrum, &c));
+            match fmap {
+                Ok(images) => routes
+                    .push(("pointmap", Box::new(PullBack::new(PointMap::new(images, src.shape.mesh.n_vertices())?)))),
+                Err(e) => result.failures.push(format!("pointmap {} -> {}: {e}", ids[i], ids[j])),
+            }
+            let mut pair_panels: Vec<Vec<[u8; 3]>> = Vec::new();
+            for (h, seg) in src.segs.iter().enumerate() {
+                let n_labels = LabelSet::of(seg)?.len();
+                let allowed = part_adjacency_of_faces(&src.shape.mesh, seg)?;
+                for (name, route) in &routes {
+                    let out = match transfer_segmentation(route.as_ref(), &src.shape.mesh, seg, &tgt.shape.mesh, &paper)
+                    {
+                        Ok(o) => o,
+                        Err(e) => {
+                            result.failures.push(format!("{name} {} -> {} seg {h}: {e}", ids[i], ids[j]));
+                            continue;
+                        }
+                    };
+                    let raw = vertex_to_face_labels(&tgt.shape.mesh, &out.initial_vertex_labels)?;
+                    let truths: Vec<&[usize]> = tgt.segs.iter().map(Vec::as_slice).collect();
+                    tally.score(name, &raw, &truths, &tgt.areas, n_labels)?;
+                    tally.score(&format!("{name}+post"), &out.face_labels, &truths, &tgt.areas, n_labels)?;
+                    let (kept, _) = postprocess(&neighbours[j], &out.initial_vertex_labels, &allowed, &keep)?;
+                    let kept = vertex_to_face_labels(&tgt.shape.mesh, &kept)?;
+                    tally.score(&format!("{name}+keep"), &kept, &truths, &tgt.areas, n_labels)?;
+                    if h == 0 {
+                        let colours = label_colours(&out.face_labels, &out.labels);
+                        if config.plys {
+                            let scalar: Vec<f64> =
+                                out.vertex_labels.iter().map(|&l| out.labels.column(l).unwrap_or(0) as f64).collect();
+                            let options = modlat_io::PlyOptions {
+                                binary: true,
+                                scalar: Some(&scalar),
+                                range: Some((0.0, out.labels.len().max(2) as f64 - 1.0)),
+                                ..Default::default()
+                            };
+                            let p = ply_dir.join(format!("{category}_{}_to_{}_{name}.ply", ids[i], ids[j]));
+                            modlat_io::write_ply(&p, &tgt.shape.mesh, &options)?;
+                        }
+                        if i == 0 && j == 1 && picture.is_none() {
+                            if pair_panels.is_empty() {
+                                let ids0 = LabelSet::of(seg)?;
+                                let src_colours = label_colours(seg, &ids0);
+                                pair_panels.push(render::panel(
+                                    &src.shape.mesh,
+                                    &|f| src_colours[f],
+                                    config.picture_size,
+                                ));
+                            }
+                            pair_panels.push(render::panel(&tgt.shape.mesh, &|f| colours[f], config.picture_size));
+                        }
+                    }
+                }
+            }
+            if i == 0 && j == 1 && picture.is_none() && !pair_panels.is_empty() {
+                let truth = &tgt.segs[0];
+                let own = LabelSet::of(truth)?;
+                let colours = label_colours(truth, &own);
+                pair_panels.push(render::panel(&tgt.shape.mesh, &|f| colours[f], config.picture_size));
+                picture = Some(pair_panels);
+            }
+        }
+    }
+    // Human consistency: each human against the others on the same mesh.
+    for m in &members {
+        for (a, seg) in m.segs.iter().enumerate() {
+            let n_labels = LabelSet::of(seg)?.len();
+            let others: Vec<&[usize]> =
+                m.segs.iter().enumerate().filter(|(b, _)| *b != a).map(|(_, s)| s.as_slice()).collect();
+            tally.score("human", seg, &others, &m.areas, n_labels)?;
+        }
+    }
+    if let Some(panels) = picture {
+        let p = exp.out.join(format!("fig8_{}.png", category.to_lowercase()));
+        render::write_panels(&p, &panels, config.picture_size)?;
+    }
+    for (route, list) in &tally.faces {
+        if let Some(mean) = SegmentationScores::mean(list) {
+            result.routes.insert(route.clone(), mean);
+            result.comparisons.insert(route.clone(), list.len());
+        }
+    }
+    for (route, list) in &tally.area {
+        if let Some(mean) = SegmentationScores::mean(list) {
+            result.routes_area.insert(route.clone(), mean);
+        }
+    }
+    for (route, list) in &tally.missing {
+        result.missing_labels.insert(route.clone(), crate::common::mean(list));
+    }
+    result.seconds = t0.elapsed().as_secs_f64();
+    Ok(result)
+}
+
+/// Runs the experiment.
+pub fn run(args: &ExperimentArgs) -> Result<()> {
+    let Some(exp) = Experiment::start("fig8", args)? else { return Ok(()) };
+    let config: Config = exp.config(args)?;
+    let root = exp.data.join("psb");
+    let categories = if config.categories.is_empty() {
+        let mut c: Vec<String> = std::fs::read_dir(&root)
+            .with_context(|| format!("listing {}", root.display()))?
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().is_dir())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect();
+        c.sort();
+        c
+    } else {
+        config.categories.clone()
+    };
+    let ply_dir: PathBuf = workspace_root().join("target").join("fig8-ply");
+    std::fs::create_dir_all(&ply_dir).with_context(|| format!("creating {}", ply_dir.display()))?;
+    let mut results = Vec::new();
+    for category in &categories {
+        match run_category(&exp, &config, category, &ply_dir) {
+            Ok(r) => {
+                exp.progress(&format!(
+                    "{category}: RI error latent+post {:.3}, pointmap+post {:.3}, human {:.3} ({:.0} s)",
+                    r.routes.get("latent+post").map_or(f64::NAN, |s| s.rand_index_error),
+                    r.routes.get("pointmap+post").map_or(f64::NAN, |s| s.rand_index_error),
+                    r.routes.get("human").map_or(f64::NAN, |s| s.rand_index_error),
+                    r.seconds
+                ));
+                results.push(r);
+            }
+            Err(e) => {
+                exp.progress(&format!("{category}: failed: {e:#}"));
+                results.push(CategoryResult {
+                    category: category.clone(),
+                    failures: vec![format!("{e:#}")],
+                    ..Default::default()
+                });
+            }
+        }
+    }
+    let means: BTreeMap<String, SegmentationScores> = ROUTES
+        .iter()
+        .filter_map(|r| {
+            let list: Vec<SegmentationScores> = results.iter().filter_map(|c| c.routes.get(*r).copied()).collect();
+            SegmentationScores::mean(&list).map(|m| (r.to_string(), m))
+        })
+        .collect();
+    let means_area: BTreeMap<String, SegmentationScores> = ROUTES
+        .iter()
+        .filter_map(|r| {
+            let list: Vec<SegmentationScores> = results.iter().filter_map(|c| c.routes_area.get(*r).copied()).collect();
+            SegmentationScores::mean(&list).map(|m| (r.to_string(), m))
+        })
+        .collect();
+    let markdown = markdown(&config, &results, &means, &means_area, exp.elapsed());
+    let json = json!({
+        "config": config, "categories": results, "means": means, "means_area": means_area,
+        "seconds": exp.elapsed(),
+    });
+    exp.write(&markdown, &json)
+}
+
+fn markdown(
+    config: &Config,
+    results: &[CategoryResult],
+    means: &BTreeMap<String, SegmentationScores>,
+    means_area: &BTreeMap<String, SegmentationScores>,
+    seconds: f64,
+) -> String {
+    let mut s = String::new();
+    s.push_str("# Figure 8: segmentation transfer on the Princeton Segmentation Benchmark\n\n");
+    s.push_str(&format!(
+        "Generated by `cargo xtask fig8` (config `xtask/config/fig8.toml`, {seconds:.0} s). Descriptors \
+         `{}` (resolved on each category's first mesh; meshes scaled to unit area), {} eigenpairs, \
+         functional map k = {} / {}. Every ordered pair of a category's meshes, every human segmentation \
+         of the source, scored against every human segmentation of the target; `human` is one person \
+         against the others on the same mesh. Lower is better; metrics count faces (the benchmark's \
+         Rand index, GCE and LCE; area-weighted values are in fig8.json).\n\n",
+        config.descriptors, config.k_spectrum, config.fmap.k_source, config.fmap.k_target
+    ));
+    s.push_str("## Means over the categories\n\n| route | Rand index error | Hamming | H missing | H false alarm | GCE | LCE | RI error (area) | Hamming (area) |\n|---|---|---|---|---|---|---|---|---|\n");
+    for r in ROUTES {
+        if let (Some(m), Some(a)) = (means.get(r), means_area.get(r)) {
+            s.push_str(&format!(
+                "| {r} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                m.rand_index_error,
+                m.hamming,
+                m.hamming_missing,
+                m.hamming_false_alarm,
+                m.gce,
+                m.lce,
+                a.rand_index_error,
+                a.hamming
+            ));
+        }
+    }
+    s.push_str("\n## Rand index error per category\n\n| category |");
+    for r in ROUTES {
+        s.push_str(&format!(" {r} |"));
+    }
+    s.push_str(" missing labels (latent+post / pointmap+post) |\n|---|");
+    for _ in ROUTES {
+        s.push_str("---|");
+    }
+    s.push_str("---|\n");
+    for c in results {
+        s.push_str(&format!("| {} |", c.category));
+        for r in ROUTES {
+            s.push_str(&match c.routes.get(r) {
+                Some(m) => format!(" {:.3} |", m.rand_index_error),
+                None => " – |".into(),
+            });
+        }
+        let miss = |r: &str| c.missing_labels.get(r).map_or("–".to_string(), |v| format!("{v:.1}"));
+        s.push_str(&format!(" {} / {} |\n", miss("latent+post"), miss("pointmap+post")));
+    }
+    s.push_str("\n## All four metrics per category (face count)\n\n| category | route | RI error | Hamming | GCE | LCE |\n|---|---|---|---|---|---|\n");
+    for c in results {
+        for r in ROUTES {
+            if let Some(m) = c.routes.get(r) {
+                s.push_str(&format!(
+                    "| {} | {r} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                    c.category, m.rand_index_error, m.hamming, m.gce, m.lce
+                ));
+            }
+        }
+    }
+    let failures: Vec<String> =
+        results.iter().flat_map(|c| c.failures.iter().map(move |f| format!("- {}: {f}", c.category))).collect();
+    if !failures.is_empty() {
+        s.push_str("\n## Failures\n\n");
+        s.push_str(&failures.join("\n"));
+        s.push('\n');
+    }
+    s.push_str(
+        "\n## Pictures\n\nPer category, the first mesh with its first human segmentation, then that segmentation \
+                carried to the second mesh by latent+post and pointmap+post (source colours), then the first human \
+                segmentation of the second mesh (its own colours):\n\n",
+    );
+    for c in results {
+        if !c.routes.is_empty() {
+            s.push_str(&format!("![{}](fig8_{}.png)\n", c.category, c.category.to_lowercase()));
+        }
+    }
+    s
+}
