@@ -59,6 +59,10 @@ pub struct Args {
     /// Components over this fraction of the target's vertices are fixed.
     #[arg(long, default_value_t = PostProcessOptions::default().large_fraction)]
     large: f64,
+    /// Spare the largest component of every label from the small-component
+    /// rule (not in the paper: it keeps parts under 5 % of the target).
+    #[arg(long)]
+    keep_largest: bool,
     /// Carry 0/1 indicators of per-vertex labels instead of area shares.
     #[arg(long)]
     hard_indicators: bool,
@@ -66,8 +70,10 @@ pub struct Args {
     /// training set, and the functional map's descriptors.
     #[arg(long, default_value = "hks:50,wks:50,curv:50")]
     train: String,
-    /// Basis size of the functional map (needs `--eigs` at least this large).
-    #[arg(long, default_value_t = 60)]
+    /// Basis size of the functional map (needs `--eigs` at least this large);
+    /// 20 transferred PSB segmentations better than 30 or 60
+    /// (docs/experiments.md, Figure 8).
+    #[arg(long, default_value_t = 20)]
     fmap_k: usize,
     #[command(flatten)]
     method: MethodArgs,
@@ -148,6 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         postprocess: (!args.no_postprocess).then_some(PostProcessOptions {
             small_fraction: args.small,
             large_fraction: args.large,
+            keep_largest_per_label: args.keep_largest,
             ..PostProcessOptions::default()
         }),
     };
