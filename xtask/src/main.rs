@@ -13,13 +13,16 @@
 //! cargo xtask table3 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig10  [--config FILE] [--quick]   (generates its data)
 //! cargo xtask video-data [--size N] [--out DIR]
+//! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
 //! ```
 
 mod common;
 mod fig10;
 mod fig2;
+mod fig8;
 mod method;
 mod paper;
+mod render;
 mod table1;
 mod table3;
 mod video;
@@ -65,6 +68,8 @@ enum Command {
     Fig10(ExperimentArgs),
     /// The video sequences of §4.2 (arm and boxes, 200 frames), rendered under `target/video`.
     VideoData(video::VideoDataArgs),
+    /// Figure 8: segmentation transfer on the Princeton Segmentation Benchmark (latent, point map, humans).
+    Fig8(ExperimentArgs),
 }
 
 fn main() {
@@ -75,6 +80,7 @@ fn main() {
         Command::Table3(args) => table3::run(&args),
         Command::Fig10(args) => fig10::run_experiment(&args),
         Command::VideoData(args) => video::run(&args),
+        Command::Fig8(args) => fig8::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();

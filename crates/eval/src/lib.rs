@@ -13,6 +13,9 @@
 //! * [`transfer_errors`]: carries functions with any [`modlat_transfer::Transfer`]
 //!   and scores them: the one evaluation of every method behind the seam.
 //! * [`ErrorSummary`]: mean (the paper's number), median, max.
+//! * [`segmentation_scores`]: the partition metrics of the Princeton
+//!   Segmentation Benchmark (Rand index error, Hamming distance, GCE, LCE)
+//!   between two per-face labellings, by face count or any face weights.
 //!
 //! Key decision: errors normalise by the *source* function's norm, as the
 //! paper's formula does, restricted to the compared vertices.
@@ -28,6 +31,7 @@
 mod correspondence;
 mod error;
 mod errors;
+mod segmentation;
 
 pub use correspondence::Correspondence;
 pub use error::EvalError;
@@ -35,3 +39,4 @@ pub use errors::{
     ErrorSummary, TransferErrors, column_errors_percent, map_baseline_errors_percent, relative_errors_percent,
     transfer_errors,
 };
+pub use segmentation::{SegmentationScores, segmentation_scores};

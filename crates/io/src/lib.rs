@@ -44,7 +44,7 @@ pub use colormap::Colormap;
 pub use data::{DATA_ENV, REQUIRE_DATA_ENV, check_data_dir, require_shared_data, shared_data_dir};
 pub use error::IoError;
 pub use fsutil::write_bytes_atomic;
-pub use gt::{read_barycentric_gt, read_index_map, read_segmentation};
+pub use gt::{read_barycentric_gt, read_index_map, read_segmentation, write_segmentation};
 pub use npy::{NpyArray, read_npy, write_npy, write_npy_i64};
 pub use npz::{NpzArray, crc32, read_npz, write_npz, write_npz_arrays};
 pub use off::write_off;
