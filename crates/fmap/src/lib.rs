@@ -12,7 +12,12 @@
 //!   given the true correspondence (a full vertex map, or `.vts` landmark
 //!   pairs by least squares): the error it leaves is basis truncation.
 //! * [`point_map`]: a target-to-source vertex map from `C` by nearest
-//!   neighbours of `Φ̃ C` among the rows of `Φ`.
+//!   neighbours of `Φ̃ C` among the rows of `Φ` (the adjoint form).
+//! * [`FunctionalMap::target_to_source`] / [`FunctionalMap::source_to_target`]:
+//!   the two point maps (as `modlat_transfer::PointMap`, direction in the
+//!   name) that `C` encodes by matching pushed deltas `C Φ[i, :]ᵀ` with
+//!   `Φ̃[j, :]ᵀ`; [`FunctionalMap::from_point_map`]: `C` of a point map;
+//!   [`zoomout`]: ZoomOut (Melzi et al. 2019) refining any initial point map.
 //!
 //! Conventions: rows are vertices, f64; bases are the first `k` columns of a
 //! [`modlat_laplace::Spectrum`] (`L φ = λ M φ`, eigenvalues ascending,
@@ -47,9 +52,11 @@ mod error;
 mod fit;
 mod pointmap;
 mod truth;
+mod zoomout;
 
 pub use basis::{project, reconstruct};
 pub use error::FmapError;
 pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};
 pub use pointmap::{nearest_rows, point_map, pull_back};
 pub use truth::{ground_truth_map, landmark_map};
+pub use zoomout::{ZoomOut, ZoomOutOptions, ZoomOutReport, nearest_point_map, zoomout};
