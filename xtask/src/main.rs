@@ -11,10 +11,12 @@
 //! cargo xtask table1 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig2   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table3 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
 //! ```
 
 mod common;
 mod fig2;
+mod fig7;
 mod method;
 mod paper;
 mod table1;
@@ -57,6 +59,8 @@ enum Command {
     Fig2(ExperimentArgs),
     /// Table 3: time to build maps among n shapes, plain and efficient transport.
     Table3(ExperimentArgs),
+    /// Figure 7: point-to-point maps (paper protocol, functional maps, ZoomOut, pyFM), mean geodesic error.
+    Fig7(ExperimentArgs),
 }
 
 fn main() {
@@ -65,6 +69,7 @@ fn main() {
         Command::Table1(args) => table1::run(&args),
         Command::Fig2(args) => fig2::run(&args),
         Command::Table3(args) => table3::run(&args),
+        Command::Fig7(args) => fig7::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();
