@@ -37,6 +37,8 @@ enum Command {
     Transfer(cmd::transfer::Args),
     /// Self- and cross-errors of descriptor transfer between two meshes (in-pool, held-out, baseline).
     EvalTransfer(cmd::eval_transfer::Args),
+    /// A point-to-point map SRC → DST (one 1-based DST vertex per SRC vertex, the .vts convention).
+    Pointmap(cmd::pointmap::Args),
 }
 
 fn main() {
@@ -50,6 +52,7 @@ fn main() {
         Command::Collection(args) => cmd::collection::run(args),
         Command::Transfer(args) => cmd::transfer::run(args),
         Command::EvalTransfer(args) => cmd::eval_transfer::run(args),
+        Command::Pointmap(args) => cmd::pointmap::run(args),
     };
     if let Err(error) = result {
         // One line: the chain of causes joined by ": ", skipping causes that

@@ -6,5 +6,6 @@ pub mod demo;
 pub mod descriptors;
 pub mod eval_transfer;
 pub mod info;
+pub mod pointmap;
 pub mod spectrum;
 pub mod transfer;

@@ -1,0 +1,77 @@
+//! `modlat pointmap` end to end on the fixture wolves (TOSCA wolf0 → wolf1,
+//! shared connectivity: the identity is the ground truth).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn modlat(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_modlat")).args(args).output().expect("modlat runs")
+}
+
+fn fixture(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name).display().to_string()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("modlat-pointmap-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Mean Euclidean distance on wolf1 between each vertex's image and the vertex
+/// itself (the true image), relative to √area.
+fn identity_error(images: &[usize]) -> f64 {
+    let mesh = modlat_io::read_mesh(Path::new(&fixture("wolf1.off"))).unwrap();
+    let p = mesh.positions();
+    let total: f64 = images.iter().enumerate().map(|(v, &i)| modlat_mesh::norm(modlat_mesh::sub(p[i], p[v]))).sum();
+    total / images.len() as f64 / mesh.total_area().sqrt()
+}
+
+#[test]
+fn the_default_method_maps_wolf0_onto_wolf1_near_the_identity() {
+    let out_path = scratch("wolf0_wolf1.vts");
+    let out = modlat(&[
+        "pointmap",
+        &fixture("wolf0.off"),
+        &fixture("wolf1.off"),
+        "--out",
+        out_path.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["method"], "pool-fmap-zoomout");
+    assert_eq!(summary["zoomout_sizes"].as_array().unwrap().len(), 11);
+    // The file is the .vts convention: 1-based, one line per source vertex.
+    let images = modlat_io::read_index_map(&out_path).unwrap();
+    assert_eq!(images.len(), 4344);
+    assert!(images.iter().all(|&i| i < 4344));
+    let exact = images.iter().enumerate().filter(|(v, i)| v == *i).count() as f64 / images.len() as f64;
+    let error = identity_error(&images);
+    assert!(error < 0.02, "mean error {error} of √area (exact on {exact})");
+    // Chance (a fixed shift of the indices) is far worse.
+    let shifted: Vec<usize> = (0..4344).map(|v| (v * 7919 + 13) % 4344).collect();
+    assert!(identity_error(&shifted) > 20.0 * error.max(1e-3));
+}
+
+#[test]
+fn a_method_typo_lists_the_choices() {
+    let out = modlat(&["pointmap", &fixture("wolf0.off"), &fixture("wolf1.off"), "--out", "x", "--method", "zoomot"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    for choice in ["pool-fmap-zoomout", "fmap", "fmap-zoomout", "descriptor-nn", "descriptor-nn-zoomout"] {
+        assert!(err.contains(choice), "{choice} missing from: {err}");
+    }
+}
+
+#[test]
+fn bad_schedules_and_missing_files_are_one_line_errors() {
+    let out =
+        modlat(&["pointmap", &fixture("wolf0.off"), &fixture("wolf1.off"), "--out", "x", "--k", "60", "--k-max", "40"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--k-max"));
+    let out = modlat(&["pointmap", "no-such.off", &fixture("wolf1.off"), "--out", "x"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no-such.off"));
+}
