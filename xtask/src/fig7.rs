@@ -566,7 +566,11 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
         md.push_str(&format!("| {m} |"));
         for r in report {
             match (r.mean_of(m, |p| p.mean), r.mean_of(m, |p| p.flipped)) {
-                (Some(e), Some(f)) => md.push_str(&format!(" {e:.4} ({f:.3}) |")),
+                (Some(e), Some(f)) => {
+                    let n = r.results.get(m).map_or(0, Vec::len);
+                    let partial = if n < r.pairs { format!(" [{n} of {} pairs]", r.pairs) } else { String::new() };
+                    md.push_str(&format!(" {e:.4} ({f:.3}){partial} |"))
+                }
                 _ => md.push_str(" – |"),
             }
         }
