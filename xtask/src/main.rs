@@ -14,11 +14,13 @@
 //! cargo xtask fig10  [--config FILE] [--quick]   (generates its data)
 //! cargo xtask video-data [--size N] [--out DIR]
 //! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
+//! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
 //! ```
 
 mod common;
 mod fig10;
 mod fig2;
+mod fig7;
 mod fig8;
 mod method;
 mod paper;
@@ -70,6 +72,8 @@ enum Command {
     VideoData(video::VideoDataArgs),
     /// Figure 8: segmentation transfer on the Princeton Segmentation Benchmark (latent, point map, humans).
     Fig8(ExperimentArgs),
+    /// Figure 7: point-to-point maps (paper protocol, functional maps, ZoomOut, pyFM), mean geodesic error.
+    Fig7(ExperimentArgs),
 }
 
 fn main() {
@@ -81,6 +85,7 @@ fn main() {
         Command::Fig10(args) => fig10::run_experiment(&args),
         Command::VideoData(args) => video::run(&args),
         Command::Fig8(args) => fig8::run(&args),
+        Command::Fig7(args) => fig7::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();

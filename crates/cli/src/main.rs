@@ -39,6 +39,8 @@ enum Command {
     EvalTransfer(cmd::eval_transfer::Args),
     /// Carry a per-face segmentation (.seg) from one mesh to another (point map or latent spaces).
     TransferSeg(cmd::transfer_seg::Args),
+    /// A point-to-point map SRC → DST (one 1-based DST vertex per SRC vertex, the .vts convention).
+    Pointmap(cmd::pointmap::Args),
 }
 
 fn main() {
@@ -53,6 +55,7 @@ fn main() {
         Command::Transfer(args) => cmd::transfer::run(args),
         Command::EvalTransfer(args) => cmd::eval_transfer::run(args),
         Command::TransferSeg(args) => cmd::transfer_seg::run(args),
+        Command::Pointmap(args) => cmd::pointmap::run(args),
     };
     if let Err(error) = result {
         // One line: the chain of causes joined by ": ", skipping causes that

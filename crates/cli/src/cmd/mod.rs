@@ -6,6 +6,7 @@ pub mod demo;
 pub mod descriptors;
 pub mod eval_transfer;
 pub mod info;
+pub mod pointmap;
 pub mod spectrum;
 pub mod transfer;
 pub mod transfer_seg;
