@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use faer::{Mat, MatRef};
 use modlat_descriptors::{DescriptorInput, Descriptors, Operators, ResolvedSpec};
-use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
+use modlat_laplace::Spectrum;
 use modlat_mesh::TriMesh;
 use serde::de::DeserializeOwned;
 
@@ -138,9 +138,9 @@ impl Shape {
     pub fn load(path: &Path, k: usize) -> Result<Self> {
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let mesh = modlat_io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
-        let (spectrum, timings) = Spectrum::compute_timed(&mesh, k, &SpectrumOptions::default())
+        let (shape, timings) = modlat::Shape::from_mesh_observed(&name, mesh, k, &modlat::observe::Silent)
             .with_context(|| format!("spectrum of {name}"))?;
-        let operators = Operators::new(&mesh, MassKind::Barycentric).with_context(|| format!("operators of {name}"))?;
+        let (name, mesh, spectrum, operators) = shape.into_parts();
         Ok(Self { name, mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve })
     }
 

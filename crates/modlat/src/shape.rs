@@ -5,9 +5,10 @@ use std::path::Path;
 
 use faer::Mat;
 use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, Operators, ResolvedSpec};
-use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
+use modlat_laplace::{MassKind, Spectrum, SpectrumOptions, SpectrumTimings};
 use modlat_latent::{BuildReport, ShapeModule};
 use modlat_mesh::TriMesh;
+use modlat_observe::{Observer, Silent};
 
 use crate::{Error, Method};
 
@@ -31,9 +32,25 @@ impl Shape {
 
     /// A shape from a mesh already in memory.
     pub fn from_mesh(name: &str, mesh: TriMesh, eigs: usize) -> Result<Self, Error> {
+        Ok(Self::from_mesh_observed(name, mesh, eigs, &Silent)?.0)
+    }
+
+    /// [`Shape::from_mesh`], reporting the eigensolve to `observer`
+    /// (`task: "eigensolve"`), with the seconds per phase.
+    pub fn from_mesh_observed(
+        name: &str,
+        mesh: TriMesh,
+        eigs: usize,
+        observer: &dyn Observer,
+    ) -> Result<(Self, SpectrumTimings), Error> {
         let options = SpectrumOptions { mass: MassKind::Barycentric, ..SpectrumOptions::default() };
-        let spectrum = Spectrum::compute(&mesh, eigs, &options)?;
-        Self::from_parts(name, mesh, spectrum)
+        let (spectrum, timings) = Spectrum::compute_timed_observed(&mesh, eigs, &options, observer)?;
+        Ok((Self::from_parts(name, mesh, spectrum)?, timings))
+    }
+
+    /// The name, mesh, spectrum and operators, for callers that keep them apart.
+    pub fn into_parts(self) -> (String, TriMesh, Spectrum, Operators) {
+        (self.name, self.mesh, self.spectrum, self.operators)
     }
 
     /// A shape from a mesh and a spectrum computed before (e.g. read from a
