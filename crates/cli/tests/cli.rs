@@ -435,3 +435,77 @@ fn failed_collection_add_leaves_the_previous_state_readable() {
         assert_eq!(module.n_vertices(), 4344);
     }
 }
+
+#[test]
+fn modules_from_plain_sample_matrices_transfer_held_out_functions() {
+    // Two 1-D domains (120 and 90 samples) carrying the same family of
+    // pulses: a pulse centred at s on one is the pulse at s on the other.
+    let pulses = |n: usize, centres: &[f64]| {
+        let mut data = vec![0.0; n * centres.len()];
+        for i in 0..n {
+            let x = i as f64 / (n - 1) as f64;
+            for (j, c) in centres.iter().enumerate() {
+                data[i * centres.len() + j] = (-(x - c).powi(2) / 0.01).exp();
+            }
+        }
+        modlat_io::NpyArray::matrix(n, centres.len(), data).unwrap()
+    };
+    let train: Vec<f64> = (0..16).map(|j| 0.1 + 0.05 * j as f64).collect();
+    let test = [0.325, 0.575];
+    let files: Vec<PathBuf> = ["s_a.npy", "s_b.npy", "s_f.npy", "s_truth.npy"].iter().map(|f| scratch(f)).collect();
+    modlat_io::write_npy(&files[0], &pulses(120, &train)).unwrap();
+    modlat_io::write_npy(&files[1], &pulses(90, &train)).unwrap();
+    modlat_io::write_npy(&files[2], &pulses(120, &test)).unwrap();
+    modlat_io::write_npy(&files[3], &pulses(90, &test)).unwrap();
+    let (a, b) = (scratch("s_a.mlsm"), scratch("s_b.mlsm"));
+    for (input, out) in [(&files[0], &a), (&files[1], &b)] {
+        let o =
+            modlat(&["build", "--samples", input.to_str().unwrap(), "--key", "pulses", "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr_line(&o));
+    }
+    let g = scratch("s_g.npy");
+    let o = modlat(&[
+        "transfer",
+        "--from",
+        a.to_str().unwrap(),
+        "--to",
+        b.to_str().unwrap(),
+        "--input",
+        files[2].to_str().unwrap(),
+        "--out",
+        g.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr_line(&o));
+    let ((n, m, moved), (_, _, truth)) = (npy(&g), npy(&files[3]));
+    assert_eq!((n, m), (90, 2));
+    for j in 0..m {
+        let err: f64 = (0..n).map(|i| (moved[i * m + j] - truth[i * m + j]).powi(2)).sum::<f64>().sqrt();
+        let norm: f64 = (0..n).map(|i| truth[i * m + j].powi(2)).sum::<f64>().sqrt();
+        assert!(err / norm < 0.25, "pulse {j}: relative error {}", err / norm);
+    }
+    // A mesh module and a samples module do not correspond.
+    let mesh_module = scratch("s_mesh.mlsm");
+    let o = modlat(&[
+        "build",
+        &fixture("wolf0.off"),
+        "--spec",
+        "hks:4",
+        "--eigs",
+        "20",
+        "--out",
+        mesh_module.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let o = modlat(&[
+        "transfer",
+        "--from",
+        a.to_str().unwrap(),
+        "--to",
+        mesh_module.to_str().unwrap(),
+        "--input",
+        files[2].to_str().unwrap(),
+        "--out",
+        g.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -103,9 +103,23 @@ pub fn load_module(path: &Path, expected_spec: Option<&str>) -> anyhow::Result<S
 #[derive(clap::Args)]
 pub struct Args {
     /// The mesh (OFF, OBJ or PLY).
-    mesh: PathBuf,
+    #[arg(required_unless_present = "samples")]
+    mesh: Option<PathBuf>,
+    /// Instead of a mesh: a plain matrix of training functions on any domain
+    /// (`.npy`, rows = domain points such as pixels, columns = functions).
+    /// Modules built from samples correspond when they share `--key` and the
+    /// column count.
+    #[arg(long, conflicts_with_all = ["mesh", "spec", "spec_from"])]
+    samples: Option<PathBuf>,
+    /// The correspondence key of a `--samples` module.
+    #[arg(long, default_value = "samples", requires = "samples")]
+    key: String,
+    /// With `--samples`: keep the values as given (no min-max normalisation;
+    /// for domains where a constant column is meaningful, such as blank frames).
+    #[arg(long, requires = "samples")]
+    raw: bool,
     /// Training descriptor spec, e.g. `hks:50,wks:50,curv:50` (scales resolved on this mesh).
-    #[arg(long, required_unless_present = "spec_from")]
+    #[arg(long, required_unless_present_any = ["spec_from", "samples"])]
     spec: Option<String>,
     /// Reuse the resolved spec (absolute scales) of an existing module, so the
     /// two modules correspond.
@@ -126,8 +140,12 @@ pub struct Args {
 
 /// Runs `modlat build`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(samples) = &args.samples {
+        return run_samples(&args, samples);
+    }
     let method = method(&args.method, &TransportArgs::default())?;
-    let shape = load_shape(&args.mesh, args.method.eigs, args.json)?;
+    let Some(mesh) = &args.mesh else { anyhow::bail!("give a mesh or --samples") };
+    let shape = load_shape(mesh, args.method.eigs, args.json)?;
     let resolved = match (&args.spec, &args.spec_from) {
         (Some(s), _) => parse_spec(s)?.resolve(&shape.input())?,
         (None, Some(path)) => resolved_of(load_module(path, None)?.spec())?,
@@ -138,6 +156,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let all: Vec<usize> = (0..d.len()).collect();
     let (module, report) = build_module(&name, &modlat::spec_key(&resolved), &d, &all, &method)?;
     save_module(&args.out, &module)?;
+    print_report(&args, &name, &report)
+}
+
+/// `modlat build --samples`: a module from a plain matrix of functions.
+fn run_samples(args: &Args, samples: &Path) -> anyhow::Result<()> {
+    let mut config = args.method.module.clone();
+    config.normalize = !args.raw;
+    let method = modlat::MethodConfig { module: config, ..Default::default() }.check()?;
+    let array = modlat_io::read_npy(samples)?;
+    let [rows, cols] = array.shape[..] else {
+        anyhow::bail!("{}: expected a 2-D array (points × functions), found shape {:?}", samples.display(), array.shape)
+    };
+    let values = faer::Mat::from_fn(rows, cols, |i, j| array.data[i * cols + j]);
+    let name = args.name.clone().unwrap_or_else(|| shape_name(samples));
+    let key = format!("samples:{}", args.key);
+    let (module, report) = method.module.build(&name, &key, Vec::new(), values.as_ref())?;
+    save_module(&args.out, &module)?;
+    print_report(args, &name, &report)
+}
+
+fn print_report(args: &Args, name: &str, report: &BuildReport) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
