@@ -393,6 +393,7 @@ fn the_demo_runs_and_ends_on_what_is_carried() {
     // No pointer to documents outside the repository.
     assert!(!stdout.contains(concat!("shared", "/docs")), "{stdout}");
 }
+
 /// `collection add` wrote `<name>.mlsm` with a plain `std::fs::write`: an add
 /// interrupted part-way left a truncated module file behind. Files are now
 /// written to a temporary file in the same directory and renamed (the
