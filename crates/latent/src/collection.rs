@@ -7,6 +7,10 @@ use crate::{LatentError, ModuleOptions, ShapeModule};
 /// File name of the manifest inside a collection directory.
 pub const MANIFEST: &str = "collection.json";
 
+/// File name of the append-only manifest ([`Collection::header_line`] then one
+/// [`Collection::member_line`] per shape) inside a collection directory.
+pub const MANIFEST_LOG: &str = "collection.jsonl";
+
 /// One member of a collection, as listed in the manifest.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Member {
@@ -115,6 +119,54 @@ impl Collection {
         Ok(Self { manifest })
     }
 
+    /// The first line of the append-only manifest (JSON Lines): format,
+    /// spec and options, no members. Adding a shape then appends one
+    /// [`Collection::member_line`], so the cost of an add does not grow with
+    /// the collection (the pretty [`Collection::to_json`] is rewritten whole).
+    pub fn header_line(&self) -> String {
+        let header = Manifest { format: "modlat-collection-log".into(), members: Vec::new(), ..self.manifest.clone() };
+        // Serialising plain data cannot fail.
+        serde_json::to_string(&header).unwrap_or_default() + "\n"
+    }
+
+    /// One member as a line of the append-only manifest.
+    pub fn member_line(member: &Member) -> String {
+        serde_json::to_string(member).unwrap_or_default() + "\n"
+    }
+
+    /// Parses an append-only manifest ([`Collection::header_line`] followed
+    /// by member lines; blank lines are skipped). Names must be unique.
+    pub fn from_lines(text: &str) -> Result<Self, LatentError> {
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let Some((_, first)) = lines.next() else {
+            return Err(LatentError::Collection { what: "empty manifest".into() });
+        };
+        let mut manifest: Manifest = serde_json::from_str(first)
+            .map_err(|e| LatentError::Collection { what: format!("bad manifest header: {e}") })?;
+        if manifest.format != "modlat-collection-log" || manifest.version != 1 {
+            return Err(LatentError::Collection {
+                what: format!(
+                    "manifest format '{}' v{} is not modlat-collection-log v1",
+                    manifest.format, manifest.version
+                ),
+            });
+        }
+        manifest.format = "modlat-collection".into();
+        let mut collection = Self { manifest };
+        let mut seen = std::collections::HashSet::new();
+        for (i, line) in lines {
+            let member: Member = serde_json::from_str(line)
+                .map_err(|e| LatentError::Collection { what: format!("manifest line {}: {e}", i + 1) })?;
+            if !seen.insert(member.name.clone()) {
+                return Err(LatentError::Collection {
+                    what: format!("manifest line {}: shape '{}' listed twice", i + 1, member.name),
+                });
+            }
+            collection.manifest.members.push(member);
+        }
+        Ok(collection)
+    }
+
     /// The manifest as pretty JSON.
     pub fn to_json(&self) -> String {
         // Serialising plain data cannot fail.
@@ -200,6 +252,32 @@ impl Collection {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_append_only_manifest_reads_back_what_was_appended() {
+        let mut c = Collection::new("hks:4", &ModuleOptions::default());
+        let mut text = c.header_line();
+        assert!(Collection::from_lines(&text).unwrap().members().is_empty());
+        for (k, name) in ["a", "b", "c"].iter().enumerate() {
+            let m = Member {
+                name: name.to_string(),
+                file: format!("{name}.mlsm"),
+                source: format!("mesh {k}"),
+                n_vertices: 10 + k,
+                rank: 3,
+                cond: if k == 1 { f64::INFINITY } else { 2.5 },
+            };
+            text.push_str(&Collection::member_line(&m));
+            c.manifest.members.push(m);
+        }
+        assert_eq!(text.lines().count(), 4, "one line per member after the header");
+        assert_eq!(Collection::from_lines(&text).unwrap(), c);
+        // A repeated member and a pretty manifest are refused.
+        let twice = text.clone() + &Collection::member_line(&c.members()[0]);
+        assert!(Collection::from_lines(&twice).is_err());
+        assert!(Collection::from_lines(&c.to_json()).is_err());
+        assert!(Collection::from_lines("").is_err());
+    }
 
     /// An infinite cond(E) (a singular E) was written as JSON `null`, and the
     /// manifest then failed to parse ("invalid type: null, expected f64"): one

@@ -15,7 +15,12 @@
 //!   `.mlsm` format (magic, version, JSON header, raw little-endian arrays,
 //!   checksum); bit-exact round trip. The crate opens no files.
 //! * [`Collection`]: the JSON manifest of modules sharing one spec; adding a
-//!   shape records only its module (`modlat collection` keeps a directory).
+//!   shape records only its module (`modlat collection` keeps a directory);
+//!   the append-only form ([`Collection::header_line`], [`Collection::member_line`],
+//!   [`Collection::from_lines`]) makes an add one line whatever the size.
+//! * Efficient transport ([`TransportMode::Efficient`]) uses per-module
+//!   factorisations (`A`, `A⁺`, the module's own rank completion and `A_K⁺`)
+//!   computed at build and on reading, so a pair's set-up is O(N).
 //!
 //! Domains: rows are the points of any finite domain (mesh vertices, the
 //! pixels of an image, samples of a signal), columns are functions on it;
@@ -48,6 +53,7 @@
 //! assert_eq!(out.values.len(), 60);
 //! ```
 
+mod cache;
 mod collection;
 mod error;
 mod module;
@@ -56,7 +62,7 @@ mod seam;
 mod store;
 mod transport;
 
-pub use collection::{Collection, MANIFEST, Member};
+pub use collection::{Collection, MANIFEST, MANIFEST_LOG, Member};
 pub use error::LatentError;
 pub use module::{BuildReport, BuildTimings, EmbeddingFit, ModuleOptions, ShapeModule};
 pub use operator::{LatentOperator, default_pinv_cutoff, joint_independent_columns, pseudo_inverse};

@@ -9,6 +9,7 @@ use modlat_dictionary::{Dictionary, DictionaryOptions, min_max_normalize};
 use modlat_embedding::{DiffusionEmbedding, DiffusionOptions, Embedding};
 
 use crate::LatentError;
+use crate::cache::TransportCache;
 use crate::operator::{LatentOperator, matvec};
 
 /// A function fitting an embedding on reduced training coordinates (r × N).
@@ -87,6 +88,8 @@ pub struct ShapeModule {
     pub(crate) projection_loss: Vec<f64>,
     pub(crate) embedding: Box<dyn Embedding>,
     pub(crate) operator: LatentOperator,
+    /// Factorisations of the efficient transport, once per module (not stored in the file).
+    pub(crate) cache: TransportCache,
 }
 
 impl ShapeModule {
@@ -147,6 +150,7 @@ impl ShapeModule {
         }
         let t3 = Instant::now();
         let operator = LatentOperator::new(embedding.matrix(), options.pinv_rel_cutoff)?;
+        let cache = TransportCache::new(&operator, embedding.matrix())?;
         let t4 = Instant::now();
         let n = descriptors.ncols();
         let report = BuildReport {
@@ -174,6 +178,7 @@ impl ShapeModule {
             projection_loss: dict_report.projection_loss,
             embedding,
             operator,
+            cache,
         };
         Ok((module, report))
     }
@@ -226,6 +231,12 @@ impl ShapeModule {
     /// The factorised embedding matrix.
     pub fn operator(&self) -> &LatentOperator {
         &self.operator
+    }
+
+    /// The module's own independent training descriptors (rank completion
+    /// of `E` alone), ascending: what the efficient transport keeps of it.
+    pub fn independent_descriptors(&self) -> &[usize] {
+        &self.cache.independent
     }
 
     /// `e(U_rᵀ f)` for a function `f` (length |V|), length D.

@@ -221,6 +221,7 @@ impl ShapeModule {
         if !consistent {
             return Err(LatentError::BadFile { what: "array shapes disagree with each other".into() });
         }
+        let cache = crate::cache::TransportCache::new(&operator, embedding.matrix())?;
         Ok(Self {
             name: header.name,
             spec: header.spec,
@@ -230,6 +231,7 @@ impl ShapeModule {
             projection_loss,
             embedding,
             operator,
+            cache,
         })
     }
 }

@@ -323,3 +323,63 @@ fn collection_adds_lists_and_loads_members() {
     assert!(matches!(c2.add(&other, "x"), Err(LatentError::SpecMismatch { .. })));
     assert!(Collection::from_json("{}").is_err());
 }
+
+/// The pair map of a kept set `K` written out: `Ẽ_K (E_K)⁺ z` (paper eq. 5).
+fn pair_map_on(kept: &[usize], src: &ShapeModule, dst: &ShapeModule, z: &[f64]) -> Vec<f64> {
+    let (e, et) = (src.embedding().matrix(), dst.embedding().matrix());
+    let ek = Mat::from_fn(e.nrows(), kept.len(), |i, k| e[(i, kept[k])]);
+    let etk = Mat::from_fn(et.nrows(), kept.len(), |i, k| et[(i, kept[k])]);
+    let (p, _, rank) = crate::pseudo_inverse(ek.as_ref(), 1e-12, "test").unwrap();
+    assert_eq!(rank, kept.len(), "the kept columns must be independent in E");
+    let (_, _, rank_t) = crate::pseudo_inverse(etk.as_ref(), 1e-12, "test").unwrap();
+    assert_eq!(rank_t, kept.len(), "the kept columns must be independent in Ẽ");
+    let x = &etk * &p;
+    (0..x.nrows()).map(|i| (0..x.ncols()).map(|j| x[(i, j)] * z[j]).sum()).collect()
+}
+
+fn pca_module(name: &str, warp: f64, phase: f64, dim: usize) -> ShapeModule {
+    use modlat_embedding::{Embedding, PcaEmbedding, PcaOptions};
+    let f = bumps(&points(warp, phase), &scales(8));
+    let fit = move |atoms: faer::MatRef<'_, f64>| -> Result<Box<dyn Embedding>, LatentError> {
+        Ok(Box::new(PcaEmbedding::fit(atoms, &PcaOptions { dim: Some(dim), ..Default::default() })?))
+    };
+    ShapeModule::build_with(name, "bumps:24", vec![], f.as_ref(), &options(), &fit).unwrap().0
+}
+
+#[test]
+fn efficient_transport_with_rank_deficient_modules_is_the_pair_map_on_its_kept_set() {
+    // PCA to 10 dimensions: E is 10 × 24, so each module keeps 10 descriptors of its own.
+    let g: Vec<f64> = points(0.0, 0.0).iter().map(|p| (3.0 * p[0]).sin() * p[1] + 0.5).collect();
+    let eff = TransportOptions { mode: TransportMode::Efficient, ..Default::default() };
+    let (a, b, d) = (pca_module("a", 0.0, 0.0, 10), module("b", 0.9, 1.0).0, pca_module("d", 0.5, 0.3, 8));
+    assert_eq!(a.independent_descriptors().len(), 10);
+    assert_eq!(b.independent_descriptors().len(), 24, "the diffusion module is well conditioned");
+    // Rank-deficient source, full target: the source's own set, its cached A_K⁺.
+    let t = Transporter::new(&a, &b, &eff).unwrap();
+    assert_eq!(t.kept(), a.independent_descriptors());
+    assert_eq!(t.dropped().len(), 14);
+    let z = a.embed(&g).unwrap();
+    let want = pair_map_on(t.kept(), &a, &b, &z);
+    assert!(rel(&t.target_embedding(&g).unwrap(), &want) < 1e-8);
+    // Both rank-deficient: the intersection, A_S⁺ formed for the pair.
+    let t = Transporter::new(&a, &d, &eff).unwrap();
+    let both: Vec<usize> =
+        a.independent_descriptors().iter().copied().filter(|j| d.independent_descriptors().contains(j)).collect();
+    assert_eq!(t.kept(), both.as_slice());
+    assert!(!both.is_empty() && both.len() <= 8);
+    let want = pair_map_on(t.kept(), &a, &d, &z);
+    assert!(rel(&t.target_embedding(&g).unwrap(), &want) < 1e-8);
+    // The plain path's joint completion is the reference: on its own kept set it is the same formula.
+    let plain = Transporter::new(&a, &b, &TransportOptions::default()).unwrap();
+    assert_eq!(plain.kept().len(), 10);
+    let want = pair_map_on(plain.kept(), &a, &b, &z);
+    assert!(rel(&plain.target_embedding(&g).unwrap(), &want) < 1e-8);
+    // The cache survives the file round trip.
+    let back = ShapeModule::from_bytes(&a.to_bytes(), None).unwrap();
+    assert_eq!(back.independent_descriptors(), a.independent_descriptors());
+    let t2 = Transporter::new(&back, &b, &eff).unwrap();
+    assert!(
+        rel(&t2.target_embedding(&g).unwrap(), &Transporter::new(&a, &b, &eff).unwrap().target_embedding(&g).unwrap())
+            < 1e-12
+    );
+}

@@ -7,6 +7,7 @@ use modlat_observe::{Observer, Progress, Silent};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::cache::intersect;
 use crate::operator::{joint_independent_columns, matvec, pseudo_inverse};
 use crate::{LatentError, ShapeModule};
 
@@ -19,8 +20,10 @@ pub enum TransportMode {
     /// `z̃ = X e(f)` with the pair map `X = Ẽ_S E_S⁺` (paper eq. 5), formed at set-up (O(N³) per pair).
     #[default]
     Plain,
-    /// §3.6: `z̃ = Ã_S (Θ̃_S W Θ_S⁻¹) (A_S⁺ e(f))`; each shape's `A⁺` is precomputed in
-    /// its module, so the pair set-up is a diagonal (O(N)) when rank completion drops nothing.
+    /// §3.6: `z̃ = Ã_S (Θ̃_S W Θ_S⁻¹) (A_S⁺ e(f))`. Each module precomputes `A`, `A⁺`
+    /// and its own rank completion `K` with `A_K⁺`; the pair keeps `K_src ∩ K_dst`
+    /// (at the default rank tolerance), so the set-up is a diagonal (O(N)) unless
+    /// the target drops a descriptor the source keeps (then `A_S⁺` is formed).
     Efficient,
 }
 
@@ -46,10 +49,25 @@ pub struct Transported {
     pub report: DeembedReport,
 }
 
+/// Which `A⁺` of the source the efficient map applies (rows = the kept descriptors).
+#[derive(Debug)]
+enum SourcePinv {
+    /// Every descriptor kept: the operator's `A⁺`.
+    Operator,
+    /// The source's own independent set kept: its cached `A_K⁺`.
+    Independent,
+    /// Any other kept set: formed for this pair.
+    Owned(Mat<f64>),
+}
+
 #[derive(Debug)]
 enum Map {
     Plain(Mat<f64>),
-    Efficient { a_src_pinv: Option<Mat<f64>>, ratio: Vec<f64>, a_dst: Mat<f64> },
+    /// `ratio[k] = θ̃ w / θ` of kept descriptor k; the target's `A` comes from its cache.
+    Efficient {
+        pinv: SourcePinv,
+        ratio: Vec<f64>,
+    },
 }
 
 /// A ready-to-use transport from one module to another: rank completion done,
@@ -87,7 +105,13 @@ impl<'a> Transporter<'a> {
             let s = m.operator.singular_values();
             s.len() == m.n_descriptors() && s.last().copied().unwrap_or(0.0) > tol * s.first().copied().unwrap_or(0.0)
         };
-        let (kept, dropped) = if well_conditioned(src) && well_conditioned(dst) {
+        let per_module = options.mode == TransportMode::Efficient && tol == DEFAULT_RANK_TOL;
+        let (kept, dropped) = if per_module {
+            // Each module's own rank completion, done once at build (see `TransportCache`).
+            let kept = intersect(&src.cache.independent, &dst.cache.independent);
+            let dropped = (0..n).filter(|j| kept.binary_search(j).is_err()).collect();
+            (kept, dropped)
+        } else if well_conditioned(src) && well_conditioned(dst) {
             ((0..n).collect(), Vec::new())
         } else {
             joint_independent_columns(e, et, tol)
@@ -124,14 +148,16 @@ impl<'a> Transporter<'a> {
                 let (th, tht) = (src.operator.theta(), dst.operator.theta());
                 let ratio: Vec<f64> =
                     kept.iter().map(|&j| tht[j] * options.weights.as_ref().map_or(1.0, |w| w[j]) / th[j]).collect();
-                let a_dst = Mat::from_fn(et.nrows(), kept.len(), |i, k| et[(i, kept[k])] / tht[kept[k]]);
-                let a_src_pinv = if full {
-                    None
+                let pinv = if full {
+                    SourcePinv::Operator
+                } else if kept == src.cache.independent {
+                    SourcePinv::Independent
                 } else {
-                    let a = Mat::from_fn(e.nrows(), kept.len(), |i, k| e[(i, kept[k])] / th[kept[k]]);
-                    Some(pseudo_inverse(a.as_ref(), cutoff, "restricted A")?.0)
+                    let a = &src.cache.a;
+                    let ak = Mat::from_fn(a.nrows(), kept.len(), |i, k| a[(i, kept[k])]);
+                    SourcePinv::Owned(pseudo_inverse(ak.as_ref(), cutoff, "restricted A")?.0)
                 };
-                Map::Efficient { a_src_pinv, ratio, a_dst }
+                Map::Efficient { pinv, ratio }
             }
         };
         Ok(Self { src, dst, kept, dropped, map })
@@ -167,19 +193,23 @@ impl<'a> Transporter<'a> {
     fn map_embedding(&self, z: &[f64]) -> Vec<f64> {
         match &self.map {
             Map::Plain(x) => matvec(x.as_ref(), z),
-            Map::Efficient { a_src_pinv, ratio, a_dst } => {
-                let y = match a_src_pinv {
-                    Some(p) => matvec(p.as_ref(), z),
-                    None => matvec(self.src.operator.a_pinv(), z),
+            Map::Efficient { pinv, ratio } => {
+                let y = match pinv {
+                    SourcePinv::Operator => matvec(self.src.operator.a_pinv(), z),
+                    SourcePinv::Independent => match &self.src.cache.a_pinv_independent {
+                        Some(p) => matvec(p.as_ref(), z),
+                        None => matvec(self.src.operator.a_pinv(), z),
+                    },
+                    SourcePinv::Owned(p) => matvec(p.as_ref(), z),
                 };
-                self.efficient_from_lookup_inner(&y, ratio, a_dst)
+                // z̃ = Ã (Θ̃ W Θ⁻¹ y) with zeros at the dropped descriptors.
+                let mut scaled = vec![0.0; self.dst.cache.a.ncols()];
+                for ((&j, v), r) in self.kept.iter().zip(&y).zip(ratio) {
+                    scaled[j] = v * r;
+                }
+                matvec(self.dst.cache.a.as_ref(), &scaled)
             }
         }
-    }
-
-    fn efficient_from_lookup_inner(&self, y: &[f64], ratio: &[f64], a_dst: &Mat<f64>) -> Vec<f64> {
-        let scaled: Vec<f64> = y.iter().zip(ratio).map(|(a, b)| a * b).collect();
-        matvec(a_dst.as_ref(), &scaled)
     }
 
     /// Transports one function `f` (length |V|) and decodes it on the target.
