@@ -7,8 +7,17 @@
 //! pair set-up of every ordered pair (rank completion and the pair map
 //! `Ẽ E⁺`, or the §3.6 diagonal; rayon across pairs). Best of `repeats`
 //! runs. Modularity shows as a per-shape cost that stays flat in n.
+//!
+//! Two more parts: [`joint`] (HG13, the joint-map baseline, against ours on
+//! the same sampled points, times and mean geodesic errors, n = 2…20) and
+//! [`collection`] (an on-disk collection grown to n = 1000: add a shape,
+//! one transfer, all maps from one shape, manifest and module sizes, peak
+//! memory). Plots: `table3_time.svg` and `table3_collection.svg` (log–log).
 
-use std::path::PathBuf;
+mod collection;
+mod joint;
+
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
@@ -22,6 +31,7 @@ use serde_json::json;
 use crate::ExperimentArgs;
 use crate::common::{Experiment, load_shapes};
 use modlat::{Method, MethodConfig};
+use plotters::prelude::*;
 
 use crate::method::{build_module, check};
 use crate::paper;
@@ -45,6 +55,10 @@ struct Config {
     /// Method options (the façade's [`MethodConfig`]).
     #[serde(default)]
     method: MethodConfig,
+    /// HG13 against ours on sampled points.
+    joint: joint::JointConfig,
+    /// The collection scaling.
+    collection: collection::CollectionConfig,
 }
 
 /// Timings (seconds) of one collection size.
@@ -123,9 +137,18 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         ));
         rows.push(row);
     }
-    let markdown = render(&config, &rows, shapes.len(), preprocessing, exp.quick);
+    drop((shapes, descriptors));
+    let joint_rows = joint::run(&exp, &config.joint)?;
+    let collection_rows = collection::run(&exp, &config.collection)?;
+    plot_time(&exp.out.join("table3_time.svg"), &rows, &joint_rows)?;
+    plot_collection(&exp.out.join("table3_collection.svg"), &collection_rows)?;
+    let mut markdown = render(&config, &rows, n_max, preprocessing, exp.quick);
+    markdown.push_str(&render_joint(&config.joint, &joint_rows));
+    markdown.push_str(&render_collection(&config.collection, &collection_rows));
+    markdown.push_str(&format!("\nWhole run: {:.0} s.\n", exp.elapsed()));
     let json = json!({ "experiment": "table3", "quick": exp.quick, "config": config, "threads": rayon::current_num_threads(),
-        "preprocessing_seconds": preprocessing, "rows": rows, "seconds": exp.elapsed() });
+        "preprocessing_seconds": preprocessing, "rows": rows, "joint": joint_rows, "collection": collection_rows,
+        "seconds": exp.elapsed() });
     exp.write(&markdown, &json)
 }
 
@@ -208,7 +231,166 @@ fn render(config: &Config, rows: &[Row], n_shapes: usize, preprocessing: f64, qu
             pc(|t| t.3)
         ));
     }
+    md.push_str("\n![time against n](table3_time.svg)\n");
     md
+}
+
+fn render_joint(c: &joint::JointConfig, rows: &[joint::JointRow]) -> String {
+    let mut md = String::from("\n## HG13 against ours: maps among n shapes on sampled points\n\n");
+    md.push_str(&format!(
+        "Protocol in the module docs of `xtask/src/table3/joint.rs`. The first n shapes of {} (sorted), {} points per \
+         shape by farthest-point sampling of the ground-truth landmarks (so the true map between samples is known), \
+         spectra k = {}, pool `{}`. Initial maps (HG13's input): nearest neighbour in descriptor space among the \
+         target's samples. HG13: ADMM on the (n·{})² block matrix, λ = {}, at most {} iterations, tolerance {}, \
+         eigendecomposition on {} thread(s). Ours: modules + efficient pair set-ups (the paper's Table 3 quantity), \
+         and with the transport of the {} probe functions (`{}`) for every pair, rayon across shapes / pairs. \
+         Error: mean geodesic distance / √area between a sample's image and its true sample, over all ordered pairs.\n\n",
+        c.dataset, c.samples, c.k_spectrum, c.descriptors, c.samples, c.lambda, c.max_iterations, c.tolerance, c.threads,
+        c.samples, c.probe
+    ));
+    md.push_str("| n | pairs | M | initial maps (s) | HG13 solve (s) | HG13 total (s) | ADMM it. | ours (s) | ours + maps (s) | HG13 / ours | error initial | error HG13 | error ours | paper HG13 | paper ours eff. |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        let p = paper::TABLE3.iter().find(|t| t.0 == r.n);
+        md.push_str(&format!(
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {}{} | {:.3} | {:.3} | {:.0}× | {:.4} | {:.4} | {:.4} | {} | {} |\n",
+            r.n,
+            r.pairs,
+            r.block_size,
+            r.initial_seconds,
+            r.hg13_solve_seconds,
+            r.hg13_total,
+            r.hg13_iterations,
+            if r.hg13_converged { "" } else { "*" },
+            r.ours_total,
+            r.ours_with_maps,
+            r.hg13_total / r.ours_total.max(1e-9),
+            r.error_initial,
+            r.error_hg13,
+            r.error_ours,
+            p.map_or("–".to_string(), |t| format!("{}", t.1)),
+            p.map_or("–".to_string(), |t| format!("{}", t.3)),
+        ));
+    }
+    md.push_str("\n`*`: the ADMM stopped at its iteration cap.\n");
+    md
+}
+
+fn render_collection(c: &collection::CollectionConfig, rows: &[collection::CollectionRow]) -> String {
+    let mut md = String::from("\n## Collections to n = 1000\n\n");
+    md.push_str(&format!(
+        "Protocol in the module docs of `xtask/src/table3/collection.rs`. Bases: every mesh of {} (4344–5002 vertices), \
+         then deterministic near-isometric variants (twist and bend, amplitude {} rad) generated in memory; small \
+         spectra (k = {}) and pool `{}` to keep 1000 shapes tractable on the shared machine. The collection is a \
+         directory of `.mlsm` modules and the append-only manifest `collection.jsonl`. Add = variant + spectrum + \
+         descriptors + module + write + manifest append of the n-th shape, alone; collection part = module + write + \
+         append. One transfer = read the manifest, read the two modules, efficient set-up, transport one function. \
+         Peak memory: VmHWM of open + transfer + all-from-one (reset before).\n\n",
+        c.datasets.join(", "),
+        c.amplitude,
+        c.k_spectrum,
+        c.descriptors
+    ));
+    md.push_str("| n | add a shape (s) | of which spectrum / descriptors / module (s) | collection part (ms) | fill to n (s) | manifest (bytes) | module per shape (kB) | open manifest (ms) | one transfer (ms) | pair set-up (µs) | all maps from one (s) | peak memory (MiB) |\n");
+    md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        md.push_str(&format!(
+            "| {} | {:.3} | {:.3} / {:.3} / {:.3} | {:.1} | {:.1} | {} | {:.0} | {:.2} | {:.1} | {:.1} | {:.3} | {:.0} |\n",
+            r.n,
+            r.add.total,
+            r.add.spectrum,
+            r.add.descriptors,
+            r.add.module,
+            1e3 * r.add.collection_part,
+            r.fill_seconds,
+            r.manifest_bytes,
+            r.module_bytes_per_shape / 1e3,
+            1e3 * r.open_seconds,
+            1e3 * r.transfer_seconds,
+            1e6 * r.setup_seconds,
+            r.all_from_one_seconds,
+            r.peak_mib
+        ));
+    }
+    md.push_str("\n![collection scaling](table3_collection.svg)\n");
+    md
+}
+
+type Series = (String, Vec<(f64, f64)>, RGBColor);
+
+fn log_plot(path: &Path, caption: &str, y_desc: &str, series: &[Series]) -> Result<()> {
+    let points = series.iter().flat_map(|s| s.1.iter()).filter(|p| p.0 > 0.0 && p.1 > 0.0);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
+    for &(x, y) in points {
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+    if x1 <= 0.0 {
+        return Ok(());
+    }
+    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0 / 1.2..x1 * 1.2).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())
+        .map_err(|e| err(&e))?;
+    chart.configure_mesh().x_desc("n (shapes)").y_desc(y_desc).draw().map_err(|e| err(&e))?;
+    for (name, pts, color) in series {
+        let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let c = *color;
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+fn plot_time(path: &Path, rows: &[Row], joint: &[joint::JointRow]) -> Result<()> {
+    let n = |v: usize| v as f64;
+    let grey = RGBColor(150, 150, 150);
+    let series: Vec<Series> = vec![
+        ("HG13 (ours, measured)".into(), joint.iter().map(|r| (n(r.n), r.hg13_total)).collect(), RED),
+        ("latent + maps on samples".into(), joint.iter().map(|r| (n(r.n), r.ours_with_maps)).collect(), MAGENTA),
+        ("latent, plain".into(), rows.iter().map(|r| (n(r.n), r.plain_total)).collect(), BLUE),
+        ("latent, efficient".into(), rows.iter().map(|r| (n(r.n), r.efficient_total)).collect(), GREEN),
+        ("paper: HG13".into(), paper::TABLE3.iter().map(|t| (n(t.0), t.1)).collect(), RGBColor(255, 140, 0)),
+        ("paper: ours".into(), paper::TABLE3.iter().map(|t| (n(t.0), t.2)).collect(), grey),
+        ("paper: ours efficient".into(), paper::TABLE3.iter().map(|t| (n(t.0), t.3)).collect(), BLACK),
+    ];
+    log_plot(path, "Table 3: seconds to build the maps among n shapes", "seconds", &series)
+}
+
+fn plot_collection(path: &Path, rows: &[collection::CollectionRow]) -> Result<()> {
+    let n = |v: usize| v as f64;
+    let series: Vec<Series> = vec![
+        ("add a shape (all phases)".into(), rows.iter().map(|r| (n(r.n), r.add.total)).collect(), RED),
+        (
+            "add: module + write + append".into(),
+            rows.iter().map(|r| (n(r.n), r.add.collection_part)).collect(),
+            MAGENTA,
+        ),
+        ("one transfer (lazy reads)".into(), rows.iter().map(|r| (n(r.n), r.transfer_seconds)).collect(), BLUE),
+        ("all maps from one shape".into(), rows.iter().map(|r| (n(r.n), r.all_from_one_seconds)).collect(), GREEN),
+        ("open the manifest".into(), rows.iter().map(|r| (n(r.n), r.open_seconds)).collect(), BLACK),
+    ];
+    log_plot(path, "Collections: seconds against n", "seconds", &series)
 }
 
 #[cfg(test)]

@@ -30,7 +30,7 @@
 //! formulation are left out (they couple entries across a row and lose the
 //! closed-form projection; with one input match per row the ℓ1 cost does not
 //! reward a second one); the eigendecomposition runs on one thread
-//! (`Par::Seq`), callers parallelise across problems.
+//! (`Par::Seq`) unless [`SyncOptions::threads`] asks for more.
 //!
 //! ```
 //! use modlat_sync::{SyncOptions, SyncProblem};
@@ -75,11 +75,14 @@ pub struct SyncOptions {
     /// unmatched in that block's rounded map. Default 0 (every point whose
     /// row is not all zero is matched).
     pub min_weight: f64,
+    /// Threads of the eigendecomposition and products (1: `Par::Seq`, the
+    /// default; more: faer's rayon parallelism). Default 1.
+    pub threads: usize,
 }
 
 impl Default for SyncOptions {
     fn default() -> Self {
-        Self { lambda: 0.3, rho: 1.0, max_iterations: 500, tolerance: 1e-4, min_weight: 0.0 }
+        Self { lambda: 0.3, rho: 1.0, max_iterations: 500, tolerance: 1e-4, min_weight: 0.0, threads: 1 }
     }
 }
 
@@ -97,6 +100,9 @@ impl SyncOptions {
         }
         if self.max_iterations == 0 {
             return bad("max_iterations", 0.0, "≥ 1");
+        }
+        if self.threads == 0 {
+            return bad("threads", 0.0, "≥ 1");
         }
         if !(0.0..1.0).contains(&self.min_weight) {
             return bad("min_weight", self.min_weight, "0 ≤ w < 1");
@@ -277,6 +283,7 @@ impl SyncProblem {
         let t0 = Instant::now();
         let size: usize = self.sizes.iter().sum();
         let c = self.cost(options.lambda);
+        let par = if options.threads == 1 { Par::Seq } else { Par::rayon(options.threads) };
         let mut z = self.input_matrix();
         self.project_feasible(&mut z);
         let mut u = Mat::<f64>::zeros(size, size);
@@ -295,7 +302,7 @@ impl SyncProblem {
         for iteration in 1..=options.max_iterations {
             // X ← Π_PSD(Z − U − C/ρ).
             let v = Mat::from_fn(size, size, |i, j| z[(i, j)] - u[(i, j)] - c[(i, j)] / rho);
-            psd_projection(v.as_ref(), &mut x).ok_or(SyncError::Eigen { size, iteration })?;
+            psd_projection(v.as_ref(), &mut x, par).ok_or(SyncError::Eigen { size, iteration })?;
             // Z ← Π_Ω(X + U).
             let z_prev = z.clone();
             for j in 0..size {
@@ -395,22 +402,22 @@ fn scale(m: &mut Mat<f64>, s: f64) {
 }
 
 /// `out ← V max(Λ, 0) Vᵀ` for the symmetric `v` (its lower triangle); `None` when the EVD fails.
-fn psd_projection(v: MatRef<'_, f64>, out: &mut Mat<f64>) -> Option<()> {
+fn psd_projection(v: MatRef<'_, f64>, out: &mut Mat<f64>, par: Par) -> Option<()> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::evd::{ComputeEigenvectors, self_adjoint_evd, self_adjoint_evd_scratch};
     let n = v.nrows();
     let (mut q, mut s) = (Mat::<f64>::zeros(n, n), faer::diag::Diag::<f64>::zeros(n));
-    let scratch = self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, Par::Seq, Default::default());
+    let scratch = self_adjoint_evd_scratch::<f64>(n, ComputeEigenvectors::Yes, par, Default::default());
     let mut buffer = MemBuffer::new(scratch);
     let stack = MemStack::new(&mut buffer);
-    self_adjoint_evd(v, s.as_mut(), Some(q.as_mut()), Par::Seq, stack, Default::default()).ok()?;
+    self_adjoint_evd(v, s.as_mut(), Some(q.as_mut()), par, stack, Default::default()).ok()?;
     let evals: Vec<f64> = s.column_vector().iter().copied().collect();
     if evals.iter().any(|l| !l.is_finite()) {
         return None;
     }
     let positive: Vec<usize> = (0..n).filter(|&k| evals[k] > 0.0).collect();
     let b = Mat::from_fn(n, positive.len(), |i, k| q[(i, positive[k])] * evals[positive[k]].sqrt());
-    matmul(out.as_mut(), Accum::Replace, b.as_ref(), b.transpose(), 1.0, Par::Seq);
+    matmul(out.as_mut(), Accum::Replace, b.as_ref(), b.transpose(), 1.0, par);
     Some(())
 }
 

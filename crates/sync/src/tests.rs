@@ -162,6 +162,7 @@ fn bad_input_is_an_error() {
         SyncOptions { tolerance: f64::NAN, ..Default::default() },
         SyncOptions { max_iterations: 0, ..Default::default() },
         SyncOptions { min_weight: 1.0, ..Default::default() },
+        SyncOptions { threads: 0, ..Default::default() },
     ] {
         assert!(matches!(p.solve(&o), Err(SyncError::BadOption { .. })), "{o:?}");
     }
