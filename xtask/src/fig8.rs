@@ -27,12 +27,12 @@ use anyhow::{Context, Result, bail};
 use faer::Mat;
 use modlat_descriptors::{DescriptorSpec, Operators};
 use modlat_eval::{SegmentationScores, segmentation_scores};
-use modlat_fmap::{FmapOptions, FunctionalMap, point_map};
+use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, point_map, zoomout};
 use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
 use modlat_latent::ShapeModule;
 use modlat_segment::{
-    LabelSet, PostProcessOptions, SegmentTransferOptions, part_adjacency_of_faces, postprocess, transfer_segmentation,
-    vertex_to_face_labels,
+    LabelSet, PostProcessOptions, SegmentTransferOptions, largest_components_only, part_adjacency_of_faces,
+    postprocess, transfer_segmentation, vertex_to_face_labels,
 };
 use modlat_transfer::{PointMap, PullBack, Transfer};
 use rayon::prelude::*;
@@ -71,17 +71,35 @@ struct Config {
     /// (resolved the same way).
     #[serde(default)]
     latent_descriptors: Option<String>,
+    /// ZoomOut schedule of the `zoomout` route (the functional map's point
+    /// map refined); absent = no such route.
+    #[serde(default)]
+    zoomout: Option<ZoomOutOptions>,
+    /// Transferred labellings drawn in the category pictures (and written as
+    /// PLYs), `<route><variant>` names of the tables.
+    pictures: Vec<String>,
 }
 
-/// Routes, in table order.
-const ROUTES: [&str; 7] =
-    ["latent", "latent+post", "latent+keep", "pointmap", "pointmap+post", "pointmap+keep", "human"];
+/// Routes of the indicator functions, in table order.
+const BASES: [&str; 3] = ["latent", "pointmap", "zoomout"];
+
+/// Labelling variants of every route: the plain argmax, the paper's §4.2
+/// post-processing, the same sparing the largest component of every label,
+/// and the largest component of every label only.
+const VARIANTS: [&str; 4] = ["", "+post", "+keep", "+clean"];
+
+/// Every route × variant name, then `human`, in table order.
+fn routes() -> Vec<String> {
+    let mut out: Vec<String> = BASES.iter().flat_map(|b| VARIANTS.iter().map(move |v| format!("{b}{v}"))).collect();
+    out.push("human".into());
+    out
+}
 
 /// A mesh of a category with its human segmentations.
-struct Member {
-    shape: Shape,
-    segs: Vec<Vec<usize>>,
-    areas: Vec<f64>,
+pub(crate) struct Member {
+    pub(crate) shape: Shape,
+    pub(crate) segs: Vec<Vec<usize>>,
+    pub(crate) areas: Vec<f64>,
 }
 
 /// Scores of one category.
@@ -102,7 +120,9 @@ struct CategoryResult {
     seconds: f64,
 }
 
-fn load_member(dir: &Path, id: &str, k: usize) -> Result<Member> {
+/// Loads mesh `id` of a category directory scaled to unit area, its spectrum,
+/// operators and human segmentations.
+pub(crate) fn load_member(dir: &Path, id: &str, k: usize) -> Result<Member> {
     let path = dir.join(format!("{id}.off"));
     let raw = modlat_io::read_mesh(&path).with_context(|| format!("reading {}", path.display()))?;
     let s = 1.0 / raw.total_area().sqrt();
@@ -133,7 +153,8 @@ fn load_member(dir: &Path, id: &str, k: usize) -> Result<Member> {
     })
 }
 
-fn mesh_ids(dir: &Path) -> Result<Vec<String>> {
+/// The mesh ids of a category directory, in numeric order.
+pub(crate) fn mesh_ids(dir: &Path) -> Result<Vec<String>> {
     let mut ids: Vec<(u64, String)> = std::fs::read_dir(dir)
         .with_context(|| format!("listing {}", dir.display()))?
         .filter_map(|e| e.ok())
@@ -246,15 +267,28 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 &config.fmap,
             )
             .and_then(|(c, _)| point_map(&src.shape.spectrum, &tgt.shape.spectrum, &c));
-            match fmap {
-                Ok(images) => routes
-                    .push(("pointmap", Box::new(PullBack::new(PointMap::new(images, src.shape.mesh.n_vertices())?)))),
-                Err(e) => result.failures.push(format!("pointmap {} -> {}: {e}", ids[i], ids[j])),
+            match fmap
+                .map_err(anyhow::Error::from)
+                .and_then(|images| PointMap::new(images, src.shape.mesh.n_vertices()).map_err(anyhow::Error::from))
+            {
+                Ok(map) => {
+                    if let Some(z) = &config.zoomout {
+                        match zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z) {
+                            Ok(refined) => routes.push(("zoomout", Box::new(PullBack::new(refined.map)))),
+                            Err(e) => result.failures.push(format!("zoomout {} -> {}: {e}", ids[i], ids[j])),
+                        }
+                    }
+                    routes.push(("pointmap", Box::new(PullBack::new(map))));
+                }
+                Err(e) => result.failures.push(format!("pointmap {} -> {}: {e:#}", ids[i], ids[j])),
             }
             let mut pair_panels: Vec<Vec<[u8; 3]>> = Vec::new();
+            let truths: Vec<&[usize]> = tgt.segs.iter().map(Vec::as_slice).collect();
             for (h, seg) in src.segs.iter().enumerate() {
-                let n_labels = LabelSet::of(seg)?.len();
+                let source_ids = LabelSet::of(seg)?;
+                let n_labels = source_ids.len();
                 let allowed = part_adjacency_of_faces(&src.shape.mesh, seg)?;
+                let mut labellings: BTreeMap<String, (Vec<usize>, Vec<usize>)> = BTreeMap::new();
                 for (name, route) in &routes {
                     let out = match transfer_segmentation(route.as_ref(), &src.shape.mesh, seg, &tgt.shape.mesh, &paper)
                     {
@@ -264,39 +298,43 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                             continue;
                         }
                     };
-                    let raw = vertex_to_face_labels(&tgt.shape.mesh, &out.initial_vertex_labels)?;
-                    let truths: Vec<&[usize]> = tgt.segs.iter().map(Vec::as_slice).collect();
-                    tally.score(name, &raw, &truths, &tgt.areas, n_labels)?;
-                    tally.score(&format!("{name}+post"), &out.face_labels, &truths, &tgt.areas, n_labels)?;
-                    let (kept, _) = postprocess(&neighbours[j], &out.initial_vertex_labels, &allowed, &keep)?;
-                    let kept = vertex_to_face_labels(&tgt.shape.mesh, &kept)?;
-                    tally.score(&format!("{name}+keep"), &kept, &truths, &tgt.areas, n_labels)?;
-                    if h == 0 {
-                        let colours = label_colours(&out.face_labels, &out.labels);
-                        if config.plys {
-                            let scalar: Vec<f64> =
-                                out.vertex_labels.iter().map(|&l| out.labels.column(l).unwrap_or(0) as f64).collect();
-                            let options = modlat_io::PlyOptions {
-                                binary: true,
-                                scalar: Some(&scalar),
-                                range: Some((0.0, out.labels.len().max(2) as f64 - 1.0)),
-                                ..Default::default()
-                            };
-                            let p = ply_dir.join(format!("{category}_{}_to_{}_{name}.ply", ids[i], ids[j]));
-                            modlat_io::write_ply(&p, &tgt.shape.mesh, &options)?;
+                    let initial = out.initial_vertex_labels;
+                    let (kept, _) = postprocess(&neighbours[j], &initial, &allowed, &keep)?;
+                    let (clean, _) = largest_components_only(&neighbours[j], &initial)?;
+                    for (variant, vertex_labels) in
+                        [("", initial.clone()), ("+post", out.vertex_labels), ("+keep", kept), ("+clean", clean)]
+                    {
+                        let faces = vertex_to_face_labels(&tgt.shape.mesh, &vertex_labels)?;
+                        labellings.insert(format!("{name}{variant}"), (vertex_labels, faces));
+                    }
+                }
+                for (name, (_, faces)) in &labellings {
+                    tally.score(name, faces, &truths, &tgt.areas, n_labels)?;
+                }
+                if h != 0 {
+                    continue;
+                }
+                for name in &config.pictures {
+                    let Some((vertex_labels, faces)) = labellings.get(name) else { continue };
+                    if config.plys {
+                        let scalar: Vec<f64> =
+                            vertex_labels.iter().map(|&l| source_ids.column(l).unwrap_or(0) as f64).collect();
+                        let options = modlat_io::PlyOptions {
+                            binary: true,
+                            scalar: Some(&scalar),
+                            range: Some((0.0, source_ids.len().max(2) as f64 - 1.0)),
+                            ..Default::default()
+                        };
+                        let p = ply_dir.join(format!("{category}_{}_to_{}_{name}.ply", ids[i], ids[j]));
+                        modlat_io::write_ply(&p, &tgt.shape.mesh, &options)?;
+                    }
+                    if i == 0 && j == 1 && picture.is_none() {
+                        if pair_panels.is_empty() {
+                            let src_colours = label_colours(seg, &source_ids);
+                            pair_panels.push(render::panel(&src.shape.mesh, &|f| src_colours[f], config.picture_size));
                         }
-                        if i == 0 && j == 1 && picture.is_none() {
-                            if pair_panels.is_empty() {
-                                let ids0 = LabelSet::of(seg)?;
-                                let src_colours = label_colours(seg, &ids0);
-                                pair_panels.push(render::panel(
-                                    &src.shape.mesh,
-                                    &|f| src_colours[f],
-                                    config.picture_size,
-                                ));
-                            }
-                            pair_panels.push(render::panel(&tgt.shape.mesh, &|f| colours[f], config.picture_size));
-                        }
+                        let colours = label_colours(faces, &source_ids);
+                        pair_panels.push(render::panel(&tgt.shape.mesh, &|f| colours[f], config.picture_size));
                     }
                 }
             }
@@ -340,34 +378,44 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     Ok(result)
 }
 
+/// The categories (sub-directories) of `root`, sorted, or `wanted` when not empty.
+pub(crate) fn categories_of(root: &Path, wanted: &[String]) -> Result<Vec<String>> {
+    if !wanted.is_empty() {
+        return Ok(wanted.to_vec());
+    }
+    let mut c: Vec<String> = std::fs::read_dir(root)
+        .with_context(|| format!("listing {}", root.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    c.sort();
+    Ok(c)
+}
+
 /// Runs the experiment.
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     let Some(exp) = Experiment::start("fig8", args)? else { return Ok(()) };
     let config: Config = exp.config(args)?;
-    let root = exp.data.join("psb");
-    let categories = if config.categories.is_empty() {
-        let mut c: Vec<String> = std::fs::read_dir(&root)
-            .with_context(|| format!("listing {}", root.display()))?
-            .filter_map(|e| e.ok())
-            .filter(|e| e.path().is_dir())
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .collect();
-        c.sort();
-        c
-    } else {
-        config.categories.clone()
-    };
+    let categories = categories_of(&exp.data.join("psb"), &config.categories)?;
     let ply_dir: PathBuf = workspace_root().join("target").join("fig8-ply");
     std::fs::create_dir_all(&ply_dir).with_context(|| format!("creating {}", ply_dir.display()))?;
     let mut results = Vec::new();
     for category in &categories {
         match run_category(&exp, &config, category, &ply_dir) {
             Ok(r) => {
+                let ri = |k: &str| r.routes.get(k).map_or(f64::NAN, |s| s.rand_index_error);
                 exp.progress(&format!(
-                    "{category}: RI error latent+post {:.3}, pointmap+post {:.3}, human {:.3} ({:.0} s)",
-                    r.routes.get("latent+post").map_or(f64::NAN, |s| s.rand_index_error),
-                    r.routes.get("pointmap+post").map_or(f64::NAN, |s| s.rand_index_error),
-                    r.routes.get("human").map_or(f64::NAN, |s| s.rand_index_error),
+                    "{category}: RI error latent {:.3} latent+post {:.3} pointmap {:.3} pointmap+post {:.3} \
+                     zoomout {:.3} zoomout+post {:.3} zoomout+clean {:.3} human {:.3} ({:.0} s)",
+                    ri("latent"),
+                    ri("latent+post"),
+                    ri("pointmap"),
+                    ri("pointmap+post"),
+                    ri("zoomout"),
+                    ri("zoomout+post"),
+                    ri("zoomout+clean"),
+                    ri("human"),
                     r.seconds
                 ));
                 results.push(r);
@@ -382,18 +430,19 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             }
         }
     }
-    let means: BTreeMap<String, SegmentationScores> = ROUTES
+    let all = routes();
+    let means: BTreeMap<String, SegmentationScores> = all
         .iter()
         .filter_map(|r| {
-            let list: Vec<SegmentationScores> = results.iter().filter_map(|c| c.routes.get(*r).copied()).collect();
-            SegmentationScores::mean(&list).map(|m| (r.to_string(), m))
+            let list: Vec<SegmentationScores> = results.iter().filter_map(|c| c.routes.get(r).copied()).collect();
+            SegmentationScores::mean(&list).map(|m| (r.clone(), m))
         })
         .collect();
-    let means_area: BTreeMap<String, SegmentationScores> = ROUTES
+    let means_area: BTreeMap<String, SegmentationScores> = all
         .iter()
         .filter_map(|r| {
-            let list: Vec<SegmentationScores> = results.iter().filter_map(|c| c.routes_area.get(*r).copied()).collect();
-            SegmentationScores::mean(&list).map(|m| (r.to_string(), m))
+            let list: Vec<SegmentationScores> = results.iter().filter_map(|c| c.routes_area.get(r).copied()).collect();
+            SegmentationScores::mean(&list).map(|m| (r.clone(), m))
         })
         .collect();
     let markdown = markdown(&config, &results, &means, &means_area, exp.elapsed());
@@ -411,6 +460,7 @@ fn markdown(
     means_area: &BTreeMap<String, SegmentationScores>,
     seconds: f64,
 ) -> String {
+    let shown: Vec<String> = routes().into_iter().filter(|r| means.contains_key(r)).collect();
     let mut s = String::new();
     s.push_str("# Figure 8: segmentation transfer on the Princeton Segmentation Benchmark\n\n");
     s.push_str(&format!(
@@ -422,8 +472,17 @@ fn markdown(
          Rand index, GCE and LCE; area-weighted values are in fig8.json).\n\n",
         config.descriptors, config.k_spectrum, config.fmap.k_source, config.fmap.k_target
     ));
+    if let Some(z) = &config.zoomout {
+        s.push_str(&format!(
+            "`zoomout` is the `pointmap` map refined by ZoomOut (k {} → {} by {}). Variants: `+post` the \
+             paper's §4.2 post-processing, `+keep` the same sparing the largest component of every label, \
+             `+clean` only the largest component of every label kept (the rest take their largest \
+             neighbour's label).\n\n",
+            z.k_start, z.k_end, z.step
+        ));
+    }
     s.push_str("## Means over the categories\n\n| route | Rand index error | Hamming | H missing | H false alarm | GCE | LCE | RI error (area) | Hamming (area) |\n|---|---|---|---|---|---|---|---|---|\n");
-    for r in ROUTES {
+    for r in &shown {
         if let (Some(m), Some(a)) = (means.get(r), means_area.get(r)) {
             s.push_str(&format!(
                 "| {r} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
@@ -439,17 +498,17 @@ fn markdown(
         }
     }
     s.push_str("\n## Rand index error per category\n\n| category |");
-    for r in ROUTES {
+    for r in &shown {
         s.push_str(&format!(" {r} |"));
     }
     s.push_str(" missing labels (latent+post / pointmap+post) |\n|---|");
-    for _ in ROUTES {
+    for _ in &shown {
         s.push_str("---|");
     }
     s.push_str("---|\n");
     for c in results {
         s.push_str(&format!("| {} |", c.category));
-        for r in ROUTES {
+        for r in &shown {
             s.push_str(&match c.routes.get(r) {
                 Some(m) => format!(" {:.3} |", m.rand_index_error),
                 None => " – |".into(),
@@ -460,7 +519,7 @@ fn markdown(
     }
     s.push_str("\n## All four metrics per category (face count)\n\n| category | route | RI error | Hamming | GCE | LCE |\n|---|---|---|---|---|---|\n");
     for c in results {
-        for r in ROUTES {
+        for r in &shown {
             if let Some(m) = c.routes.get(r) {
                 s.push_str(&format!(
                     "| {} | {r} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
@@ -476,11 +535,12 @@ fn markdown(
         s.push_str(&failures.join("\n"));
         s.push('\n');
     }
-    s.push_str(
+    s.push_str(&format!(
         "\n## Pictures\n\nPer category, the first mesh with its first human segmentation, then that segmentation \
-                carried to the second mesh by latent+post and pointmap+post (source colours), then the first human \
-                segmentation of the second mesh (its own colours):\n\n",
-    );
+         carried to the second mesh by {} (source colours), then the first human segmentation of the second mesh \
+         (its own colours):\n\n",
+        config.pictures.join(", ")
+    ));
     for c in results {
         if !c.routes.is_empty() {
             s.push_str(&format!("![{}](fig8_{}.png)\n", c.category, c.category.to_lowercase()));

@@ -15,6 +15,7 @@
 //! cargo xtask video-data [--size N] [--out DIR]
 //! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
+//! cargo xtask table2 [--data DIR] [--config FILE] [--quick]
 //! ```
 
 mod common;
@@ -26,6 +27,7 @@ mod method;
 mod paper;
 mod render;
 mod table1;
+mod table2;
 mod table3;
 mod video;
 
@@ -74,6 +76,8 @@ enum Command {
     Fig8(ExperimentArgs),
     /// Figure 7: point-to-point maps (paper protocol, functional maps, ZoomOut, pyFM), mean geodesic error.
     Fig7(ExperimentArgs),
+    /// Table 2: HKS / WKS transported on latent spaces of contextual features (PSB), SE and CE; Figs 4 and 6.
+    Table2(ExperimentArgs),
 }
 
 fn main() {
@@ -86,6 +90,7 @@ fn main() {
         Command::VideoData(args) => video::run(&args),
         Command::Fig8(args) => fig8::run(&args),
         Command::Fig7(args) => fig7::run(&args),
+        Command::Table2(args) => table2::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();

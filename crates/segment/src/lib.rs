@@ -12,7 +12,8 @@
 //!   [`unlabel_small`], [`fixed_components`], [`unlabel_violations`],
 //!   [`propagate`]), with the source's part layout from
 //!   [`part_adjacency_of_faces`]; thresholds in [`PostProcessOptions`]
-//!   (paper: 5 % and 15 % of the target's vertices).
+//!   (paper: 5 % and 15 % of the target's vertices); outside the paper,
+//!   [`largest_components_only`] (one connected region per label).
 //! * [`transfer_segmentation`]: the whole route through any
 //!   [`modlat_transfer::Transfer`] (latent transport, a point map, …).
 //!
@@ -44,7 +45,8 @@ pub use labels::{
     LabelSet, argmax, columns_to_ids, face_label_shares, face_to_vertex_labels, indicators, vertex_to_face_labels,
 };
 pub use postprocess::{
-    LabelComponents, PostProcessOptions, PostProcessReport, fixed_components, label_components, largest_of_each_label,
-    part_adjacency_of_faces, postprocess, propagate, unlabel_small, unlabel_violations,
+    LabelComponents, PostProcessOptions, PostProcessReport, fixed_components, label_components,
+    largest_components_only, largest_of_each_label, part_adjacency_of_faces, postprocess, propagate, unlabel_small,
+    unlabel_violations,
 };
 pub use transfer::{IndicatorKind, SegmentTransferOptions, TransferredSegmentation, transfer_segmentation};

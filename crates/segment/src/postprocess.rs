@@ -370,6 +370,26 @@ pub fn postprocess(
     Ok((out, report))
 }
 
+/// A cleanup outside the paper: every label keeps only its largest
+/// connected component ([`largest_of_each_label`]); every other component is
+/// unlabelled and takes, by [`propagate`] with one labelled neighbour, the
+/// label of its largest labelled neighbour. A component with no labelled
+/// neighbour at all (a whole connected piece of the mesh) keeps its initial
+/// label. No label present in `initial` disappears, and no label is split.
+/// Returns the per-vertex labels and the number of vertices relabelled.
+pub fn largest_components_only(
+    neighbors: &[Vec<usize>],
+    initial: &[usize],
+) -> Result<(Vec<usize>, usize), SegmentError> {
+    let components = label_components(neighbors, initial)?;
+    let keep = largest_of_each_label(&components);
+    let mut labels: Vec<Option<usize>> = components.label.iter().zip(&keep).map(|(&l, &k)| k.then_some(l)).collect();
+    propagate(&components, &mut labels, 1);
+    let out: Vec<usize> = components.of_vertex.iter().map(|&c| labels[c].unwrap_or(components.label[c])).collect();
+    let changed = out.iter().zip(initial).filter(|(a, b)| a != b).count();
+    Ok((out, changed))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -519,5 +539,33 @@ mod tests {
         assert!(matches!(o.check(), Err(SegmentError::BadParameter { name: "large_fraction", .. })));
         let o = PostProcessOptions { small_fraction: f64::NAN, ..Default::default() };
         assert!(o.check().is_err());
+    }
+
+    #[test]
+    fn only_the_largest_component_of_each_label_survives() {
+        // Two islands of label 2 inside band 0 (8 and 4 vertices) and one of
+        // label 0 inside band 2 (6 vertices): every island goes back to the
+        // band around it; no label is lost.
+        let (mesh, bands) = banded_cylinder(3);
+        let mut labels = bands.clone();
+        for v in [4 * 16, 4 * 16 + 1, 4 * 16 + 2, 4 * 16 + 3, 5 * 16, 5 * 16 + 1, 5 * 16 + 2, 5 * 16 + 3] {
+            labels[v] = 2;
+        }
+        for v in [7 * 16 + 8, 7 * 16 + 9, 8 * 16 + 8, 8 * 16 + 9] {
+            labels[v] = 2;
+        }
+        for v in [26 * 16 + 4, 26 * 16 + 5, 26 * 16 + 6, 27 * 16 + 4, 27 * 16 + 5, 27 * 16 + 6] {
+            labels[v] = 0;
+        }
+        let nb = vertex_neighbors(mesh.n_vertices(), mesh.faces());
+        assert_eq!(label_components(&nb, &labels).unwrap().len(), 6);
+        let (out, changed) = largest_components_only(&nb, &labels).unwrap();
+        assert_eq!(out, bands);
+        assert_eq!(changed, 18);
+        // A label present only as a small island is kept (the paper's rule erases it).
+        let (mesh, _, island) = patched(4..6, 4, 7);
+        let nb = vertex_neighbors(mesh.n_vertices(), mesh.faces());
+        let (out, changed) = largest_components_only(&nb, &island).unwrap();
+        assert_eq!((out, changed), (island, 0));
     }
 }
