@@ -1,17 +1,20 @@
 //! `modlat transfer-seg`: carries a per-face segmentation (PSB `.seg`) from
 //! one mesh to another (paper §4.2): the part indicators go through a point
-//! map of the classical functional map or through the latent spaces, the
-//! argmax gives the initial labelling and the post-processing repairs it.
+//! map (by default the classical functional map's, refined by ZoomOut) or
+//! through the latent spaces, the argmax gives the initial labelling and a
+//! cleanup repairs it (by default one connected region per label; the
+//! paper's post-processing on request).
 //! Label ids of the output are those of the source file.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 use faer::Mat;
-use modlat_fmap::{FmapOptions, FunctionalMap, point_map};
+use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, point_map, zoomout};
 use modlat_io::{Colormap, PlyOptions, read_segmentation, write_ply, write_segmentation};
 use modlat_segment::{
-    IndicatorKind, PostProcessOptions, SegmentTransferOptions, TransferredSegmentation, transfer_segmentation,
+    IndicatorKind, PostProcessOptions, SegmentTransferOptions, TransferredSegmentation, largest_components_only,
+    transfer_segmentation, vertex_to_face_labels,
 };
 use modlat_transfer::{PointMap, PullBack};
 
@@ -22,12 +25,30 @@ use crate::progress::Phase;
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Route {
+    /// Pull-back along the functional map's point map refined by ZoomOut
+    /// (the best route on PSB, docs/experiments.md, Figure 8).
+    Zoomout,
     /// Pull-back along the point map of the classical functional map
     /// (descriptor preservation + Laplacian commutativity, nearest neighbours
     /// in the spectral embedding).
     Pointmap,
     /// Transport through the two shapes' latent spaces (paper Eq. 8).
     Latent,
+}
+
+/// The cleanup of the argmax labelling on the target.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cleanup {
+    /// Only the largest connected component of every label is kept; the
+    /// other components take their largest neighbour's label.
+    Clean,
+    /// The paper's §4.2 post-processing (`--small`, `--large`).
+    Paper,
+    /// The paper's post-processing sparing the largest component of every label.
+    Keep,
+    /// The plain argmax.
+    None,
 }
 
 /// Arguments of `modlat transfer-seg`.
@@ -44,9 +65,12 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Route of the indicator functions.
-    #[arg(long = "method", value_enum, default_value_t = Route::Pointmap)]
+    #[arg(long = "method", value_enum, default_value_t = Route::Zoomout)]
     route: Route,
-    /// Keep the plain argmax labelling (skip the §4.2 post-processing).
+    /// Cleanup of the argmax labelling.
+    #[arg(long, value_enum, default_value_t = Cleanup::Clean)]
+    post: Cleanup,
+    /// Keep the plain argmax labelling (the same as `--post none`).
     #[arg(long)]
     no_postprocess: bool,
     /// Components under this fraction of the target's vertices become unlabelled.
@@ -55,8 +79,7 @@ pub struct Args {
     /// Components over this fraction of the target's vertices are fixed.
     #[arg(long, default_value_t = PostProcessOptions::default().large_fraction)]
     large: f64,
-    /// Spare the largest component of every label from the small-component
-    /// rule (not in the paper: it keeps parts under 5 % of the target).
+    /// The same as `--post keep`.
     #[arg(long)]
     keep_largest: bool,
     /// Carry 0/1 indicators of per-vertex labels instead of area shares.
@@ -71,6 +94,9 @@ pub struct Args {
     /// (docs/experiments.md, Figure 8).
     #[arg(long, default_value_t = 20)]
     fmap_k: usize,
+    /// Last basis size of ZoomOut (from `--fmap-k` by 10; capped at `--eigs`).
+    #[arg(long, default_value_t = 60)]
+    zoomout_to: usize,
     #[command(flatten)]
     method: ModuleArgs,
     #[command(flatten)]
@@ -110,19 +136,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let resolved = parse_spec(&args.train)?.resolve(&src.input())?;
     let (da, db) = (src.descriptors(&resolved)?, dst.descriptors(&resolved)?);
     phase.done();
+    let cleanup = if args.no_postprocess {
+        Cleanup::None
+    } else if args.keep_largest {
+        Cleanup::Keep
+    } else {
+        args.post
+    };
+    let paper = PostProcessOptions {
+        small_fraction: args.small,
+        large_fraction: args.large,
+        keep_largest_per_label: cleanup == Cleanup::Keep,
+        ..PostProcessOptions::default()
+    };
     let options = SegmentTransferOptions {
         indicators: if args.hard_indicators { IndicatorKind::Hard } else { IndicatorKind::AreaShares },
-        postprocess: (!args.no_postprocess).then_some(PostProcessOptions {
-            small_fraction: args.small,
-            large_fraction: args.large,
-            keep_largest_per_label: args.keep_largest,
-            ..PostProcessOptions::default()
-        }),
+        postprocess: matches!(cleanup, Cleanup::Paper | Cleanup::Keep).then_some(paper),
     };
     let start = std::time::Instant::now();
     let phase = Phase::start(format!("transfer ({:?})", args.route), quiet);
     let out: TransferredSegmentation = match args.route {
-        Route::Pointmap => {
+        Route::Pointmap | Route::Zoomout => {
             let norm = |d: &modlat_descriptors::Descriptors| -> anyhow::Result<Mat<f64>> {
                 Ok(modlat_dictionary::min_max_normalize(d.values.as_ref())?)
             };
@@ -131,7 +165,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let (fmap, _) = FunctionalMap::fit(src.spectrum(), dst.spectrum(), fa.as_ref(), fb.as_ref(), &fmap_options)
                 .context("fitting the functional map")?;
             let images = point_map(src.spectrum(), dst.spectrum(), &fmap).context("recovering the point map")?;
-            let map = PointMap::new(images, src.mesh().n_vertices())?;
+            let mut map = PointMap::new(images, src.mesh().n_vertices())?;
+            if args.route == Route::Zoomout {
+                let k_max = src.spectrum().evals.len().min(dst.spectrum().evals.len());
+                let k_end = args.zoomout_to.min(k_max).max(args.fmap_k);
+                let schedule = ZoomOutOptions { k_start: args.fmap_k, k_end, step: 10 };
+                map = zoomout(dst.spectrum(), src.spectrum(), &map, &schedule).context("ZoomOut")?.map;
+            }
             transfer_segmentation(&PullBack::new(map), src.mesh(), &labels, dst.mesh(), &options)?
         }
         Route::Latent => {
@@ -142,6 +182,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let route = modlat::transfer(&a, &b, &method)?;
             transfer_segmentation(&route, src.mesh(), &labels, dst.mesh(), &options)?
         }
+    };
+    let out = if cleanup == Cleanup::Clean {
+        let neighbors = modlat_mesh::vertex_neighbors(dst.mesh().n_vertices(), dst.mesh().faces());
+        let (vertex_labels, _) = largest_components_only(&neighbors, &out.initial_vertex_labels)?;
+        let face_labels = vertex_to_face_labels(dst.mesh(), &vertex_labels)?;
+        TransferredSegmentation { vertex_labels, face_labels, ..out }
+    } else {
+        out
     };
     phase.done();
     let seconds = start.elapsed().as_secs_f64();
@@ -165,7 +213,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         let summary = serde_json::json!({
             "src": args.src.display().to_string(), "dst": args.dst.display().to_string(),
-            "method": args.route, "labels": out.labels.ids(), "labels_present": present,
+            "method": args.route, "post": cleanup, "labels": out.labels.ids(), "labels_present": present,
             "postprocess": out.postprocess, "seconds": seconds, "out": args.out.display().to_string(),
         });
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -175,6 +223,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "post-processing: {} components, {} small, {} fixed, {} violations, {} vertices relabelled",
                 r.components, r.small, r.fixed, r.violations, r.changed_vertices
             ),
+            None if cleanup == Cleanup::Clean => "cleanup: largest component of every label".into(),
             None => "no post-processing".into(),
         };
         println!(
