@@ -107,3 +107,53 @@ fn a_segmentation_reaches_the_other_wolf_with_the_source_ids() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("8683 labels") && err.contains("8684 faces"), "{err}");
 }
+
+/// PSB Plier 201 → 202 (about 4.5k vertices each) with the default route
+/// (functional map refined by ZoomOut, largest-component cleanup): the
+/// transferred labels are scored against the three human segmentations of
+/// 202. The bound sits between what the route reaches and chance: the
+/// humans among themselves are near 0.05 on pliers, a labelling of a single
+/// part scores the share of face pairs the humans separate (above 0.5 here).
+#[test]
+fn a_psb_plier_segmentation_reaches_the_other_plier_close_to_the_humans() {
+    let Some(data) = modlat_io::require_shared_data().unwrap() else {
+        eprintln!("skipping: no shared data (set MODLAT_DATA)");
+        return;
+    };
+    let dir = data.join("psb/Plier");
+    let out = scratch("plier202.seg");
+    let run = Command::new(env!("CARGO_BIN_EXE_modlat"))
+        .args([
+            "transfer-seg",
+            dir.join("201.off").to_str().unwrap(),
+            dir.join("202.off").to_str().unwrap(),
+            "--labels",
+            dir.join("seg/201_0.seg").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--eigs",
+            "40",
+            "--zoomout-to",
+            "40",
+            "--train",
+            "hks:20,wks:20,curv:10",
+            "--json",
+        ])
+        .output()
+        .expect("modlat runs");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let got = modlat_io::read_segmentation(&out).unwrap();
+    let source = modlat_io::read_segmentation(&dir.join("seg/201_0.seg")).unwrap();
+    assert!(got.iter().all(|l| source.contains(l)), "only the source's ids");
+    let mut errors = Vec::new();
+    for h in 0..3 {
+        let truth = modlat_io::read_segmentation(&dir.join(format!("seg/202_{h}.seg"))).unwrap();
+        let s = segmentation_scores(&got, &truth, None).unwrap();
+        let one_part = segmentation_scores(&vec![0; truth.len()], &truth, None).unwrap();
+        assert!(one_part.rand_index_error > 0.5, "{one_part:?}");
+        errors.push(s.rand_index_error);
+    }
+    let mean = errors.iter().sum::<f64>() / 3.0;
+    eprintln!("Plier 201 -> 202: Rand index error {errors:?}, mean {mean:.3}");
+    assert!(mean < 0.15, "{errors:?}");
+}
