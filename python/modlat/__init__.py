@@ -1,0 +1,391 @@
+"""modlat: shape correspondence through modular latent spaces.
+
+Ganapathi-Subramanian, Diamanti, Guibas, *Modular Latent Spaces for Shape
+Correspondences* (SGP 2018), with the Rust core underneath (the ``modlat``
+crates of this repository; the bindings are ``modlat._modlat``).
+
+Meshes are ``(V, F)`` pairs as pyFM and potpourri3d take them: ``V`` an
+``(n, 3)`` array of positions, ``F`` an ``(m, 3)`` array of 0-based vertex
+indices. Any dtype, memory order or striding is accepted: arrays are
+converted to float64 / int64 first (an index array with non-integral
+values is an error). Per-vertex matrices are ``(n, m)``: rows are
+vertices. Results are new float64 / int64 arrays.
+
+Every long call releases the GIL and takes an optional ``progress``
+callable ``progress(task, done, total, detail)`` (``total`` may be
+``None``), called from the computation's progress events (``eigensolve``,
+``descriptors``, ``transport``, ...). An exception it raises is re-raised
+when the call returns.
+
+Errors of the core raise :class:`ModlatError` (a ``ValueError``) carrying
+the Rust message with its causes; unreadable or unwritable files raise
+``OSError``.
+
+Main entry points: :func:`read_mesh`, :func:`write_mesh`, :func:`spectrum`,
+:func:`descriptors`, :class:`ShapeModule`, :class:`Collection`,
+:func:`transfer`, :func:`point_map`, :func:`zoomout`,
+:func:`nearest_point_map`, :func:`transfer_segmentation`, and
+:mod:`modlat.distributed` for collection builds on Dask.
+"""
+
+from __future__ import annotations
+
+import json as _json
+import os as _os
+
+import numpy as _np
+
+from . import _modlat
+
+ModlatError = _modlat.ModlatError
+
+__all__ = [
+    "ModlatError",
+    "read_mesh",
+    "write_mesh",
+    "spectrum",
+    "resolve_spec",
+    "descriptors",
+    "ShapeModule",
+    "Collection",
+    "transfer",
+    "point_map",
+    "zoomout",
+    "nearest_point_map",
+    "transfer_segmentation",
+]
+
+
+def _floats(a, name, ndim=None, cols=None):
+    """``a`` as a float64 array (a copy only when needed), shape-checked."""
+    try:
+        out = _np.asarray(a, dtype=_np.float64)
+    except (TypeError, ValueError) as e:
+        raise ModlatError(f"{name} must be a numeric array: {e}") from None
+    if ndim is not None and out.ndim != ndim:
+        raise ModlatError(f"{name} must be {ndim}-dimensional, got shape {out.shape}")
+    if cols is not None and out.shape[1] != cols:
+        raise ModlatError(f"{name} must have shape (n, {cols}), got {out.shape}")
+    return out
+
+
+def _ints(a, name, ndim=None, cols=None):
+    """``a`` as an int64 array; non-integral or out-of-range values are errors."""
+    arr = _np.asarray(a)
+    if arr.dtype.kind == "b" or arr.dtype.kind not in "iuf":
+        raise ModlatError(f"{name} must be an integer array, got dtype {arr.dtype}")
+    if arr.dtype.kind == "f":
+        if not _np.all(_np.isfinite(arr)) or not _np.all(arr == _np.round(arr)):
+            raise ModlatError(f"{name} holds non-integral values")
+    if arr.dtype.kind == "u" and arr.size and arr.max() > _np.iinfo(_np.int64).max:
+        raise ModlatError(f"{name} holds values beyond int64")
+    out = arr.astype(_np.int64, copy=False)
+    if ndim is not None and out.ndim != ndim:
+        raise ModlatError(f"{name} must be {ndim}-dimensional, got shape {out.shape}")
+    if cols is not None and out.shape[1] != cols:
+        raise ModlatError(f"{name} must have shape (m, {cols}), got {out.shape}")
+    return out
+
+
+def _mesh(v, f, suffix=""):
+    return _floats(v, "V" + suffix, 2, 3), _ints(f, "F" + suffix, 2, 3)
+
+
+def _method(method):
+    if method is None:
+        return None
+    if isinstance(method, str):
+        return method
+    return _json.dumps(method)
+
+
+def read_mesh(path):
+    """Read and validate a mesh file (OFF, OBJ or PLY).
+
+    Returns ``(V, F)``: ``V`` (n, 3) float64, ``F`` (m, 3) int64, 0-based
+    (polygons fan-triangulated). Vertex order is the file's.
+    """
+    return _modlat.read_mesh(_os.fspath(path))
+
+
+def write_mesh(path, V, F, scalars=None):
+    """Write a mesh: ``.off``, or ``.ply`` with an optional per-vertex scalar
+    (stored as a ``quality`` property and as viridis colours)."""
+    v, f = _mesh(V, F)
+    s = None if scalars is None else _floats(scalars, "scalars", 1)
+    _modlat.write_mesh(_os.fspath(path), v, f, s)
+
+
+def spectrum(V, F, k, mass="barycentric", tol=None, progress=None):
+    """The ``k`` smallest eigenpairs of ``L phi = lambda M phi``.
+
+    ``L`` is the cotangent stiffness matrix (positive semi-definite),
+    ``M`` the mass matrix (``barycentric``, ``voronoi`` or ``galerkin``).
+    Returns ``(evals, evecs, mass)``: ``evals`` (k,) ascending, ``evecs``
+    (n, k) M-orthonormal, each with its largest-magnitude entry positive,
+    ``mass`` (n,) the lumped diagonal (row sums for ``galerkin``). Same
+    numbers as ``modlat spectrum``.
+    """
+    v, f = _mesh(V, F)
+    return _modlat.spectrum(v, f, int(k), mass, tol, progress)
+
+
+def resolve_spec(V, F, spec, k=200):
+    """Resolve a descriptor spec (``hks:50,wks:50,curv:50``, ...) on a mesh.
+
+    Returns the resolved spec as JSON: absolute times, energies and scales
+    fixed on this shape. Pass it as ``spec`` on other shapes so that their
+    descriptors correspond (a module's ``spec`` is the same string).
+    """
+    v, f = _mesh(V, F)
+    return _modlat.resolve_spec(v, f, spec, int(k))
+
+
+def descriptors(V, F, spec, k=200, mass="barycentric", normalize=False, progress=None):
+    """Descriptor functions of a mesh.
+
+    ``spec`` is a spec string (scales resolved on this mesh, with ``k``
+    eigenpairs) or a resolved spec (:func:`resolve_spec`,
+    :attr:`ShapeModule.spec`). Returns ``(D, names)``: ``D`` (n, N) float64
+    raw values (min-max normalised columns with ``normalize``), ``names``
+    the N column names. Same numbers as ``modlat descriptors``.
+    """
+    v, f = _mesh(V, F)
+    return _modlat.descriptors(v, f, spec, int(k), mass, bool(normalize), progress)
+
+
+class ShapeModule:
+    """One shape's latent space (paper section 3): SVD dictionary, diffusion
+    embedding and de-embedder, built from that shape's descriptors alone.
+
+    Build with :meth:`from_mesh` or :meth:`from_descriptors`; save and load
+    ``.mlsm`` files with :meth:`save` / :meth:`load`. Modules pickle (as
+    their ``.mlsm`` bytes). Attributes: ``name``, ``spec`` (the
+    correspondence key), ``columns``, ``n_vertices``, ``n_descriptors``,
+    ``rank``, ``cond``, ``projection_loss``.
+    """
+
+    __slots__ = ("_inner",)
+
+    def __init__(self, inner):
+        if not isinstance(inner, _modlat.ShapeModule):
+            raise TypeError("build a ShapeModule with ShapeModule.from_mesh, from_descriptors or load")
+        self._inner = inner
+
+    @classmethod
+    def from_mesh(cls, V, F, spec, k=200, name="shape", method=None, progress=None):
+        """The module of a mesh, from the descriptors of ``spec`` (resolved on
+        this mesh unless already resolved) with ``k`` eigenpairs, as
+        ``modlat build``. ``method``: a dict of method options as in the
+        ``method`` table of the experiment configs (``{"module":
+        {"neighbors": 3}, "solve": {"solver": "lm"}}``)."""
+        v, f = _mesh(V, F)
+        return cls(_modlat.ShapeModule.from_mesh(v, f, spec, int(k), name, _method(method), progress))
+
+    @classmethod
+    def from_descriptors(cls, D, key="samples", names=None, name="shape", method=None, normalize=True):
+        """A module from a training matrix ``D`` (n, N): rows are the points of
+        any domain, columns the N training functions (``modlat build
+        --samples``). Modules correspond when they share ``key`` and N."""
+        d = _floats(D, "D", 2)
+        return cls(
+            _modlat.ShapeModule.from_descriptors(d, key, names, name, _method(method), bool(normalize))
+        )
+
+    @classmethod
+    def load(cls, path):
+        """Read a ``.mlsm`` file."""
+        return cls(_modlat.ShapeModule.load(_os.fspath(path)))
+
+    @classmethod
+    def from_bytes(cls, data):
+        """A module from the bytes of a ``.mlsm`` file."""
+        return cls(_modlat.ShapeModule.from_bytes(bytes(data)))
+
+    def save(self, path):
+        """Write the module as a ``.mlsm`` file (atomically)."""
+        self._inner.save(_os.fspath(path))
+
+    def to_bytes(self):
+        """The ``.mlsm`` bytes."""
+        return self._inner.to_bytes()
+
+    def __reduce__(self):
+        return (ShapeModule.from_bytes, (self.to_bytes(),))
+
+    def __getattr__(self, attr):
+        if attr.startswith("_"):
+            raise AttributeError(attr)
+        return getattr(self._inner, attr)
+
+    def __repr__(self):
+        return repr(self._inner)
+
+
+def transfer(src, dst, functions, method=None, efficient=False, progress=None):
+    """Latent transport of functions from ``src``'s shape to ``dst``'s
+    (paper Eq. 8), as ``modlat transfer``.
+
+    ``functions``: (n_src, m) or (n_src,); returns (n_dst, m) or (n_dst,).
+    Each function is normalised as the module's training descriptors were,
+    carried, and mapped back to its own range. ``efficient`` selects the
+    section 3.6 formula; ``method`` holds solver options (see
+    :meth:`ShapeModule.from_mesh`).
+    """
+    f = _floats(functions, "functions")
+    if f.ndim not in (1, 2):
+        raise ModlatError(f"functions must be 1- or 2-dimensional, got shape {f.shape}")
+    return _modlat.transfer(_unwrap(src), _unwrap(dst), f, _method(method), bool(efficient), progress)
+
+
+def _unwrap(module):
+    if isinstance(module, ShapeModule):
+        return module._inner
+    if isinstance(module, _modlat.ShapeModule):
+        return module
+    raise TypeError(f"expected a modlat.ShapeModule, got {type(module).__name__}")
+
+
+class Collection:
+    """A directory of shape modules sharing one descriptor spec:
+    ``collection.json`` (the manifest: spec, build options, members in
+    order) and one ``<name>.mlsm`` per member. Adding a shape builds only its
+    module; :mod:`modlat.distributed` builds many on a Dask cluster."""
+
+    __slots__ = ("_inner",)
+
+    def __init__(self, inner):
+        self._inner = inner
+
+    @classmethod
+    def create(cls, dir, spec, method=None):
+        """Create an empty collection in ``dir``; ``spec`` must be resolved
+        (:func:`resolve_spec` on the first mesh)."""
+        return cls(_modlat.Collection.create(_os.fspath(dir), spec, _method(method)))
+
+    @classmethod
+    def open(cls, dir):
+        """Open the collection in ``dir``."""
+        return cls(_modlat.Collection.open(_os.fspath(dir)))
+
+    def build_module(self, V, F, name, k=200, progress=None):
+        """The module a mesh would get as member ``name`` (this collection's
+        spec and options, ``k`` eigenpairs), without adding it."""
+        v, f = _mesh(V, F)
+        return ShapeModule(self._inner.build_module(v, f, name, int(k), progress))
+
+    def add(self, module, source=""):
+        """Add a built module: writes ``<name>.mlsm``, then the manifest."""
+        self._inner.add(_unwrap(module), source)
+
+    def add_mesh(self, V, F, name, source="", k=200, progress=None):
+        """Build a mesh's module and add it (``modlat collection add``)."""
+        module = self.build_module(V, F, name, k, progress)
+        self.add(module, source)
+        return module
+
+    def module(self, name):
+        """Member ``name``'s module."""
+        return ShapeModule(self._inner.module(name))
+
+    @property
+    def members(self):
+        """The members in order: dicts of name, file, source, n_vertices, rank, cond."""
+        return self._inner.members
+
+    @property
+    def names(self):
+        """The member names in order."""
+        return self._inner.names
+
+    @property
+    def spec(self):
+        """The resolved descriptor spec every member shares (JSON)."""
+        return self._inner.spec
+
+    @property
+    def dir(self):
+        """The collection's directory."""
+        return self._inner.dir
+
+    @property
+    def manifest(self):
+        """The manifest as JSON text."""
+        return self._inner.manifest
+
+    def __len__(self):
+        return len(self._inner)
+
+    def __reduce__(self):
+        return (_restore_collection, (_os.fspath(self.dir), self.manifest))
+
+    def __repr__(self):
+        return repr(self._inner)
+
+
+def _restore_collection(dir, manifest):
+    return Collection(_modlat.Collection._restore(dir, manifest))
+
+
+def point_map(V1, F1, V2, F2, method="pool-fmap-zoomout", k=50, k_max=100, step=5):
+    """A point map from shape 1 to shape 2, as ``modlat pointmap``: for
+    every vertex of shape 1 its 0-based image on shape 2 (int64, n1).
+
+    Methods: ``pool-fmap-zoomout`` (default: functional map on the
+    ``hks:50,wks:50,curv:50`` pool, refined by ZoomOut from ``k`` to
+    ``k_max`` by ``step``), ``fmap`` / ``fmap-zoomout`` (classical WKS
+    functional map), ``descriptor-nn`` / ``descriptor-nn-zoomout``.
+    """
+    v1, f1 = _mesh(V1, F1, "1")
+    v2, f2 = _mesh(V2, F2, "2")
+    return _modlat.point_map(v1, f1, v2, f2, method, int(k), int(k_max), int(step))
+
+
+def zoomout(V1, F1, V2, F2, initial, k_start=20, k_end=100, step=5):
+    """ZoomOut (Melzi et al. 2019): refine ``initial``, a point map from
+    shape 1 to shape 2 (0-based images, n1 entries), on spectral bases of
+    growing size; returns the refined map (int64, n1)."""
+    v1, f1 = _mesh(V1, F1, "1")
+    v2, f2 = _mesh(V2, F2, "2")
+    init = _ints(initial, "initial", 1)
+    return _modlat.zoomout(v1, f1, v2, f2, init, int(k_start), int(k_end), int(step))
+
+
+def nearest_point_map(source, target):
+    """For each row of ``source`` (n1, d), the index of the nearest row of
+    ``target`` (n2, d) (int64, n1): the point map of two embeddings."""
+    a = _floats(source, "source", 2)
+    b = _floats(target, "target", 2)
+    return _modlat.nearest_point_map(a, b)
+
+
+def transfer_segmentation(
+    V1,
+    F1,
+    V2,
+    F2,
+    face_labels,
+    method="pointmap",
+    postprocess=True,
+    train="hks:50,wks:50,curv:50",
+    fmap_k=20,
+    k=200,
+    options=None,
+    progress=None,
+):
+    """Carry a per-face segmentation of shape 1 to shape 2 (paper section
+    4.2), as ``modlat transfer-seg``.
+
+    The part indicators (area shares) travel by ``pointmap`` (the point map
+    of a classical functional map of size ``fmap_k``) or ``latent``
+    (transport through both shapes' latent spaces trained on ``train``);
+    argmax and, with ``postprocess``, the paper's post-processing give the
+    labels. Returns ``(face_labels (m2,), vertex_labels (n2,))`` int64, in
+    the source's label ids.
+    """
+    v1, f1 = _mesh(V1, F1, "1")
+    v2, f2 = _mesh(V2, F2, "2")
+    labels = _ints(face_labels, "face_labels", 1)
+    return _modlat.transfer_segmentation(
+        v1, f1, v2, f2, labels, method, bool(postprocess), train, int(fmap_k), int(k), _method(options), progress
+    )
