@@ -45,8 +45,8 @@ pub use data::{DATA_ENV, REQUIRE_DATA_ENV, check_data_dir, require_shared_data, 
 pub use error::IoError;
 pub use fsutil::write_bytes_atomic;
 pub use gt::{read_barycentric_gt, read_index_map, read_segmentation, write_segmentation};
-pub use npy::{NpyArray, read_npy, write_npy, write_npy_i64};
-pub use npz::{NpzArray, crc32, read_npz, write_npz, write_npz_arrays};
+pub use npy::{NpyArray, decode_npy, read_npy, write_npy, write_npy_i64};
+pub use npz::{NpzArray, crc32, decode_npz, read_npz, write_npz, write_npz_arrays};
 pub use off::write_off;
 pub use ply::{PlyOptions, write_ply};
 
@@ -87,6 +87,26 @@ pub fn read_raw(path: &Path) -> Result<RawMesh, IoError> {
         Format::Off => off::read_off(path),
         Format::Obj => obj::read_obj(path),
         Format::Ply => ply::read_ply(path),
+    }
+}
+
+/// Parses the bytes of a mesh file without validating it, the format chosen by the extension of
+/// `path` as in [`read_raw`]; `path` is only used for the format and in error messages (for
+/// fuzzing and for data that is not in a file). OFF and OBJ must be UTF-8 text.
+pub fn parse_raw(path: &Path, bytes: &[u8]) -> Result<RawMesh, IoError> {
+    let text = || {
+        std::str::from_utf8(bytes).map_err(|e| {
+            let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
+            IoError::Parse { path: path.to_path_buf(), line, reason: "the file is not valid UTF-8 text".into() }
+        })
+    };
+    match format_of(path)? {
+        Format::Off => off::parse_off(path, text()?),
+        Format::Obj => {
+            let text = text()?;
+            obj::parse_obj(path, text.strip_prefix('\u{feff}').unwrap_or(text))
+        }
+        Format::Ply => ply::parse_ply(path, bytes),
     }
 }
 

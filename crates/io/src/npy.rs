@@ -146,6 +146,12 @@ pub fn read_npy(path: &Path) -> Result<NpyArray, IoError> {
     decode(path, &bytes)
 }
 
+/// Parses the bytes of an `.npy` file as [`read_npy`] reads a file; `path` is only used in error
+/// messages (for fuzzing and for data that is not in a file).
+pub fn decode_npy(path: &Path, bytes: &[u8]) -> Result<NpyArray, IoError> {
+    decode(path, bytes)
+}
+
 /// Parses `.npy` bytes; `path` is used in error messages.
 pub(crate) fn decode(path: &Path, bytes: &[u8]) -> Result<NpyArray, IoError> {
     let bad = |reason: String| IoError::format(path, reason);

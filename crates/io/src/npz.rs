@@ -237,10 +237,16 @@ struct Entry {
 /// CRC-32 and the uncompressed size of every entry are checked. ZIP64 records are understood.
 pub fn read_npz(path: &Path) -> Result<Vec<(String, NpyArray)>, IoError> {
     let bytes = read_bytes(path)?;
-    let entries = central_directory(path, &bytes)?;
+    decode_npz(path, &bytes)
+}
+
+/// Parses the bytes of an `.npz` archive as [`read_npz`] reads a file; `path` is only used in
+/// error messages (for fuzzing and for data that is not in a file).
+pub fn decode_npz(path: &Path, bytes: &[u8]) -> Result<Vec<(String, NpyArray)>, IoError> {
+    let entries = central_directory(path, bytes)?;
     let mut arrays = Vec::with_capacity(entries.len());
     for entry in entries {
-        let data = entry_data(path, &bytes, &entry)?;
+        let data = entry_data(path, bytes, &entry)?;
         let name = entry.name.strip_suffix(".npy").unwrap_or(&entry.name).to_string();
         let entry_path = path.join(&entry.name);
         let array = decode(&entry_path, &data)?;

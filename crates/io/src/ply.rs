@@ -198,7 +198,12 @@ fn check_header(path: &Path, header: &Header) -> Result<(), IoError> {
 /// Reads a PLY file without validating it as a mesh.
 pub(crate) fn read_ply(path: &Path) -> Result<RawMesh, IoError> {
     let file = File::open(path).map_err(|source| IoError::Open { path: path.to_path_buf(), source })?;
-    let mut reader = Reader::new(BufReader::new(file));
+    parse_ply(path, BufReader::new(file))
+}
+
+/// Parses PLY bytes from any reader; `path` is only used in error messages.
+pub(crate) fn parse_ply(path: &Path, input: impl std::io::BufRead) -> Result<RawMesh, IoError> {
+    let mut reader = Reader::new(input);
     let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| map_parse_error(path, None, &e))?;
     check_header(path, &header)?;
     let encoding = Some(header.encoding);

@@ -133,4 +133,10 @@ pub enum LaplaceError {
     /// A dense decomposition failed.
     #[error("dense eigendecomposition failed: {0}")]
     Dense(String),
+    /// The input of the robust Laplacian cannot give one (named problem).
+    #[error("robust Laplacian: {what}")]
+    BadInput {
+        /// What is wrong.
+        what: String,
+    },
 }

@@ -10,6 +10,9 @@
 //!   [`eigs_observed`] reports its progress to a `modlat_observe::Observer`.
 //! * [`Pencil`]: `L` and `M` on one pattern with one shared symbolic
 //!   factorisation, for factoring `L − σM` or the heat step `M + tL`.
+//! * [`robust_laplacian`] / [`point_cloud_laplacian`]: the tufted-cover, intrinsic-Delaunay
+//!   Laplacian of Sharp & Crane 2020 for non-manifold meshes and point clouds ([`LaplacianKind`]
+//!   selects it).
 //! * [`Spectrum`]: eigenvalues (ascending), M-orthonormal eigenvectors
 //!   (|V| × k, rows are vertices) and the mass matrix they are orthonormal in.
 //!
@@ -36,6 +39,7 @@ mod lanczos;
 mod mass;
 mod options;
 mod pencil;
+mod robust;
 mod spectrum;
 
 pub use block::relative_residuals;
@@ -45,6 +49,7 @@ pub use error::LaplaceError;
 pub use mass::{Mass, MassKind, mass_matrix};
 pub use options::{DENSE_MAX_BYTES, EigsMethod, EigsOptions, EigsReport};
 pub use pencil::{FactorStructure, Pencil, PencilFactor};
+pub use robust::{LaplacianKind, RobustOperators, RobustOptions, point_cloud_laplacian, robust_laplacian};
 pub use spectrum::{Spectrum, SpectrumOptions, SpectrumTimings};
 
 /// Sparse matrices of this crate: compressed sparse column, `usize` indices.

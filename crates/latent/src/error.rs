@@ -68,7 +68,11 @@ pub enum LatentError {
         tolerance: f64,
     },
     /// A module file is not a module file.
-    #[error("not a modlat shape-module file (bad magic {found:?})")]
+    #[error(
+        "not a modlat shape-module file: it starts with {:?}, expected {:?}",
+        String::from_utf8_lossy(found),
+        String::from_utf8_lossy(crate::MAGIC)
+    )]
     BadMagic {
         /// The first bytes found.
         found: Vec<u8>,
@@ -92,7 +96,10 @@ pub enum LatentError {
         available: u64,
     },
     /// The checksum does not match the content.
-    #[error("shape-module file is corrupt: checksum {stored:016x} stored, {computed:016x} computed")]
+    #[error(
+        "shape-module file is corrupt: it stores checksum {stored:016x}, but its header and payload hash to \
+         {computed:016x} (FNV-1a 64)"
+    )]
     Checksum {
         /// Stored checksum.
         stored: u64,

@@ -156,7 +156,10 @@ impl ShapeModule {
             serde_json::from_slice(header_bytes).map_err(|e| LatentError::BadFile { what: format!("header: {e}") })?;
         if header.version != version || header.format != "modlat-shape-module" {
             return Err(LatentError::BadFile {
-                what: format!("header format '{}' v{}", header.format, header.version),
+                what: format!(
+                    "header says format '{}' v{}, expected 'modlat-shape-module' v{version}",
+                    header.format, header.version
+                ),
             });
         }
         if let Some(spec) = expected_spec
@@ -167,9 +170,23 @@ impl ShapeModule {
         let mut arrays: BTreeMap<String, Mat<f64>> = BTreeMap::new();
         let mut off = 0usize;
         for entry in &header.arrays {
+            // Every size comes from the header: check it against the payload before allocating.
+            // A dimension may not exceed the payload's byte count even when the other is 0, so
+            // an empty `0 × 2^64` array cannot make the reader loop either.
             let count = entry.rows.checked_mul(entry.cols).and_then(|c| c.checked_mul(8));
-            let Some(len) = count.filter(|l| off + l <= payload.len()) else {
-                return Err(LatentError::BadFile { what: format!("array '{}' runs past the payload", entry.name) });
+            let end = count.and_then(|l| off.checked_add(l));
+            let dims_fit = entry.rows <= payload.len() && entry.cols <= payload.len();
+            let Some(len) = count.filter(|_| dims_fit && end.is_some_and(|e| e <= payload.len())) else {
+                return Err(LatentError::BadFile {
+                    what: format!(
+                        "array '{}' ({} x {}) runs past the payload ({} bytes from offset {off}, {} available)",
+                        entry.name,
+                        entry.rows,
+                        entry.cols,
+                        count.map_or_else(|| "more than 2^64".to_string(), |c| c.to_string()),
+                        payload.len() - off
+                    ),
+                });
             };
             let chunk = &payload[off..off + len];
             let mut m = Mat::<f64>::zeros(entry.rows, entry.cols);

@@ -140,6 +140,19 @@ impl From<StartKind> for String {
     }
 }
 
+/// How a shape's operators are built: which Laplacian its spectrum (and so every spectral
+/// descriptor) is computed on. The robust one (Sharp & Crane 2020) also takes point clouds, given
+/// as a mesh file without faces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
+#[serde(default, deny_unknown_fields)]
+pub struct ShapeConfig {
+    /// Laplacian: `cotan` (the mesh as given) or `robust` (tufted cover, intrinsic Delaunay; for
+    /// non-manifold meshes and for point clouds given as a vertex-only OFF/OBJ/PLY).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "cotan"))]
+    pub laplacian: modlat_laplace::LaplacianKind,
+}
+
 /// What a module build needs: embedding, bandwidth, dictionary rank and cut-off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]

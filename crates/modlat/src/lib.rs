@@ -48,8 +48,8 @@ pub use modlat_mesh as mesh;
 pub use modlat_observe as observe;
 
 pub use config::{
-    BandwidthKind, CheckedModule, CheckedSolve, EmbeddingKind, Method, MethodConfig, ModuleConfig, SolveConfig,
-    SolverKind, StartKind, SvdKind, TransportConfig,
+    BandwidthKind, CheckedModule, CheckedSolve, EmbeddingKind, Method, MethodConfig, ModuleConfig, ShapeConfig,
+    SolveConfig, SolverKind, StartKind, SvdKind, TransportConfig,
 };
 pub use error::Error;
 pub use faer;

@@ -4,13 +4,16 @@
 use std::path::Path;
 
 use faer::Mat;
-use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, Operators, ResolvedSpec};
-use modlat_laplace::{MassKind, Spectrum, SpectrumOptions, SpectrumTimings};
+use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, HeatSolver, Operators, ResolvedSpec};
+use modlat_laplace::{
+    EigsOptions, LaplacianKind, MassKind, RobustOperators, RobustOptions, Spectrum, SpectrumOptions, SpectrumTimings,
+    eigs_observed, point_cloud_laplacian, robust_laplacian,
+};
 use modlat_latent::{BuildReport, ShapeModule};
 use modlat_mesh::TriMesh;
 use modlat_observe::{Observer, Silent};
 
-use crate::{Error, Method};
+use crate::{Error, Method, ShapeConfig};
 
 /// A mesh with its first Laplace–Beltrami eigenpairs and sparse operators.
 #[derive(Debug)]
@@ -28,6 +31,88 @@ impl Shape {
         let path = path.as_ref();
         let mesh = modlat_io::read_mesh(path)?;
         Self::from_mesh(&shape_name(path), mesh, eigs)
+    }
+
+    /// [`Shape::load`] with the Laplacian of `config`. With the robust Laplacian a file without
+    /// faces is a point cloud ([`Shape::from_points_observed`]); with the cotangent one it is an
+    /// error naming the file.
+    pub fn load_config(path: impl AsRef<Path>, eigs: usize, config: &ShapeConfig) -> Result<Self, Error> {
+        Ok(Self::load_config_observed(path, eigs, config, &Silent)?.0)
+    }
+
+    /// [`Shape::load_config`], reporting the eigensolve to `observer`.
+    pub fn load_config_observed(
+        path: impl AsRef<Path>,
+        eigs: usize,
+        config: &ShapeConfig,
+        observer: &dyn Observer,
+    ) -> Result<(Self, SpectrumTimings), Error> {
+        let path = path.as_ref();
+        let name = shape_name(path);
+        match config.laplacian {
+            LaplacianKind::Cotan => Self::from_mesh_observed(&name, modlat_io::read_mesh(path)?, eigs, observer),
+            LaplacianKind::Robust => {
+                let raw = modlat_io::read_raw(path)?;
+                if raw.faces.is_empty() {
+                    return Self::from_points_observed(&name, &raw.positions, eigs, observer);
+                }
+                let mesh = modlat_mesh::TriMesh::new(raw.positions, raw.faces)
+                    .map_err(|source| modlat_io::IoError::Mesh { path: path.to_path_buf(), source })?;
+                Self::from_mesh_config_observed(&name, mesh, eigs, config, observer)
+            }
+        }
+    }
+
+    /// [`Shape::from_mesh_observed`] with the Laplacian of `config`.
+    pub fn from_mesh_config_observed(
+        name: &str,
+        mesh: TriMesh,
+        eigs: usize,
+        config: &ShapeConfig,
+        observer: &dyn Observer,
+    ) -> Result<(Self, SpectrumTimings), Error> {
+        match config.laplacian {
+            LaplacianKind::Cotan => Self::from_mesh_observed(name, mesh, eigs, observer),
+            LaplacianKind::Robust => {
+                let t0 = std::time::Instant::now();
+                let operators = robust_laplacian(&mesh, &RobustOptions::default())?;
+                Self::from_robust(name, mesh, operators, eigs, t0, observer)
+            }
+        }
+    }
+
+    /// A shape from a point cloud (no faces) with the robust point-cloud Laplacian of Sharp &
+    /// Crane 2020 (§5). Its mesh is the union of the local tangent-plane triangulations, which is
+    /// what face-based descriptors (curvature) read.
+    pub fn from_points_observed(
+        name: &str,
+        points: &[[f64; 3]],
+        eigs: usize,
+        observer: &dyn Observer,
+    ) -> Result<(Self, SpectrumTimings), Error> {
+        let t0 = std::time::Instant::now();
+        let (operators, mesh) = point_cloud_laplacian(points, &RobustOptions::default())?;
+        Self::from_robust(name, mesh, operators, eigs, t0, observer)
+    }
+
+    fn from_robust(
+        name: &str,
+        mesh: TriMesh,
+        operators: RobustOperators,
+        eigs: usize,
+        t0: std::time::Instant,
+        observer: &dyn Observer,
+    ) -> Result<(Self, SpectrumTimings), Error> {
+        let RobustOperators { stiffness, mass, .. } = operators;
+        let assemble = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        let (evals, evecs, report) = eigs_observed(&stiffness, &mass, eigs, &EigsOptions::default(), observer)?;
+        let eigensolve = t1.elapsed().as_secs_f64();
+        let heat = HeatSolver::new(&stiffness, &mass)?;
+        let spectrum = Spectrum { evals, evecs, mass: mass.clone(), report };
+        let operators = Operators { stiffness, mass, heat };
+        let shape = Self { name: name.to_string(), mesh, spectrum, operators };
+        Ok((shape, SpectrumTimings { assemble, eigensolve }))
     }
 
     /// A shape from a mesh already in memory.

@@ -49,6 +49,19 @@ pub fn method(module: &ModuleArgs, transport: &TransportArgs) -> anyhow::Result<
 
 pub use modlat::{Shape, shape_name};
 
+/// Reads a mesh (or, with the robust Laplacian, a point cloud) and computes its spectrum on the
+/// Laplacian of `config`, announcing the eigensolve.
+pub fn load_shape_with(path: &Path, eigs: usize, config: &modlat::ShapeConfig, quiet: bool) -> anyhow::Result<Shape> {
+    if config.laplacian == modlat_laplace::LaplacianKind::Cotan {
+        return load_shape(path, eigs, quiet);
+    }
+    let phase = Phase::start(format!("robust spectrum of {} (eigs = {eigs})", path.display()), quiet);
+    let (shape, _) = Shape::load_config_observed(path, eigs, config, &modlat::observe::Silent)
+        .with_context(|| format!("spectrum of {}", path.display()))?;
+    phase.done();
+    Ok(shape)
+}
+
 /// Reads a mesh and computes its spectrum, announcing the eigensolve.
 pub fn load_shape(path: &Path, eigs: usize, quiet: bool) -> anyhow::Result<Shape> {
     let mesh = modlat_io::read_mesh(path)?;
@@ -133,6 +146,8 @@ pub struct Args {
     name: Option<String>,
     #[command(flatten)]
     method: ModuleArgs,
+    #[command(flatten)]
+    shape: modlat::ShapeConfig,
     /// Print the build report as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -145,9 +160,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let method = method(&args.method, &TransportArgs::default())?;
     let Some(mesh) = &args.mesh else { anyhow::bail!("give a mesh or --samples") };
-    let shape = load_shape(mesh, args.method.eigs, args.json)?;
-    let resolved = match (&args.spec, &args.spec_from) {
-        (Some(s), _) => parse_spec(s)?.resolve(&shape.input())?,
+    // Parse the spec before the (slow) spectrum, so a typo fails at once.
+    let spec = args.spec.as_deref().map(parse_spec).transpose()?;
+    let shape = load_shape_with(mesh, args.method.eigs, &args.shape, args.json)?;
+    let resolved = match (&spec, &args.spec_from) {
+        (Some(s), _) => s.resolve(&shape.input())?,
         (None, Some(path)) => resolved_of(load_module(path, None)?.spec())?,
         (None, None) => anyhow::bail!("give --spec or --spec-from"),
     };

@@ -58,6 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             dropped_vertices: 0,
             k: args.eigs,
             mass: spectrum.mass.kind.name(),
+            laplacian: "cotan",
             method: spectrum.report.method,
             restarts: spectrum.report.restarts,
             max_residual: spectrum.report.max_residual(),

@@ -31,6 +31,8 @@ pub struct Args {
     /// Largest accepted relative residual.
     #[arg(long, default_value_t = EigsOptions::default().tol)]
     pub tol: f64,
+    #[command(flatten)]
+    pub shape: modlat::ShapeConfig,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -49,6 +51,8 @@ pub struct Summary {
     pub k: usize,
     /// Mass kind.
     pub mass: &'static str,
+    /// Laplacian (cotan or robust).
+    pub laplacian: &'static str,
     /// Solver used (lanczos or dense).
     pub method: modlat_laplace::EigsMethod,
     /// Lanczos restarts.
@@ -117,13 +121,53 @@ pub fn compute(
     Ok((spectrum, seconds))
 }
 
+/// The robust spectrum (Sharp & Crane 2020) of a mesh or point cloud file, through the façade.
+fn compute_robust(args: &Args, quiet: bool) -> anyhow::Result<(TriMesh, Option<Vec<usize>>, Spectrum, Seconds)> {
+    anyhow::ensure!(
+        args.mass == MassKind::Barycentric,
+        "--laplacian robust comes with its own lumped mass: drop --mass {}",
+        args.mass.name()
+    );
+    let t0 = std::time::Instant::now();
+    let phase = Phase::start(format!("{} robust eigenpairs of {}", args.eigs, args.mesh.display()), quiet);
+    let (shape, timings) = if args.repair {
+        let (mesh, map, _) = load_mesh(&args.mesh, true, quiet)?;
+        let name = modlat::shape_name(&args.mesh);
+        let silent = &modlat::observe::Silent;
+        let (shape, t) = modlat::Shape::from_mesh_config_observed(&name, mesh, args.eigs, &args.shape, silent)
+            .context("computing the robust spectrum")?;
+        phase.done();
+        let (_, mesh, spectrum, _) = shape.into_parts();
+        let seconds = Seconds { assemble: t.assemble, iterate: t.eigensolve, ..Default::default() };
+        return Ok((mesh, map, spectrum, seconds));
+    } else {
+        modlat::Shape::load_config_observed(&args.mesh, args.eigs, &args.shape, &modlat::observe::Silent)
+            .context("computing the robust spectrum")?
+    };
+    phase.done();
+    let (_, mesh, spectrum, _) = shape.into_parts();
+    let seconds = Seconds {
+        read: (t0.elapsed().as_secs_f64() - timings.assemble - timings.eigensolve).max(0.0),
+        assemble: timings.assemble,
+        factor: spectrum.report.factor_seconds,
+        iterate: spectrum.report.iterate_seconds,
+        ..Default::default()
+    };
+    Ok((mesh, None, spectrum, seconds))
+}
+
 /// Runs `modlat spectrum`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let quiet = false;
-    let (mesh, map, read) = load_mesh(&args.mesh, args.repair, quiet)?;
-    let options = SpectrumOptions { mass: args.mass, eigs: EigsOptions { tol: args.tol, ..Default::default() } };
-    let (spectrum, mut seconds) = compute(&mesh, args.eigs, &options, quiet)?;
-    seconds.read = read;
+    let (mesh, map, spectrum, mut seconds) = if args.shape.laplacian == modlat_laplace::LaplacianKind::Robust {
+        compute_robust(&args, quiet)?
+    } else {
+        let (mesh, map, read) = load_mesh(&args.mesh, args.repair, quiet)?;
+        let options = SpectrumOptions { mass: args.mass, eigs: EigsOptions { tol: args.tol, ..Default::default() } };
+        let (spectrum, mut seconds) = compute(&mesh, args.eigs, &options, quiet)?;
+        seconds.read = read;
+        (mesh, map, spectrum, seconds)
+    };
     let phase = Phase::start(format!("writing {}", args.out.display()), quiet);
     write_spectrum(&args.out, &spectrum, map.as_deref())?;
     seconds.write = phase.done();
@@ -133,6 +177,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         dropped_vertices: map.as_ref().map_or(0, |m| m.len().abs_diff(mesh.n_vertices())),
         k: args.eigs,
         mass: args.mass.name(),
+        laplacian: args.shape.laplacian.name(),
         method: spectrum.report.method,
         restarts: spectrum.report.restarts,
         max_residual: spectrum.report.max_residual(),
