@@ -78,6 +78,11 @@ struct Config {
     /// Transferred labellings drawn in the category pictures (and written as
     /// PLYs), `<route><variant>` names of the tables.
     pictures: Vec<String>,
+    /// Reuse the per-category results a run with the same config left under
+    /// `target/fig8-cache/` (so that categories can run in separate
+    /// processes, `--config` with a subset, and one last run assembles them).
+    #[serde(default)]
+    reuse: bool,
 }
 
 /// Routes of the indicator functions, in table order.
@@ -103,7 +108,7 @@ pub(crate) struct Member {
 }
 
 /// Scores of one category.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 struct CategoryResult {
     category: String,
     meshes: Vec<String>,
@@ -400,10 +405,33 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let categories = categories_of(&exp.data.join("psb"), &config.categories)?;
     let ply_dir: PathBuf = workspace_root().join("target").join("fig8-ply");
     std::fs::create_dir_all(&ply_dir).with_context(|| format!("creating {}", ply_dir.display()))?;
+    let cache_dir = workspace_root().join("target").join("fig8-cache").join(if args.quick { "quick" } else { "full" });
+    std::fs::create_dir_all(&cache_dir).with_context(|| format!("creating {}", cache_dir.display()))?;
+    // The cache key: the config without the category list and the reuse flag.
+    let key = {
+        let mut c = config.clone();
+        c.categories.clear();
+        c.reuse = false;
+        serde_json::to_string(&c)?
+    };
     let mut results = Vec::new();
     for category in &categories {
+        let cached = cache_dir.join(format!("{category}.json"));
+        if config.reuse {
+            let hit = std::fs::read_to_string(&cached)
+                .ok()
+                .and_then(|t| serde_json::from_str::<(String, CategoryResult)>(&t).ok())
+                .filter(|(k, _)| *k == key);
+            if let Some((_, r)) = hit {
+                exp.progress(&format!("{category}: reused {}", cached.display()));
+                results.push(r);
+                continue;
+            }
+        }
         match run_category(&exp, &config, category, &ply_dir) {
             Ok(r) => {
+                std::fs::write(&cached, serde_json::to_string(&(&key, &r))?)
+                    .with_context(|| format!("writing {}", cached.display()))?;
                 let ri = |k: &str| r.routes.get(k).map_or(f64::NAN, |s| s.rand_index_error);
                 exp.progress(&format!(
                     "{category}: RI error latent {:.3} latent+post {:.3} pointmap {:.3} pointmap+post {:.3} \
