@@ -15,6 +15,7 @@
 //! cargo xtask video-data [--size N] [--out DIR]
 //! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
+//! cargo xtask test   [--rust-only | --python-only]   (cargo tests, then pytest in target/venv)
 //! ```
 
 mod common;
@@ -27,6 +28,7 @@ mod paper;
 mod render;
 mod table1;
 mod table3;
+mod test;
 mod video;
 
 use std::path::PathBuf;
@@ -74,6 +76,8 @@ enum Command {
     Fig8(ExperimentArgs),
     /// Figure 7: point-to-point maps (paper protocol, functional maps, ZoomOut, pyFM), mean geodesic error.
     Fig7(ExperimentArgs),
+    /// The whole test suite: `cargo test --release --workspace --locked`, then the Python package's pytest in target/venv.
+    Test(test::TestArgs),
 }
 
 fn main() {
@@ -86,6 +90,7 @@ fn main() {
         Command::VideoData(args) => video::run(&args),
         Command::Fig8(args) => fig8::run(&args),
         Command::Fig7(args) => fig7::run(&args),
+        Command::Test(args) => test::run_tests(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();
