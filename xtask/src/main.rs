@@ -16,6 +16,7 @@
 //! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table2 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask test   [--rust-only | --python-only]   (cargo tests, then pytest in target/venv)
 //! ```
 
 mod common;
@@ -29,6 +30,7 @@ mod render;
 mod table1;
 mod table2;
 mod table3;
+mod test;
 mod video;
 
 use std::path::PathBuf;
@@ -78,6 +80,8 @@ enum Command {
     Fig7(ExperimentArgs),
     /// Table 2: HKS / WKS transported on latent spaces of contextual features (PSB), SE and CE; Figs 4 and 6.
     Table2(ExperimentArgs),
+    /// The whole test suite: `cargo test --release --workspace --locked`, then the Python package's pytest in target/venv.
+    Test(test::TestArgs),
 }
 
 fn main() {
@@ -91,6 +95,7 @@ fn main() {
         Command::Fig8(args) => fig8::run(&args),
         Command::Fig7(args) => fig7::run(&args),
         Command::Table2(args) => table2::run(&args),
+        Command::Test(args) => test::run_tests(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();
