@@ -57,7 +57,7 @@ pub use contextual::{
 pub use curvature::{
     GaussCurvature, MeanCurvature, default_curvature_times, gaussian_curvature, mean_curvature, vertex_normals,
 };
-pub use diffusion::HeatSolver;
+pub use diffusion::{GROUP_SPREAD, HeatSolver, SHIFTED_TOL};
 pub use error::DescriptorError;
 pub use input::{Descriptor, DescriptorInput, Operators};
 pub use regions::{FaceLabels, Indicator, UserFunctions};

@@ -303,3 +303,41 @@ fn the_heat_solver_on_the_shared_pencil_gives_the_same_bits_as_its_own_copy_did(
         }
     }
 }
+
+#[test]
+fn many_times_through_shared_factorisations_equal_one_solve_per_time() {
+    // diffuse_many groups the times and serves each group from one
+    // factorisation (shifted Lanczos); every column must equal the direct
+    // solve of (M + tL) u = M f at that time. The wolf fixture with the
+    // default curvature scales (50 times over [h², A/64]) and mean / Gaussian
+    // curvature as inputs (rough functions, the hard case for Krylov), plus
+    // t = 0, a lone time far above the rest, and both mass kinds.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/wolf0.off");
+    let mesh = modlat_io::read_mesh(&path).unwrap();
+    let n = mesh.n_vertices();
+    for kind in [MassKind::Barycentric, MassKind::Galerkin] {
+        let ops = Operators::new(&mesh, kind).unwrap();
+        let h = modlat_descriptors::mean_curvature(&mesh, &ops.stiffness, &ops.mass).unwrap();
+        let lumped = Operators::new(&mesh, MassKind::Barycentric).unwrap();
+        let g = modlat_descriptors::gaussian_curvature(&mesh, &lumped.mass).unwrap();
+        let f = Mat::from_fn(n, 2, |i, j| if j == 0 { h[i] } else { g[i] });
+        let mut times = modlat_descriptors::default_curvature_times(&mesh, "curv", 50).unwrap();
+        let lone = 1e4 * times[49];
+        times.extend([0.0, lone]);
+        let many = ops.heat.diffuse_many(f.as_ref(), &times).unwrap();
+        assert_eq!(many.len(), times.len());
+        let mut worst = 0.0_f64;
+        for (u, &t) in many.iter().zip(&times) {
+            let direct = ops.heat.diffuse(f.as_ref(), t).unwrap();
+            for c in 0..2 {
+                let scale = direct.col(c).iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                let diff = (0..n).fold(0.0_f64, |m, i| m.max((u[(i, c)] - direct[(i, c)]).abs()));
+                worst = worst.max(diff / scale);
+            }
+        }
+        eprintln!("{kind:?}: largest relative difference to the direct solves {worst:e}");
+        assert!(worst < 1e-10, "{kind:?}: largest relative difference {worst:e}");
+        // t = 0 is the input itself.
+        assert_eq!(many[50], f);
+    }
+}
