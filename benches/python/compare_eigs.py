@@ -77,6 +77,7 @@ def main():
             rs.append(rust(args.mesh, k, args.binary))
             ss.append(scipy_side(args.mesh, k))
         ratios = [s["seconds"] / r["seconds"] for r, s in zip(rs, ss)]
+        cpu_ratios = [s["cpu_seconds"] / r["cpu_seconds"] for r, s in zip(rs, ss)]
         ev_r, ev_s = rs[0]["evals"], ss[0]["evals"]
         scale = ev_s[-1]
         agree = max(abs(a - b) / max(abs(b), 1e-300) for a, b in zip(ev_r[1:], ev_s[1:]))
@@ -85,12 +86,18 @@ def main():
             "k": k, "n": rs[0]["n"],
             "rust_s": min(r["seconds"] for r in rs), "scipy_s": min(s["seconds"] for s in ss),
             "ratio_median": statistics.median(ratios), "ratios": ratios,
+            "rust_cpu": statistics.median(r["cpu_seconds"] for r in rs),
+            "scipy_cpu": statistics.median(s["cpu_seconds"] for s in ss),
+            "cpu_ratio_median": statistics.median(cpu_ratios), "cpu_ratios": sorted(cpu_ratios),
             "rust_res": max(r["max_residual"] for r in rs), "scipy_res": max(s["max_residual"] for s in ss),
             "rust_mib": max(r["peak_mib"] for r in rs), "scipy_mib": max(s["peak_mib"] for s in ss),
             "eval_rel_diff": agree, "eval0_diff_over_lmax": agree0,
         })
         print(json.dumps(rows[-1]), flush=True)
     print()
+    for r in rows:
+        print(f"CPU seconds of the solve, k = {r['k']}: modlat {r['rust_cpu']:.3f}, scipy {r['scipy_cpu']:.3f}, "
+              f"{r['cpu_ratio_median']:.2f}x ({', '.join(f'{x:.2f}' for x in r['cpu_ratios'])})")
     print("| mesh | k | modlat (s) | scipy eigsh (s) | speed-up (median of pairs) | max residual modlat / scipy | peak RSS modlat / scipy (MiB) | max rel. eigenvalue diff (λ₁..) |")
     print("|---|---|---|---|---|---|---|---|")
     name = os.path.basename(args.mesh)

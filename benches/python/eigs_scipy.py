@@ -62,15 +62,16 @@ def main():
     L, M, area = operators(pos, faces)
     results = []
     for k in ks:
-        times = []
+        times, cpu = [], []
         for _ in range(repeat):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             evals, evecs = sla.eigsh(L, k=k, M=M, sigma=-0.01 / area, which="LM")
             times.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
         order = np.argsort(evals)
         evals, evecs = evals[order], evecs[:, order]
         res = backward_errors(L, M, evals, evecs)
-        row = {"mesh": path, "n": len(pos), "k": k, "seconds": min(times), "all_seconds": times,
+        row = {"mesh": path, "n": len(pos), "k": k, "seconds": min(times), "all_seconds": times, "cpu_seconds": min(cpu),
                "max_residual": float(res.max()), "evals": evals.tolist()}
         results.append(row)
         print(json.dumps({kk: v for kk, v in row.items() if kk != "evals"}), flush=True)

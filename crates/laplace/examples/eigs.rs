@@ -7,7 +7,8 @@
 //! `MODLAT_EIGS_PROFILE=1` for every progress event of the solver on stderr,
 //! the last one with the seconds per phase,
 //! `MODLAT_EIGS_JSON=FILE` to write seconds, residual and eigenvalues as JSON —
-//! used by `benches/python/compare_eigs.py`).
+//! used by `benches/python/compare_eigs.py`; it also holds the solve's CPU
+//! seconds from `/proc/self/schedstat` where that exists).
 
 use std::error::Error;
 use std::time::Instant;
@@ -41,6 +42,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         },
         ..defaults
     };
+    let cpu0 = cpu_seconds();
     let t = Instant::now();
     let profile = std::env::var_os("MODLAT_EIGS_PROFILE").is_some();
     let observer = move |p: &Progress<'_>| {
@@ -50,6 +52,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     };
     let (evals, _, report) = eigs_observed(&l, &m, k, &options, &observer)?;
     let elapsed = t.elapsed().as_secs_f64();
+    let cpu = match (cpu0, cpu_seconds()) {
+        (Some(a), Some(b)) => b - a,
+        _ => f64::NAN,
+    };
     println!(
         "lanczos: {:.3}s sigma {:.4e} below {:?} fallback {} factor {:.3}s iter {:.3}s restarts {} solves {} factor nnz {} max residual {:.2e}",
         elapsed,
@@ -67,7 +73,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     if let Some(out) = std::env::var_os("MODLAT_EIGS_JSON") {
         let list: Vec<String> = evals.iter().map(|e| format!("{e:e}")).collect();
         let json = format!(
-            "{{\"n\": {}, \"k\": {k}, \"seconds\": {}, \"factor_seconds\": {}, \"max_residual\": {:e}, \"restarts\": {}, \"solves\": {}, \"evals\": [{}]}}",
+            "{{\"n\": {}, \"k\": {k}, \"seconds\": {}, \"cpu_seconds\": {cpu}, \"factor_seconds\": {}, \"max_residual\": {:e}, \"restarts\": {}, \"solves\": {}, \"evals\": [{}]}}",
             mesh.n_vertices(),
             elapsed,
             report.factor_seconds,
@@ -87,4 +93,10 @@ fn main() -> Result<(), Box<dyn Error>> {
         println!("dense: {:.3}s, largest relative difference {worst:.2e}", t.elapsed().as_secs_f64());
     }
     Ok(())
+}
+
+/// CPU seconds of this thread so far (first field of `/proc/self/schedstat`, ns on the CPU).
+fn cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/schedstat").ok()?;
+    text.split_whitespace().next()?.parse::<f64>().ok().map(|ns| ns * 1e-9)
 }
