@@ -92,6 +92,20 @@ struct FmapVariant {
     scaling: Scaling,
 }
 
+fn yes() -> bool {
+    true
+}
+
+/// One whole pipeline of `modlat_fmap` (WKS, energy, ZoomOut).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct PipelineVariant {
+    /// Row name in the tables.
+    name: String,
+    /// Its options.
+    options: modlat_fmap::PipelineOptions,
+}
+
 /// Scaling of the descriptor columns of a functional map.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -113,12 +127,19 @@ struct Config {
     datasets: Vec<DatasetConfig>,
     /// Functional-map methods.
     fmaps: Vec<FmapVariant>,
+    /// Whole pipelines (`modlat_fmap::point_map_between`): `<name>` before
+    /// ZoomOut and `<name>+zoomout` after.
+    #[serde(default)]
+    pipelines: Vec<PipelineVariant>,
+    /// Also run the `pool-nn` methods.
+    #[serde(default = "yes")]
+    pool_nn: bool,
     /// The latent spaces' training pool (methods `pool-nn*`).
     pool: String,
     /// ZoomOut schedule.
     zoomout: ZoomOutOptions,
-    /// The paper's protocol.
-    paper: PaperConfig,
+    /// The paper's protocol (absent: not run).
+    paper: Option<PaperConfig>,
     /// Cumulative curves run from 0 to this error.
     curve_max: f64,
     /// Where pyFM's maps are (relative to the workspace root).
@@ -277,7 +298,8 @@ fn run_dataset(
         let s: DescriptorSpec = spec.parse().with_context(|| format!("descriptor spec {spec:?}"))?;
         Ok(s.resolve(&first.input())?)
     };
-    let specs = [resolve(&config.paper.descriptors)?, resolve(&config.pool)?];
+    let paper_spec = config.paper.as_ref().map(|p| resolve(&p.descriptors)).transpose()?;
+    let pool_spec = resolve(&config.pool)?;
     let fmap_specs: Vec<ResolvedSpec> = config.fmaps.iter().map(|v| resolve(&v.descriptors)).collect::<Result<_>>()?;
     drop(first);
     let loaded: Vec<Loaded> = names
@@ -303,8 +325,11 @@ fn run_dataset(
                     }
                 })
                 .collect::<Result<Vec<_>>>()?;
-            let paper_desc = shape.descriptors(&specs[0])?.values;
-            let pool = shape.descriptors(&specs[1])?.values;
+            let paper_desc = match &paper_spec {
+                Some(spec) => shape.descriptors(spec)?.values,
+                None => Mat::zeros(0, 0),
+            };
+            let pool = if config.pool_nn { shape.descriptors(&pool_spec)?.values } else { Mat::zeros(0, 0) };
             let corres = dir.join("corres");
             let landmarks = modlat_io::read_index_map(&corres.join(format!("{name}.vts")))?;
             let flipped = modlat_io::read_index_map(&corres.join(format!("{name}.sym.vts")))?;
@@ -414,8 +439,20 @@ fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, P
     let (s, t) = (&src.shape.spectrum, &tgt.shape.spectrum);
     let mut out = Vec::new();
     // (a) The paper's protocol.
-    let t0 = Instant::now();
-    out.push(("paper".to_string(), paper_map(config, src, tgt)?, t0.elapsed().as_secs_f64()));
+    if let Some(paper) = &config.paper {
+        let t0 = Instant::now();
+        out.push(("paper".to_string(), paper_map(paper, src, tgt)?, t0.elapsed().as_secs_f64()));
+    }
+    // Whole pipelines, source → target.
+    for v in &config.pipelines {
+        let t0 = Instant::now();
+        let (map, report) = modlat_fmap::point_map_between((&src.shape.mesh, s), (&tgt.shape.mesh, t), &v.options)?;
+        let seconds = t0.elapsed().as_secs_f64();
+        out.push((v.name.clone(), report.initial, report.fit_seconds));
+        if v.options.zoomout.is_some() {
+            out.push((format!("{}+zoomout", v.name), map, seconds));
+        }
+    }
     // (b, c) Functional maps, fitted target → source so that their
     // target-to-source point map goes from the source to the target (pyFM's
     // convention), and ZoomOut from them.
@@ -436,6 +473,9 @@ fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, P
         }
     }
     // (d) The training pool used directly: nearest neighbours in descriptor space.
+    if !config.pool_nn {
+        return Ok(out);
+    }
     let t0 = Instant::now();
     let nn = nearest_point_map(src.pool.as_ref(), tgt.pool.as_ref())?;
     let nn_seconds = t0.elapsed().as_secs_f64();
@@ -447,8 +487,7 @@ fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, P
 }
 
 /// The paper's Fig 7 protocol (module docs): source → target.
-fn paper_map(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<PointMap> {
-    let p = &config.paper;
+fn paper_map(p: &PaperConfig, src: &Loaded, tgt: &Loaded) -> Result<PointMap> {
     let k = p.eigenfunctions;
     let spec = p.descriptors.as_str();
     let paper_method = check(&p.method)?;
@@ -511,7 +550,7 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
          and the true landmark, divided by √area of the target (Kim et al. 2011); cell = mean over the landmarks of \
          every pair, averaged over pairs; in brackets the same against the left-right flipped truth (`.sym.vts`). \
          Spectra: {} eigenpairs. Functional maps: {}; pool `{}`; ZoomOut k {} → {} by {}. The paper's protocol: \
-         modules on `{}` (rank cap {}), the first {} eigenfunctions transported.\n\n",
+         {}.\n\n",
         if exp.quick { " --quick" } else { "" },
         exp.elapsed(),
         config.k_spectrum,
@@ -533,9 +572,13 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
         config.zoomout.k_start,
         config.zoomout.k_end,
         config.zoomout.step,
-        config.paper.descriptors,
-        config.paper.method.module.max_rank,
-        config.paper.eigenfunctions,
+        match &config.paper {
+            Some(p) => format!(
+                "modules on `{}` (rank cap {}), the first {} eigenfunctions transported",
+                p.descriptors, p.method.module.max_rank, p.eigenfunctions
+            ),
+            None => "not run".to_string(),
+        },
     ));
     md.push_str("| method |");
     for r in report {

@@ -41,7 +41,7 @@ fn the_default_method_maps_wolf0_onto_wolf1_near_the_identity() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(summary["method"], "pool-fmap-zoomout");
+    assert_eq!(summary["method"], "fmap-orient-zoomout");
     assert_eq!(summary["zoomout_sizes"].as_array().unwrap().len(), 11);
     // The file is the .vts convention: 1-based, one line per source vertex.
     let images = modlat_io::read_index_map(&out_path).unwrap();

@@ -18,6 +18,10 @@
 //!   name) that `C` encodes by matching pushed deltas `C Φ[i, :]ᵀ` with
 //!   `Φ̃[j, :]ᵀ`; [`FunctionalMap::from_point_map`]: `C` of a point map;
 //!   [`zoomout`]: ZoomOut (Melzi et al. 2019) refining any initial point map.
+//! * [`FunctionalMap::fit_energy`]: the modern energy (descriptors, bounded
+//!   resolvent Laplacian mask, descriptor commutativity, orientation
+//!   preservation of Ren et al. 2018 through [`orientation_operators`]),
+//!   minimised exactly with the constant function's image fixed.
 //!
 //! Conventions: rows are vertices, f64; bases are the first `k` columns of a
 //! [`modlat_laplace::Spectrum`] (`L φ = λ M φ`, eigenvalues ascending,
@@ -48,16 +52,23 @@
 //! ```
 
 mod basis;
+mod energy;
 mod error;
 mod fit;
+mod kdtree;
+mod orient;
+mod pipeline;
 mod pointmap;
 mod seam;
 mod truth;
 mod zoomout;
 
 pub use basis::{project, reconstruct};
+pub use energy::{EnergyReport, FmapEnergy, LaplacianMask, OrientationOperators, laplacian_mask};
 pub use error::FmapError;
 pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};
+pub use orient::orientation_operators;
+pub use pipeline::{PipelineOptions, PipelineReport, point_map_between, wks_unit};
 pub use pointmap::{nearest_rows, point_map, pull_back};
 pub use seam::FmapTransfer;
 pub use truth::{ground_truth_map, landmark_map};

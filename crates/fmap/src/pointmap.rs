@@ -5,6 +5,7 @@ use faer::{Mat, MatRef};
 use rayon::prelude::*;
 
 use crate::basis::{a_b, basis, check_functions};
+use crate::kdtree::KdTree;
 use crate::{FmapError, FunctionalMap};
 use modlat_laplace::Spectrum;
 
@@ -14,9 +15,9 @@ const BLOCK: usize = 256;
 /// For every row of `queries` (n × d), the index of the nearest row of
 /// `points` (m × d) in Euclidean distance; ties go to the smaller index.
 ///
-/// Brute force by blocks, `‖q − p‖² = ‖q‖² − 2 q·p + ‖p‖²` with the cross
-/// terms from a matrix product, blocks in parallel (rayon). In the ~60
-/// dimensions of a spectral embedding a k-d tree prunes almost nothing.
+/// An exact k-d tree search (the `kdtree` module), blocks of queries in
+/// parallel (rayon): the rows of a spectral embedding lie near a surface,
+/// so the tree prunes well even in 100 dimensions.
 pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> Result<Vec<usize>, FmapError> {
     if queries.ncols() != points.ncols() {
         return Err(FmapError::ShapeMismatch {
@@ -31,24 +32,20 @@ pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> Result
             return Err(FmapError::NonFinite { what });
         }
     }
-    let p_norm: Vec<f64> = (0..points.nrows()).map(|i| points.row(i).squared_norm_l2()).collect();
+    let tree = KdTree::new(points);
+    let d = queries.ncols();
     let starts: Vec<usize> = (0..queries.nrows()).step_by(BLOCK).collect();
     let blocks: Vec<Vec<usize>> = starts
         .par_iter()
         .map(|&s| {
             let len = BLOCK.min(queries.nrows() - s);
-            let q = queries.subrows(s, len);
-            let cross = a_b(q, points.transpose());
-            (0..len)
+            let mut q = vec![0.0; d];
+            (s..s + len)
                 .map(|r| {
-                    let mut best = (f64::INFINITY, 0);
-                    for (i, pn) in p_norm.iter().enumerate() {
-                        let d = pn - 2.0 * cross[(r, i)];
-                        if d < best.0 {
-                            best = (d, i);
-                        }
+                    for (c, v) in q.iter_mut().enumerate() {
+                        *v = queries[(r, c)];
                     }
-                    best.1
+                    tree.nearest(&q)
                 })
                 .collect()
         })

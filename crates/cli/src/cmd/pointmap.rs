@@ -3,7 +3,13 @@
 //! `.vts` convention).
 //!
 //! Methods (`--method`), all measured in `docs/experiments/fig7.md`:
-//! * `pool-fmap-zoomout` (default): a functional map fitted on the latent
+//! * `fmap-orient-zoomout` (default): `modlat_fmap::point_map_between` —
+//!   100 WKS of unit `L²(M)` norm, the functional-map energy (descriptor,
+//!   resolvent Laplacian mask, descriptor commutativity and the
+//!   orientation-preserving term of Ren et al. 2018, k = 50) solved exactly,
+//!   then ZoomOut from k to k-max by step;
+//! * `fmap-energy-zoomout`: the same without the orientation term;
+//! * `pool-fmap-zoomout`: a functional map fitted on the latent
 //!   spaces' training pool `hks:50,wks:50,curv:50` (scales resolved on SRC,
 //!   columns of unit `L²(M)` norm; descriptor, Laplacian and
 //!   descriptor-commutativity terms, k = 50), refined by ZoomOut
@@ -32,7 +38,11 @@ use crate::progress::Phase;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// Functional map on the hks/wks/curv pool, then ZoomOut (the default).
+    /// WKS functional-map energy with the orientation term, then ZoomOut (the default).
+    FmapOrientZoomout,
+    /// WKS functional-map energy without the orientation term, then ZoomOut.
+    FmapEnergyZoomout,
+    /// Functional map on the hks/wks/curv pool, then ZoomOut.
     PoolFmapZoomout,
     /// Classical WKS functional map.
     Fmap,
@@ -55,7 +65,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// How the map is computed.
-    #[arg(long, value_enum, default_value = "pool-fmap-zoomout")]
+    #[arg(long, value_enum, default_value = "fmap-orient-zoomout")]
     method: Method,
     /// Size of the functional map (basis size of the fit, ZoomOut's first k).
     #[arg(long, default_value_t = 50)]
@@ -162,7 +172,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let (fs, fd) = (descriptors(&src, &resolved, false)?, descriptors(&dst, &resolved, false)?);
         Ok(nearest_point_map(fs.as_ref(), fd.as_ref())?)
     };
+    let pipeline = |orientation: f64| -> anyhow::Result<PointMap> {
+        let options = modlat_fmap::PipelineOptions {
+            energy: modlat_fmap::FmapEnergy { k_source: args.k, k_target: args.k, orientation, ..Default::default() },
+            zoomout: None,
+            ..Default::default()
+        };
+        Ok(modlat_fmap::point_map_between((&src.mesh, s), (&dst.mesh, d), &options)?.0)
+    };
     let (initial, refine) = match args.method {
+        Method::FmapOrientZoomout => (pipeline(0.1)?, true),
+        Method::FmapEnergyZoomout => (pipeline(0.0)?, true),
         Method::PoolFmapZoomout => (fitted(&pool, true)?, true),
         Method::Fmap => (fitted(&wks, false)?, false),
         Method::FmapZoomout => (fitted(&wks, false)?, true),
