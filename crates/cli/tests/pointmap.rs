@@ -75,3 +75,48 @@ fn bad_schedules_and_missing_files_are_one_line_errors() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no-such.off"));
 }
+
+#[test]
+fn transfer_via_pointmap_pulls_functions_back_along_the_map() {
+    // Source: 4 vertices, two functions; target: 3 vertices with images 3, 1, 3 (1-based).
+    let input = scratch("f.npy");
+    let f = modlat_io::NpyArray::matrix(4, 2, vec![10.0, -1.0, 20.0, -2.0, 30.0, -3.0, 40.0, -4.0]).unwrap();
+    modlat_io::write_npy(&input, &f).unwrap();
+    let map = scratch("t2s.vts");
+    std::fs::write(&map, "3\n1\n3\n").unwrap();
+    let out = scratch("g.npy");
+    let run = modlat(&[
+        "transfer",
+        "--via",
+        "pointmap",
+        "--map",
+        map.to_str().unwrap(),
+        "--input",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let g = modlat_io::read_npy(&out).unwrap();
+    assert_eq!(g.shape, vec![3, 2]);
+    assert_eq!(g.data, vec![30.0, -3.0, 10.0, -1.0, 30.0, -3.0]);
+    // An image beyond the source's vertices is an error naming the map.
+    std::fs::write(&map, "5\n1\n2\n").unwrap();
+    let bad = modlat(&[
+        "transfer",
+        "--via",
+        "pointmap",
+        "--map",
+        map.to_str().unwrap(),
+        "--input",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("t2s.vts"), "{}", String::from_utf8_lossy(&bad.stderr));
+    // Without --map the latent route's arguments are not asked for, --map is.
+    let missing = modlat(&["transfer", "--via", "pointmap", "--input", "x.npy", "--out", "y.npy"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("--map"));
+}
