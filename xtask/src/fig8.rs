@@ -10,15 +10,21 @@
 //!   configured descriptors; transport of Eq. 8), argmax;
 //! * `pointmap`: pull-back along the point map of the classical functional
 //!   map fitted on the same descriptors, argmax;
+//! * `zoomout`: the same point map refined by ZoomOut (Melzi et al. 2019,
+//!   `modlat_fmap::zoomout`), argmax;
 //!
-//! each with and without the §4.2 post-processing (`+post`). Every
+//! each as the plain argmax, with the §4.2 post-processing (`+post`), with
+//! the post-processing sparing the largest component of every label
+//! (`+keep`), and with only the largest component of every label kept
+//! (`+clean`, `modlat_segment::largest_components_only`). Every
 //! transferred labelling is scored against every human segmentation of the
 //! target. `human` scores each human segmentation against the other humans'
 //! on the same mesh (the benchmark's consistency of people). Metrics count
 //! faces (the benchmark's Rand index, GCE, LCE); the area-weighted Rand
 //! index error and Hamming distance are in the JSON. One picture per
-//! category (source labels, the two post-processed transfers, a human on the
-//! target) and coloured PLYs of every pair under `target/fig8-ply/`.
+//! category (source labels, the transfers named in `pictures`, a human on the
+//! target) and coloured PLYs of those transfers for every pair under
+//! `target/fig8-ply/`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
