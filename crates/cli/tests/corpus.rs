@@ -100,7 +100,7 @@ fn off(vertices: &[[f64; 3]], faces: &[&[usize]]) -> Vec<u8> {
 fn npy_raw(major: u8, dict: &str, data: &[u8]) -> Vec<u8> {
     let mut header = dict.to_string();
     let len_size = if major == 1 { 2 } else { 4 };
-    while (8 + len_size + header.len() + 1) % 64 != 0 {
+    while !(8 + len_size + header.len() + 1).is_multiple_of(64) {
         header.push(' ');
     }
     header.push('\n');
@@ -338,7 +338,7 @@ fn corpus(good_module: &[u8]) -> Vec<Case> {
         // --- npy (training samples) ------------------------------------------------------------
         Case { name: "npy-bad-magic", file: "a.npy", bytes: b"NUMPY\x01\x00".to_vec(), run: Run::Samples, expect: Err { kind: "Format", fragment: "bad magic" } },
         Case { name: "npy-bad-version", file: "a.npy", bytes: b"\x93NUMPY\x09\x00\x00\x00".to_vec(), run: Run::Samples, expect: Err { kind: "Format", fragment: "unsupported npy format version 9.0" } },
-        Case { name: "npy-complex-dtype", file: "a.npy", bytes: npy_raw(1, &samples_dict("<c16", "(2, 2)"), &vec![0; 64]), run: Run::Samples, expect: Err { kind: "Format", fragment: "unsupported npy dtype \"<c16\"" } },
+        Case { name: "npy-complex-dtype", file: "a.npy", bytes: npy_raw(1, &samples_dict("<c16", "(2, 2)"), &[0; 64]), run: Run::Samples, expect: Err { kind: "Format", fragment: "unsupported npy dtype \"<c16\"" } },
         Case { name: "npy-object-dtype", file: "a.npy", bytes: npy_raw(1, &samples_dict("|O", "(2,)"), &[0; 16]), run: Run::Samples, expect: Err { kind: "Format", fragment: "object arrays" } },
         Case { name: "npy-truncated-data", file: "a.npy", bytes: npy_raw(1, &samples_dict("<f8", "(30, 8)"), &eight(100)), run: Run::Samples, expect: Err { kind: "Format", fragment: "(truncated file)" } },
         Case { name: "npy-huge-shape", file: "a.npy", bytes: npy_raw(1, &samples_dict("<f8", "(4294967296, 4294967296)"), &eight(4)), run: Run::Samples, expect: Err { kind: "Format", fragment: "overflows the number of elements" } },
@@ -349,7 +349,7 @@ fn corpus(good_module: &[u8]) -> Vec<Case> {
         Case { name: "npy-1d-samples", file: "a.npy", bytes: npy_f64("(30,)", &good_samples[..30]), run: Run::Samples, expect: CliErr { fragment: "expected a 2-D array" } },
         Case { name: "npy-3d-samples", file: "a.npy", bytes: npy_f64("(2, 3, 5)", &good_samples[..30]), run: Run::Samples, expect: CliErr { fragment: "expected a 2-D array" } },
         Case { name: "npy-nan-samples", file: "a.npy", bytes: npy_f64("(30, 8)", &[vec![f64::NAN], good_samples[1..].to_vec()].concat()), run: Run::Samples, expect: Err { kind: "Module", fragment: "non-finite value in descriptor at row 0, column 0" } },
-        Case { name: "npy-fortran-order", file: "a.npy", bytes: npy_raw(1, &"{'descr': '<f8', 'fortran_order': True, 'shape': (30, 8), }".to_string(), &(0..N_PULSES).flat_map(|j| (0..N_SAMPLES).map(move |i| (i, j))).flat_map(|(i, j)| good_samples[i * N_PULSES + j].to_le_bytes()).collect::<Vec<u8>>()), run: Run::Samples, expect: Ok("Fortran order is transposed") },
+        Case { name: "npy-fortran-order", file: "a.npy", bytes: npy_raw(1, "{'descr': '<f8', 'fortran_order': True, 'shape': (30, 8), }", &(0..N_PULSES).flat_map(|j| (0..N_SAMPLES).map(move |i| (i, j))).flat_map(|(i, j)| good_samples[i * N_PULSES + j].to_le_bytes()).collect::<Vec<u8>>()), run: Run::Samples, expect: Ok("Fortran order is transposed") },
         Case { name: "npy-big-endian-f4", file: "a.npy", bytes: npy_raw(1, &samples_dict(">f4", "(30, 8)"), &good_samples.iter().flat_map(|v| (*v as f32).to_be_bytes()).collect::<Vec<u8>>()), run: Run::Samples, expect: Ok("any numeric dtype and byte order is converted") },
         // --- descriptors with no information ----------------------------------------------------
         Case { name: "constant-descriptor", file: "a.npy", bytes: npy_f64("(30, 8)", &constant), run: Run::Samples, expect: Err { kind: "Module", fragment: "descriptor 3 is constant over the shape" } },

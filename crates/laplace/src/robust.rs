@@ -168,7 +168,7 @@ const fn next(h: usize) -> usize {
 }
 
 const fn prev(h: usize) -> usize {
-    if h % 3 == 0 { h + 2 } else { h - 1 }
+    if h.is_multiple_of(3) { h + 2 } else { h - 1 }
 }
 
 fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -377,7 +377,7 @@ fn tufted_laplacian(
         let w = 0.5 * cover.cot_opposite(h) * scale;
         let (a, b) = (cover.vertex[h], cover.vertex[next(h)]);
         triplets.extend([Triplet::new(a, b, -w), Triplet::new(b, a, -w), Triplet::new(a, a, w), Triplet::new(b, b, w)]);
-        if h % 3 == 0 {
+        if h.is_multiple_of(3) {
             let third = cover.area(h) * scale / 3.0;
             for c in 0..3 {
                 diagonal[cover.vertex[h + c]] += third;
