@@ -253,7 +253,7 @@ fn render_joint(c: &joint::JointConfig, rows: &[joint::JointRow]) -> String {
     for r in rows {
         let p = paper::TABLE3.iter().find(|t| t.0 == r.n);
         md.push_str(&format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {}{} | {:.3} | {:.3} | {:.0}× | {:.4} | {:.4} | {:.4} | {} | {} |\n",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {}{} | {:.3} | {:.3} | {:.1}× | {:.4} | {:.4} | {:.4} | {} | {} |\n",
             r.n,
             r.pairs,
             r.block_size,
@@ -283,25 +283,26 @@ fn render_collection(c: &collection::CollectionConfig, rows: &[collection::Colle
          then deterministic near-isometric variants (twist and bend, amplitude {} rad) generated in memory; small \
          spectra (k = {}) and pool `{}` to keep 1000 shapes tractable on the shared machine. The collection is a \
          directory of `.mlsm` modules and the append-only manifest `collection.jsonl`. Add = variant + spectrum + \
-         descriptors + module + write + manifest append of the n-th shape, alone; collection part = module + write + \
-         append. One transfer = read the manifest, read the two modules, efficient set-up, transport one function. \
+         descriptors + module + write + manifest append of one shape, alone (median of the last {} shapes before n, \
+         added one at a time); collection part = module + write + append (median). One transfer = read the manifest, read the two modules, efficient set-up, transport one function. \
          Peak memory: VmHWM of open + transfer + all-from-one (reset before).\n\n",
         c.datasets.join(", "),
         c.amplitude,
         c.k_spectrum,
-        c.descriptors
+        c.descriptors,
+        c.adds
     ));
-    md.push_str("| n | add a shape (s) | of which spectrum / descriptors / module (s) | collection part (ms) | fill to n (s) | manifest (bytes) | module per shape (kB) | open manifest (ms) | one transfer (ms) | pair set-up (µs) | all maps from one (s) | peak memory (MiB) |\n");
+    md.push_str("| n | add a shape (s) | of which spectrum / descriptors / module (s) | collection part (ms) | fill to n (s) | manifest (bytes) | module per shape (kB) | open manifest (ms) | one transfer (ms) | pair set-up (µs) | all maps from one (s) | resident before / peak (MiB) |\n");
     md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         md.push_str(&format!(
-            "| {} | {:.3} | {:.3} / {:.3} / {:.3} | {:.1} | {:.1} | {} | {:.0} | {:.2} | {:.1} | {:.1} | {:.3} | {:.0} |\n",
+            "| {} | {:.3} | {:.3} / {:.3} / {:.3} | {:.1} | {:.1} | {} | {:.0} | {:.2} | {:.1} | {:.1} | {:.3} | {:.0} / {:.0} |\n",
             r.n,
             r.add.total,
             r.add.spectrum,
             r.add.descriptors,
             r.add.module,
-            1e3 * r.add.collection_part,
+            1e3 * r.collection_part_median,
             r.fill_seconds,
             r.manifest_bytes,
             r.module_bytes_per_shape / 1e3,
@@ -309,6 +310,7 @@ fn render_collection(c: &collection::CollectionConfig, rows: &[collection::Colle
             1e3 * r.transfer_seconds,
             1e6 * r.setup_seconds,
             r.all_from_one_seconds,
+            r.resident_mib,
             r.peak_mib
         ));
     }

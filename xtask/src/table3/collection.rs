@@ -16,7 +16,8 @@
 //! Adding a shape = its spectrum and descriptors (per shape, no collection
 //! involved), its module (rayon across shapes when filling up to the next
 //! n), writing its `.mlsm` and appending one manifest line. At every n the
-//! n-th shape is added alone and timed; then one transfer (read the
+//! last `adds` shapes before n are added one at a time and timed (the median
+//! is reported); then one transfer (read the
 //! manifest, read the two modules it names, efficient set-up, transport one
 //! function) and all maps from shape 0 to the n − 1 others (each target read
 //! lazily, rayon across targets) are timed, and the peak resident memory of
@@ -57,6 +58,8 @@ pub struct CollectionConfig {
     pub dir: String,
     /// Keep the directory after the run.
     pub keep: bool,
+    /// Shapes added one at a time (timed) at every n; the median is reported.
+    pub adds: usize,
     /// Method options.
     #[serde(default)]
     pub method: MethodConfig,
@@ -81,8 +84,12 @@ pub struct AddTimes {
 #[derive(Debug, Clone, Serialize)]
 pub struct CollectionRow {
     pub n: usize,
-    /// Adding the n-th shape.
+    /// Adding one shape at n: the add of median total among the last `adds` shapes, added one at a time.
     pub add: AddTimes,
+    /// Shapes added one at a time at this n.
+    pub adds: usize,
+    /// Median of their collection parts (module + write + append).
+    pub collection_part_median: f64,
     /// Seconds to fill from the previous n (rayon across shapes).
     pub fill_seconds: f64,
     pub manifest_bytes: u64,
@@ -301,11 +308,18 @@ pub fn run(exp: &Experiment, config: &CollectionConfig) -> Result<Vec<Collection
     let mut rows = Vec::new();
     let mut have = 0;
     for &n in &sizes {
+        // Fill in parallel up to the last `adds` shapes, then add those one at a time.
+        let alone = config.adds.clamp(1, n - have);
         let t0 = Instant::now();
-        let fill: Vec<usize> = (have..n - 1).collect();
+        let fill: Vec<usize> = (have..n - alone).collect();
         fill.par_iter().try_for_each(|&s| adder.add(s).map(|_| ()))?;
         let fill_seconds = t0.elapsed().as_secs_f64();
-        let add = adder.add(n - 1)?;
+        let mut adds: Vec<AddTimes> = (n - alone..n).map(|s| adder.add(s)).collect::<Result<_>>()?;
+        adds.sort_by(|a, b| a.total.total_cmp(&b.total));
+        let add = adds[adds.len() / 2];
+        let mut parts: Vec<f64> = adds.iter().map(|a| a.collection_part).collect();
+        parts.sort_by(f64::total_cmp);
+        let collection_part_median = parts[parts.len() / 2];
         have = n;
         reset_peak();
         let (_, resident_mib) = memory();
@@ -343,6 +357,8 @@ pub fn run(exp: &Experiment, config: &CollectionConfig) -> Result<Vec<Collection
         let row = CollectionRow {
             n,
             add,
+            adds: alone,
+            collection_part_median,
             fill_seconds,
             manifest_bytes,
             module_bytes_per_shape: module_bytes as f64 / n as f64,
