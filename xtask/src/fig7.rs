@@ -11,11 +11,15 @@
 //! (`<target>.sym.vts`) is reported beside it. Distances come from one
 //! Dijkstra per true landmark, precomputed per target shape.
 //!
-//! Methods (each a `PointMap` source → target):
+//! Methods (each a `PointMap` source → target; which run is the config's choice):
 //! * `paper`: the paper's Fig 7 protocol — modules trained on 20 WKS (rank
 //!   cap 60), the first 40 Laplace–Beltrami eigenfunctions min-max
 //!   normalised, transported, mapped back, `C = Φ̃ᵀ M̃ T(Φ)`, nearest
 //!   neighbours;
+//! * pipelines (config `pipelines`, e.g. `fmap-orient`, the default of
+//!   `modlat pointmap`): `modlat_fmap::point_map_between` — unit-norm WKS,
+//!   the functional-map energy solved exactly (optionally with the
+//!   orientation-preserving term), nearest neighbours, and `+zoomout`;
 //! * `fmap`: the classical WKS functional map (descriptor + Laplacian +
 //!   descriptor-commutativity terms), point map by nearest neighbours;
 //! * `fmap+zoomout`: the same refined by ZoomOut;
@@ -549,25 +553,54 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
          [experiments.md](../experiments.md). Error of a landmark: Dijkstra distance on the target between its image \
          and the true landmark, divided by √area of the target (Kim et al. 2011); cell = mean over the landmarks of \
          every pair, averaged over pairs; in brackets the same against the left-right flipped truth (`.sym.vts`). \
-         Spectra: {} eigenpairs. Functional maps: {}; pool `{}`; ZoomOut k {} → {} by {}. The paper's protocol: \
-         {}.\n\n",
+         Spectra: {} eigenpairs. Pipelines (`modlat_fmap::point_map_between`): {}. Closed-form functional maps: {}; \
+         pool `{}`; their ZoomOut k {} → {} by {}. The paper's protocol: {}.\n\n",
         if exp.quick { " --quick" } else { "" },
         exp.elapsed(),
         config.k_spectrum,
-        config
-            .fmaps
-            .iter()
-            .map(|v| format!(
-                "`{}` = `{}`, k = {}, μ = {}, ν = {}{}",
-                v.name,
-                v.descriptors,
-                v.options.k_source,
-                v.options.laplacian_weight,
-                v.options.commutativity_weight,
-                if v.adjoint { ", adjoint recovery" } else { "" }
-            ))
-            .collect::<Vec<_>>()
-            .join("; "),
+        or_none(
+            config
+                .pipelines
+                .iter()
+                .map(|v| {
+                    let (o, e) = (&v.options, &v.options.energy);
+                    format!(
+                        "`{}` = {} WKS, k = {}, weights descriptor {} / Laplacian {} ({:?} mask) / commutativity {} / \
+                         orientation {} (every {}th descriptor){}",
+                        v.name,
+                        o.descriptors,
+                        e.k_source,
+                        e.descriptor,
+                        e.laplacian,
+                        e.mask,
+                        e.commutativity,
+                        e.orientation,
+                        o.orientation_every,
+                        o.zoomout.map_or(String::new(), |z| format!(
+                            ", ZoomOut k {} → {} by {}",
+                            z.k_start, z.k_end, z.step
+                        ))
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
+        or_none(
+            config
+                .fmaps
+                .iter()
+                .map(|v| format!(
+                    "`{}` = `{}`, k = {}, μ = {}, ν = {}{}",
+                    v.name,
+                    v.descriptors,
+                    v.options.k_source,
+                    v.options.laplacian_weight,
+                    v.options.commutativity_weight,
+                    if v.adjoint { ", adjoint recovery" } else { "" }
+                ))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
         config.pool,
         config.zoomout.k_start,
         config.zoomout.k_end,
@@ -630,6 +663,11 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
         md.push_str(&format!("![{}](fig7_{}.svg)\n", r.name, r.name));
     }
     md
+}
+
+/// `text`, or "none" when it is empty.
+fn or_none(text: String) -> String {
+    if text.is_empty() { "none".to_string() } else { text }
 }
 
 fn plot(path: &Path, r: &DatasetReport, max: f64) -> Result<()> {
