@@ -25,6 +25,12 @@ pub enum Error {
     /// Functional maps.
     #[error(transparent)]
     Fmap(#[from] modlat_fmap::FmapError),
+    /// Normalisation and the SVD dictionary.
+    #[error(transparent)]
+    Dictionary(#[from] modlat_dictionary::DictionaryError),
+    /// Labels, indicators and the segmentation cleanups.
+    #[error(transparent)]
+    Segment(#[from] modlat_segment::SegmentError),
     /// Error metrics.
     #[error(transparent)]
     Eval(#[from] modlat_eval::EvalError),

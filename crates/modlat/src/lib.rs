@@ -24,7 +24,10 @@
 //!
 //! The component crates are re-exported as modules ([`mesh`], [`io`],
 //! [`laplace`], [`descriptors`], [`dictionary`], [`embedding`], [`deembed`],
-//! [`latent`], [`fmap`], [`eval`], [`observe`]) for work below the façade.
+//! [`latent`], [`fmap`], [`eval`], [`observe`], [`segment`]) for work below
+//! the façade. [`pointmap::point_map`] and [`segmentation::transfer_labels`]
+//! are the point maps and segmentation transfer of `modlat pointmap` and
+//! `modlat transfer-seg`, one implementation for every front end.
 //!
 //! Key decision: the façade adds no algorithm. It fixes the conventions a
 //! user would otherwise have to know (descriptor scales resolved once and
@@ -33,6 +36,8 @@
 
 mod config;
 mod error;
+pub mod pointmap;
+pub mod segmentation;
 mod shape;
 
 pub use modlat_deembed as deembed;
@@ -46,6 +51,7 @@ pub use modlat_laplace as laplace;
 pub use modlat_latent as latent;
 pub use modlat_mesh as mesh;
 pub use modlat_observe as observe;
+pub use modlat_segment as segment;
 
 pub use config::{
     BandwidthKind, CheckedModule, CheckedSolve, EmbeddingKind, Method, MethodConfig, ModuleConfig, ShapeConfig,

@@ -1,0 +1,223 @@
+//! Point-to-point maps between two [`Shape`]s, by every method `modlat
+//! pointmap` offers: one implementation that the CLI, the Python package and
+//! the experiments call, so that a method name means the same map everywhere.
+//!
+//! Methods ([`PointMapMethod`]), measured in `docs/experiments/fig7.md`:
+//! * `fmap-orient-zoomout` (default): `modlat_fmap::point_map_between` —
+//!   100 WKS of unit `L²(M)` norm, the functional-map energy (descriptor,
+//!   resolvent Laplacian mask, descriptor commutativity and the
+//!   orientation-preserving term of Ren et al. 2018, k = 50) solved exactly,
+//!   then ZoomOut (Melzi et al. 2019) from k to k-max by step;
+//! * `fmap-energy-zoomout`: the same without the orientation term;
+//! * `pool-fmap-zoomout`: a functional map fitted on the latent spaces'
+//!   training pool `hks:50,wks:50,curv:50` (scales resolved on the source,
+//!   columns of unit `L²(M)` norm; descriptor, Laplacian and
+//!   descriptor-commutativity terms), then ZoomOut;
+//! * `fmap`, `fmap-zoomout`: the classical WKS functional map (`wks:100`,
+//!   min-max columns), without and with ZoomOut;
+//! * `descriptor-nn`, `descriptor-nn-zoomout`: nearest neighbours in the
+//!   (min-max normalised) pool descriptor space, without and with ZoomOut.
+//!
+//! Every functional map is fitted from the target to the source, so that the
+//! point map it encodes goes from the source to the target.
+
+use faer::Mat;
+use modlat_descriptors::ResolvedSpec;
+use modlat_fmap::{
+    FmapEnergy, FmapOptions, FunctionalMap, PipelineOptions, ZoomOutOptions, nearest_point_map, point_map_between,
+    zoomout,
+};
+use modlat_transfer::PointMap;
+
+use crate::{Error, Shape};
+
+/// The descriptor pool of the latent spaces, used by the `pool-*` and `descriptor-nn*` methods.
+pub const POOL_SPEC: &str = "hks:50,wks:50,curv:50";
+
+/// How a point map is computed (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum PointMapMethod {
+    /// WKS functional-map energy with the orientation term, then ZoomOut (the default).
+    #[default]
+    FmapOrientZoomout,
+    /// WKS functional-map energy without the orientation term, then ZoomOut.
+    FmapEnergyZoomout,
+    /// Functional map on the hks/wks/curv pool, then ZoomOut.
+    PoolFmapZoomout,
+    /// Classical WKS functional map.
+    Fmap,
+    /// Classical WKS functional map, then ZoomOut.
+    FmapZoomout,
+    /// Nearest neighbours in descriptor space.
+    DescriptorNn,
+    /// Nearest neighbours in descriptor space, then ZoomOut.
+    DescriptorNnZoomout,
+}
+
+impl PointMapMethod {
+    /// Every method, in the order of the module docs.
+    pub const ALL: [PointMapMethod; 7] = [
+        PointMapMethod::FmapOrientZoomout,
+        PointMapMethod::FmapEnergyZoomout,
+        PointMapMethod::PoolFmapZoomout,
+        PointMapMethod::Fmap,
+        PointMapMethod::FmapZoomout,
+        PointMapMethod::DescriptorNn,
+        PointMapMethod::DescriptorNnZoomout,
+    ];
+
+    /// The method's kebab-case name (`fmap-orient-zoomout`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            PointMapMethod::FmapOrientZoomout => "fmap-orient-zoomout",
+            PointMapMethod::FmapEnergyZoomout => "fmap-energy-zoomout",
+            PointMapMethod::PoolFmapZoomout => "pool-fmap-zoomout",
+            PointMapMethod::Fmap => "fmap",
+            PointMapMethod::FmapZoomout => "fmap-zoomout",
+            PointMapMethod::DescriptorNn => "descriptor-nn",
+            PointMapMethod::DescriptorNnZoomout => "descriptor-nn-zoomout",
+        }
+    }
+
+    /// Whether ZoomOut refines the initial map.
+    pub fn refines(self) -> bool {
+        !matches!(self, PointMapMethod::Fmap | PointMapMethod::DescriptorNn)
+    }
+}
+
+impl std::str::FromStr for PointMapMethod {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self, Error> {
+        PointMapMethod::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| Error::Config {
+            field: "point-map method".into(),
+            why: format!(
+                "'{s}' is not one of {}",
+                PointMapMethod::ALL.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ")
+            ),
+        })
+    }
+}
+
+/// The options of [`point_map`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointMapOptions {
+    /// The method.
+    pub method: PointMapMethod,
+    /// Size of the functional map (basis size of the fit, ZoomOut's first k).
+    pub k: usize,
+    /// ZoomOut's last basis size: both shapes need at least this many eigenpairs.
+    pub k_max: usize,
+    /// ZoomOut's growth of k per iteration.
+    pub step: usize,
+}
+
+impl Default for PointMapOptions {
+    fn default() -> Self {
+        PointMapOptions { method: PointMapMethod::default(), k: 50, k_max: 100, step: 5 }
+    }
+}
+
+impl PointMapOptions {
+    fn check(&self, src: &Shape, dst: &Shape) -> Result<(), Error> {
+        let bad = |why: String| Err(Error::Config { field: "point map".into(), why });
+        if self.k == 0 || self.k > self.k_max || self.step == 0 {
+            return bad(format!(
+                "need 0 < k <= k-max and step > 0 (got k {}, k-max {}, step {})",
+                self.k, self.k_max, self.step
+            ));
+        }
+        let needed = if self.method.refines() { self.k_max } else { self.k };
+        for shape in [src, dst] {
+            let have = shape.spectrum().evals.len();
+            if have < needed {
+                return bad(format!("{} has {have} eigenpairs, the map needs {needed}", shape.name()));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A point map with what ZoomOut did.
+#[derive(Debug, Clone)]
+pub struct PointMapResult {
+    /// For every source vertex, its image on the target.
+    pub map: PointMap,
+    /// ZoomOut's basis size at every iteration (empty without ZoomOut).
+    pub zoomout_sizes: Vec<usize>,
+    /// Vertices whose image changed at every ZoomOut iteration.
+    pub zoomout_changed: Vec<usize>,
+}
+
+/// The point map from `src` to `dst` by `options.method` (module docs).
+pub fn point_map(src: &Shape, dst: &Shape, options: &PointMapOptions) -> Result<PointMapResult, Error> {
+    options.check(src, dst)?;
+    let (s, d) = (src.spectrum(), dst.spectrum());
+    let (k, k_max) = (options.k, options.k_max);
+    // A functional map fitted dst → src: its target-to-source map goes src → dst.
+    let fitted = |spec: &str, unit: bool| -> Result<PointMap, Error> {
+        let resolved = src.resolve(spec)?;
+        let (fs, fd) = (fmap_descriptors(src, &resolved, unit)?, fmap_descriptors(dst, &resolved, unit)?);
+        let fmap_options = FmapOptions {
+            k_source: k,
+            k_target: k,
+            laplacian_weight: 1.0,
+            commutativity_weight: 0.1,
+            commutativity_descriptors: 25,
+            ..FmapOptions::default()
+        };
+        let (c, _) = FunctionalMap::fit(d, s, fd.as_ref(), fs.as_ref(), &fmap_options)?;
+        Ok(c.target_to_source(d, s)?)
+    };
+    let nn = || -> Result<PointMap, Error> {
+        let resolved = src.resolve(POOL_SPEC)?;
+        let (fs, fd) = (fmap_descriptors(src, &resolved, false)?, fmap_descriptors(dst, &resolved, false)?);
+        Ok(nearest_point_map(fs.as_ref(), fd.as_ref())?)
+    };
+    let energy = |orientation: f64| -> Result<PointMap, Error> {
+        let pipeline = PipelineOptions {
+            energy: FmapEnergy { k_source: k, k_target: k, orientation, ..Default::default() },
+            zoomout: None,
+            ..Default::default()
+        };
+        Ok(point_map_between((src.mesh(), s), (dst.mesh(), d), &pipeline)?.0)
+    };
+    let initial = match options.method {
+        PointMapMethod::FmapOrientZoomout => energy(0.1)?,
+        PointMapMethod::FmapEnergyZoomout => energy(0.0)?,
+        PointMapMethod::PoolFmapZoomout => fitted(POOL_SPEC, true)?,
+        PointMapMethod::Fmap | PointMapMethod::FmapZoomout => fitted("wks:100", false)?,
+        PointMapMethod::DescriptorNn | PointMapMethod::DescriptorNnZoomout => nn()?,
+    };
+    if !options.method.refines() {
+        return Ok(PointMapResult { map: initial, zoomout_sizes: Vec::new(), zoomout_changed: Vec::new() });
+    }
+    let schedule = ZoomOutOptions { k_start: k, k_end: k_max, step: options.step };
+    let z = zoomout(s, d, &initial, &schedule)?;
+    Ok(PointMapResult { map: z.map, zoomout_sizes: z.report.sizes, zoomout_changed: z.report.changed })
+}
+
+/// Descriptors of `spec` on a shape for a functional-map fit: min-max
+/// columns, or columns of unit `L²(M)` norm.
+pub fn fmap_descriptors(shape: &Shape, spec: &ResolvedSpec, unit_mass_norm: bool) -> Result<Mat<f64>, Error> {
+    let d = shape.descriptors(spec)?;
+    if !unit_mass_norm {
+        return Ok(d.normalized_min_max()?.values);
+    }
+    let m = &shape.spectrum().mass.diagonal;
+    let mut norms = Vec::with_capacity(d.values.ncols());
+    for (j, column) in d.columns.iter().enumerate() {
+        let n = d.values.col(j).iter().zip(m).map(|(f, w)| w * f * f).sum::<f64>().sqrt();
+        if !(n > 0.0 && n.is_finite()) {
+            return Err(Error::Config {
+                field: "descriptors".into(),
+                why: format!("descriptor '{}' on {} has zero or non-finite norm", column.name, shape.name()),
+            });
+        }
+        norms.push(n);
+    }
+    let raw = d.values;
+    Ok(Mat::from_fn(raw.nrows(), raw.ncols(), |i, j| raw[(i, j)] / norms[j]))
+}
