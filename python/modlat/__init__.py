@@ -327,14 +327,17 @@ def _restore_collection(dir, manifest):
     return Collection(_modlat.Collection._restore(dir, manifest))
 
 
-def point_map(V1, F1, V2, F2, method="pool-fmap-zoomout", k=50, k_max=100, step=5):
+def point_map(V1, F1, V2, F2, method="fmap-orient-zoomout", k=50, k_max=100, step=5):
     """A point map from shape 1 to shape 2, as ``modlat pointmap``: for
     every vertex of shape 1 its 0-based image on shape 2 (int64, n1).
 
-    Methods: ``pool-fmap-zoomout`` (default: functional map on the
-    ``hks:50,wks:50,curv:50`` pool, refined by ZoomOut from ``k`` to
-    ``k_max`` by ``step``), ``fmap`` / ``fmap-zoomout`` (classical WKS
-    functional map), ``descriptor-nn`` / ``descriptor-nn-zoomout``.
+    Methods: ``fmap-orient-zoomout`` (default: the WKS functional-map energy
+    with the orientation-preserving term, size ``k``, refined by ZoomOut to
+    ``k_max`` by ``step``), ``fmap-energy-zoomout`` (the same without the
+    orientation term), ``pool-fmap-zoomout`` (functional map on the
+    ``hks:50,wks:50,curv:50`` pool, then ZoomOut), ``fmap`` /
+    ``fmap-zoomout`` (classical WKS functional map), ``descriptor-nn`` /
+    ``descriptor-nn-zoomout``.
     """
     v1, f1 = _mesh(V1, F1, "1")
     v2, f2 = _mesh(V2, F2, "2")
@@ -365,10 +368,11 @@ def transfer_segmentation(
     V2,
     F2,
     face_labels,
-    method="pointmap",
-    postprocess=True,
+    method="zoomout",
+    post="clean",
     train="hks:50,wks:50,curv:50",
     fmap_k=20,
+    zoomout_to=60,
     k=200,
     options=None,
     progress=None,
@@ -376,16 +380,20 @@ def transfer_segmentation(
     """Carry a per-face segmentation of shape 1 to shape 2 (paper section
     4.2), as ``modlat transfer-seg``.
 
-    The part indicators (area shares) travel by ``pointmap`` (the point map
-    of a classical functional map of size ``fmap_k``) or ``latent``
-    (transport through both shapes' latent spaces trained on ``train``);
-    argmax and, with ``postprocess``, the paper's post-processing give the
-    labels. Returns ``(face_labels (m2,), vertex_labels (n2,))`` int64, in
+    The part indicators (area shares) travel by ``zoomout`` (default: the
+    point map of a classical functional map of size ``fmap_k`` on the
+    ``train`` descriptors, refined by ZoomOut to ``zoomout_to``),
+    ``pointmap`` (the same without ZoomOut) or ``latent`` (transport
+    through both shapes' latent spaces trained on ``train``). The argmax is
+    then cleaned by ``post``: ``clean`` (default: the largest connected
+    component of every label), ``paper`` (the paper's post-processing),
+    ``keep`` (the paper's, sparing every label's largest component) or
+    ``none``. Returns ``(face_labels (m2,), vertex_labels (n2,))`` int64, in
     the source's label ids.
     """
     v1, f1 = _mesh(V1, F1, "1")
     v2, f2 = _mesh(V2, F2, "2")
     labels = _ints(face_labels, "face_labels", 1)
     return _modlat.transfer_segmentation(
-        v1, f1, v2, f2, labels, method, bool(postprocess), train, int(fmap_k), int(k), _method(options), progress
+        v1, f1, v2, f2, labels, method, str(post), train, int(fmap_k), int(zoomout_to), int(k), _method(options), progress
     )

@@ -7,22 +7,18 @@ use std::path::PathBuf;
 
 use faer::Mat;
 use modlat::descriptors::{DescriptorInput, DescriptorSpec, Operators, ResolvedSpec};
-use modlat::fmap::{FmapOptions, FunctionalMap, ZoomOutOptions};
+use modlat::fmap::ZoomOutOptions;
 use modlat::laplace::{EigsOptions, MassKind, Spectrum, SpectrumOptions};
 use modlat::mesh::TriMesh;
-use modlat::{PointMap, PullBack, Shape};
-use modlat_segment::{IndicatorKind, PostProcessOptions, SegmentTransferOptions};
+use modlat::pointmap::{PointMapMethod, PointMapOptions};
+use modlat::segmentation::{Cleanup, SegmentationOptions, SegmentationRoute, transfer_labels};
+use modlat::{PointMap, Shape};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-use crate::convert::{array1, array2, bad, indices, mesh, message, method_config, to_py};
+use crate::convert::{array1, array2, bad, indices, mesh, method_config, to_py};
 use crate::observe::PyObserver;
-
-/// A per-crate error outside the façade's `Error` as `ModlatError`.
-fn other<E: std::error::Error + 'static>(e: E) -> PyErr {
-    bad(message(&e))
-}
 
 fn mass_kind(name: &str) -> PyResult<MassKind> {
     name.parse::<MassKind>().map_err(|_| bad(format!("mass must be barycentric, voronoi or galerkin, got '{name}'")))
@@ -157,46 +153,22 @@ pub fn descriptors<'py>(
     Ok((array2(py, d.values.as_ref()), PyList::new(py, names)?))
 }
 
-/// A mesh with `k` eigenpairs (barycentric mass) and its operators.
-fn loaded(m: TriMesh, k: usize, what: &str) -> PyResult<(TriMesh, Spectrum, Operators)> {
+/// A shape of `k` eigenpairs (barycentric mass) from a checked mesh.
+fn shape(m: TriMesh, k: usize, what: &str) -> PyResult<Shape> {
     if m.n_vertices() <= k {
         return Err(bad(format!("{what}: {} vertices cannot carry {k} eigenpairs", m.n_vertices())));
     }
-    let s = Spectrum::compute(&m, k, &SpectrumOptions::default()).map_err(to_py)?;
-    let o = Operators::new(&m, MassKind::Barycentric).map_err(to_py)?;
-    Ok((m, s, o))
-}
-
-/// Descriptors of `spec` on a shape: min-max columns, or unit `L²(M)` norm.
-fn fmap_descriptors(
-    shape: &(TriMesh, Spectrum, Operators),
-    spec: &ResolvedSpec,
-    unit_mass_norm: bool,
-) -> PyResult<Mat<f64>> {
-    let input = DescriptorInput::new().with_mesh(&shape.0).with_spectrum(&shape.1).with_operators(&shape.2);
-    let d = spec.compute(&input).map_err(to_py)?;
-    if !unit_mass_norm {
-        return Ok(d.normalized_min_max().map_err(to_py)?.values);
-    }
-    let w = &shape.1.mass.diagonal;
-    let raw = d.values;
-    let mut norms = Vec::with_capacity(raw.ncols());
-    for j in 0..raw.ncols() {
-        let n = raw.col(j).iter().zip(w).map(|(f, w)| w * f * f).sum::<f64>().sqrt();
-        if !(n > 0.0 && n.is_finite()) {
-            return Err(bad(format!("descriptor column {j} has zero or non-finite norm")));
-        }
-        norms.push(n);
-    }
-    Ok(Mat::from_fn(raw.nrows(), raw.ncols(), |i, j| raw[(i, j)] / norms[j]))
+    Shape::from_mesh(what, m, k).map_err(to_py)
 }
 
 /// A point map from shape 1 to shape 2: for each vertex of `(v1, f1)` its
-/// 0-based image on `(v2, f2)` (int64, n1 entries), as `modlat pointmap`
-/// computes it. Methods: `pool-fmap-zoomout` (default), `fmap`,
-/// `fmap-zoomout`, `descriptor-nn`, `descriptor-nn-zoomout`.
+/// 0-based image on `(v2, f2)` (int64, n1 entries), by
+/// `modlat::pointmap::point_map`, as `modlat pointmap` computes it. Methods:
+/// `fmap-orient-zoomout` (default), `fmap-energy-zoomout`,
+/// `pool-fmap-zoomout`, `fmap`, `fmap-zoomout`, `descriptor-nn`,
+/// `descriptor-nn-zoomout`.
 #[pyfunction]
-#[pyo3(signature = (v1, f1, v2, f2, method="pool-fmap-zoomout", k=50, k_max=100, step=5))]
+#[pyo3(signature = (v1, f1, v2, f2, method="fmap-orient-zoomout", k=50, k_max=100, step=5))]
 #[allow(clippy::too_many_arguments)]
 pub fn point_map<'py>(
     py: Python<'py>,
@@ -210,48 +182,14 @@ pub fn point_map<'py>(
     step: usize,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
     let (m1, m2) = (mesh(&v1, &f1)?, mesh(&v2, &f2)?);
+    let method: PointMapMethod = method.parse().map_err(to_py)?;
+    let options = PointMapOptions { method, k, k_max, step };
     if k == 0 || k > k_max || step == 0 {
         return Err(bad(format!("need 0 < k <= k_max and step > 0 (got k {k}, k_max {k_max}, step {step})")));
     }
-    let (fit_spec, unit, nn, refine) = match method {
-        "pool-fmap-zoomout" => ("hks:50,wks:50,curv:50", true, false, true),
-        "fmap" => ("wks:100", false, false, false),
-        "fmap-zoomout" => ("wks:100", false, false, true),
-        "descriptor-nn" => ("hks:50,wks:50,curv:50", false, true, false),
-        "descriptor-nn-zoomout" => ("hks:50,wks:50,curv:50", false, true, true),
-        other => {
-            return Err(bad(format!(
-                "method must be pool-fmap-zoomout, fmap, fmap-zoomout, descriptor-nn or descriptor-nn-zoomout, got '{other}'"
-            )));
-        }
-    };
     let map = py.detach(|| -> PyResult<PointMap> {
-        let (src, dst) = rayon::join(|| loaded(m1, k_max, "shape 1"), || loaded(m2, k_max, "shape 2"));
-        let (src, dst) = (src?, dst?);
-        let input = DescriptorInput::new().with_mesh(&src.0).with_spectrum(&src.1).with_operators(&src.2);
-        let resolved = DescriptorSpec::parse(fit_spec).map_err(to_py)?.resolve(&input).map_err(to_py)?;
-        let (fs, fd) = (fmap_descriptors(&src, &resolved, unit)?, fmap_descriptors(&dst, &resolved, unit)?);
-        let initial = if nn {
-            modlat::fmap::nearest_point_map(fs.as_ref(), fd.as_ref()).map_err(to_py)?
-        } else {
-            let options = FmapOptions {
-                k_source: k,
-                k_target: k,
-                laplacian_weight: 1.0,
-                commutativity_weight: 0.1,
-                commutativity_descriptors: 25,
-                ..FmapOptions::default()
-            };
-            // Fitted shape 2 → shape 1: its target-to-source map goes 1 → 2.
-            let (c, _) = FunctionalMap::fit(&dst.1, &src.1, fd.as_ref(), fs.as_ref(), &options).map_err(to_py)?;
-            c.target_to_source(&dst.1, &src.1).map_err(to_py)?
-        };
-        if refine {
-            let zoom = ZoomOutOptions { k_start: k, k_end: k_max, step };
-            Ok(modlat::fmap::zoomout(&src.1, &dst.1, &initial, &zoom).map_err(to_py)?.map)
-        } else {
-            Ok(initial)
-        }
+        let (src, dst) = rayon::join(|| shape(m1, k_max, "shape 1"), || shape(m2, k_max, "shape 2"));
+        Ok(modlat::pointmap::point_map(&src?, &dst?, &options).map_err(to_py)?.map)
     })?;
     Ok(indices(py, map.images()))
 }
@@ -282,9 +220,9 @@ pub fn zoomout<'py>(
     let zoom = ZoomOutOptions { k_start, k_end, step };
     zoom.sizes().map_err(to_py)?;
     let map = py.detach(|| -> PyResult<PointMap> {
-        let (src, dst) = rayon::join(|| loaded(m1, k_end, "shape 1"), || loaded(m2, k_end, "shape 2"));
+        let (src, dst) = rayon::join(|| shape(m1, k_end, "shape 1"), || shape(m2, k_end, "shape 2"));
         let (src, dst) = (src?, dst?);
-        Ok(modlat::fmap::zoomout(&src.1, &dst.1, &initial, &zoom).map_err(to_py)?.map)
+        Ok(modlat::fmap::zoomout(src.spectrum(), dst.spectrum(), &initial, &zoom).map_err(to_py)?.map)
     })?;
     Ok(indices(py, map.images()))
 }
@@ -303,11 +241,12 @@ pub fn nearest_point_map<'py>(
 }
 
 /// Carries a per-face segmentation of shape 1 (`face_labels`, one id per
-/// face) to shape 2 (paper §4.2), as `modlat transfer-seg`: route
-/// `pointmap` (classical functional map) or `latent`; returns `(face labels
-/// (m2,), vertex labels (n2,))` in the source's ids.
+/// face) to shape 2 (paper §4.2) by `modlat::segmentation::transfer_labels`,
+/// as `modlat transfer-seg`: route `zoomout` (default), `pointmap` or
+/// `latent`; cleanup `clean` (default), `paper`, `keep` or `none`; returns
+/// `(face labels (m2,), vertex labels (n2,))` in the source's ids.
 #[pyfunction]
-#[pyo3(signature = (v1, f1, v2, f2, face_labels, method="pointmap", postprocess=true, train="hks:50,wks:50,curv:50", fmap_k=20, k=200, options=None, progress=None))]
+#[pyo3(signature = (v1, f1, v2, f2, face_labels, method="zoomout", post="clean", train="hks:50,wks:50,curv:50", fmap_k=20, zoomout_to=60, k=200, options=None, progress=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn transfer_segmentation<'py>(
     py: Python<'py>,
@@ -317,9 +256,10 @@ pub fn transfer_segmentation<'py>(
     f2: PyReadonlyArray2<'py, i64>,
     face_labels: PyReadonlyArray1<'py, i64>,
     method: &str,
-    postprocess: bool,
+    post: &str,
     train: &str,
     fmap_k: usize,
+    zoomout_to: usize,
     k: usize,
     options: Option<&str>,
     progress: Option<Py<PyAny>>,
@@ -329,46 +269,27 @@ pub fn transfer_segmentation<'py>(
     if labels.len() != m1.n_faces() {
         return Err(bad(format!("face_labels has {} entries but shape 1 has {} faces", labels.len(), m1.n_faces())));
     }
-    let latent = match method {
-        "pointmap" => false,
-        "latent" => true,
-        other => return Err(bad(format!("method must be pointmap or latent, got '{other}'"))),
+    let route = match method {
+        "zoomout" => SegmentationRoute::Zoomout,
+        "pointmap" => SegmentationRoute::Pointmap,
+        "latent" => SegmentationRoute::Latent,
+        other => return Err(bad(format!("method must be zoomout, pointmap or latent, got '{other}'"))),
+    };
+    let cleanup = match post {
+        "clean" => Cleanup::Clean,
+        "paper" => Cleanup::Paper,
+        "keep" => Cleanup::Keep,
+        "none" => Cleanup::None,
+        other => return Err(bad(format!("post must be clean, paper, keep or none, got '{other}'"))),
     };
     let config = method_config(options)?.check().map_err(to_py)?;
-    let seg = SegmentTransferOptions {
-        indicators: IndicatorKind::AreaShares,
-        postprocess: postprocess.then(PostProcessOptions::default),
-    };
-    let train = train.to_string();
+    let seg =
+        SegmentationOptions { route, cleanup, train: train.to_string(), fmap_k, zoomout_to, ..Default::default() };
     let observer = PyObserver::new(progress);
     let result = py.detach(|| {
         let src = Shape::from_mesh_observed("src", m1, k, &observer).map_err(to_py)?.0;
         let dst = Shape::from_mesh_observed("dst", m2, k, &observer).map_err(to_py)?.0;
-        let resolved = resolve(&train, &src.input())?;
-        let (da, db) = (src.descriptors(&resolved).map_err(to_py)?, dst.descriptors(&resolved).map_err(to_py)?);
-        if latent {
-            let spec = modlat::spec_key(&resolved);
-            let names = |d: &modlat::Descriptors| d.columns.iter().map(|c| c.name.clone()).collect::<Vec<_>>();
-            let (a, _) = config.module.build(src.name(), &spec, names(&da), da.values.as_ref()).map_err(to_py)?;
-            let (b, _) = config.module.build(dst.name(), &spec, names(&db), db.values.as_ref()).map_err(to_py)?;
-            let route = modlat::transfer(&a, &b, &config).map_err(to_py)?;
-            modlat_segment::transfer_segmentation(&route, src.mesh(), &labels, dst.mesh(), &seg).map_err(other)
-        } else {
-            let fa = modlat::dictionary::min_max_normalize(da.values.as_ref()).map_err(other)?;
-            let fb = modlat::dictionary::min_max_normalize(db.values.as_ref()).map_err(other)?;
-            let (fmap, _) = FunctionalMap::fit(
-                src.spectrum(),
-                dst.spectrum(),
-                fa.as_ref(),
-                fb.as_ref(),
-                &FmapOptions::with_k(fmap_k),
-            )
-            .map_err(to_py)?;
-            let images = modlat::fmap::point_map(src.spectrum(), dst.spectrum(), &fmap).map_err(to_py)?;
-            let map = PointMap::new(images, src.mesh().n_vertices()).map_err(to_py)?;
-            modlat_segment::transfer_segmentation(&PullBack::new(map), src.mesh(), &labels, dst.mesh(), &seg)
-                .map_err(other)
-        }
+        transfer_labels(&src, &dst, &labels, &seg, &config).map_err(to_py)
     });
     let out = observer.wrap(result)?;
     Ok((indices(py, &out.face_labels), indices(py, &out.vertex_labels)))

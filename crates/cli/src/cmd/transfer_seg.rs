@@ -1,55 +1,19 @@
 //! `modlat transfer-seg`: carries a per-face segmentation (PSB `.seg`) from
-//! one mesh to another (paper §4.2): the part indicators go through a point
-//! map (by default the classical functional map's, refined by ZoomOut) or
-//! through the latent spaces, the argmax gives the initial labelling and a
-//! cleanup repairs it (by default one connected region per label; the
-//! paper's post-processing on request).
+//! one mesh to another (paper §4.2) by `modlat::segmentation::transfer_labels`:
+//! the part indicators go through a point map (by default the classical
+//! functional map's, refined by ZoomOut) or through the latent spaces, the
+//! argmax gives the initial labelling and a cleanup repairs it (by default
+//! one connected region per label; the paper's post-processing on request).
 //! Label ids of the output are those of the source file.
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-use faer::Mat;
-use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, point_map, zoomout};
+use modlat::segment::PostProcessOptions;
+use modlat::segmentation::{Cleanup, SegmentationOptions, SegmentationRoute, transfer_labels};
 use modlat_io::{Colormap, PlyOptions, read_segmentation, write_ply, write_segmentation};
-use modlat_segment::{
-    IndicatorKind, PostProcessOptions, SegmentTransferOptions, TransferredSegmentation, largest_components_only,
-    transfer_segmentation, vertex_to_face_labels,
-};
-use modlat_transfer::{PointMap, PullBack};
 
-use super::build::{ModuleArgs, TransportArgs, build_module, load_shape, parse_spec};
+use super::build::{ModuleArgs, TransportArgs, load_shape};
 use crate::progress::Phase;
-
-/// How the part indicators travel from the source to the target.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Route {
-    /// Pull-back along the functional map's point map refined by ZoomOut
-    /// (the best route on PSB, docs/experiments.md, Figure 8).
-    Zoomout,
-    /// Pull-back along the point map of the classical functional map
-    /// (descriptor preservation + Laplacian commutativity, nearest neighbours
-    /// in the spectral embedding).
-    Pointmap,
-    /// Transport through the two shapes' latent spaces (paper Eq. 8).
-    Latent,
-}
-
-/// The cleanup of the argmax labelling on the target.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Cleanup {
-    /// Only the largest connected component of every label is kept; the
-    /// other components take their largest neighbour's label.
-    Clean,
-    /// The paper's §4.2 post-processing (`--small`, `--large`).
-    Paper,
-    /// The paper's post-processing sparing the largest component of every label.
-    Keep,
-    /// The plain argmax.
-    None,
-}
 
 /// Arguments of `modlat transfer-seg`.
 #[derive(clap::Args)]
@@ -65,8 +29,8 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Route of the indicator functions.
-    #[arg(long = "method", value_enum, default_value_t = Route::Zoomout)]
-    route: Route,
+    #[arg(long = "method", value_enum, default_value_t = SegmentationRoute::Zoomout)]
+    route: SegmentationRoute,
     /// Cleanup of the argmax labelling.
     #[arg(long, value_enum, default_value_t = Cleanup::Clean)]
     post: Cleanup,
@@ -132,10 +96,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.src.display(),
         src.mesh().n_faces()
     );
-    let phase = Phase::start("descriptors", quiet);
-    let resolved = parse_spec(&args.train)?.resolve(&src.input())?;
-    let (da, db) = (src.descriptors(&resolved)?, dst.descriptors(&resolved)?);
-    phase.done();
     let cleanup = if args.no_postprocess {
         Cleanup::None
     } else if args.keep_largest {
@@ -143,54 +103,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         args.post
     };
-    let paper = PostProcessOptions {
-        small_fraction: args.small,
-        large_fraction: args.large,
-        keep_largest_per_label: cleanup == Cleanup::Keep,
-        ..PostProcessOptions::default()
-    };
-    let options = SegmentTransferOptions {
-        indicators: if args.hard_indicators { IndicatorKind::Hard } else { IndicatorKind::AreaShares },
-        postprocess: matches!(cleanup, Cleanup::Paper | Cleanup::Keep).then_some(paper),
+    let options = SegmentationOptions {
+        route: args.route,
+        cleanup,
+        paper: PostProcessOptions { small_fraction: args.small, large_fraction: args.large, ..Default::default() },
+        hard_indicators: args.hard_indicators,
+        train: args.train.clone(),
+        fmap_k: args.fmap_k,
+        zoomout_to: args.zoomout_to,
     };
     let start = std::time::Instant::now();
     let phase = Phase::start(format!("transfer ({:?})", args.route), quiet);
-    let out: TransferredSegmentation = match args.route {
-        Route::Pointmap | Route::Zoomout => {
-            let norm = |d: &modlat_descriptors::Descriptors| -> anyhow::Result<Mat<f64>> {
-                Ok(modlat_dictionary::min_max_normalize(d.values.as_ref())?)
-            };
-            let (fa, fb) = (norm(&da)?, norm(&db)?);
-            let fmap_options = FmapOptions::with_k(args.fmap_k);
-            let (fmap, _) = FunctionalMap::fit(src.spectrum(), dst.spectrum(), fa.as_ref(), fb.as_ref(), &fmap_options)
-                .context("fitting the functional map")?;
-            let images = point_map(src.spectrum(), dst.spectrum(), &fmap).context("recovering the point map")?;
-            let mut map = PointMap::new(images, src.mesh().n_vertices())?;
-            if args.route == Route::Zoomout {
-                let k_max = src.spectrum().evals.len().min(dst.spectrum().evals.len());
-                let k_end = args.zoomout_to.min(k_max).max(args.fmap_k);
-                let schedule = ZoomOutOptions { k_start: args.fmap_k, k_end, step: 10 };
-                map = zoomout(dst.spectrum(), src.spectrum(), &map, &schedule).context("ZoomOut")?.map;
-            }
-            transfer_segmentation(&PullBack::new(map), src.mesh(), &labels, dst.mesh(), &options)?
-        }
-        Route::Latent => {
-            let spec = modlat::spec_key(&resolved);
-            let all: Vec<usize> = (0..da.len()).collect();
-            let (a, _) = build_module(src.name(), &spec, &da, &all, &method)?;
-            let (b, _) = build_module(dst.name(), &spec, &db, &all, &method)?;
-            let route = modlat::transfer(&a, &b, &method)?;
-            transfer_segmentation(&route, src.mesh(), &labels, dst.mesh(), &options)?
-        }
-    };
-    let out = if cleanup == Cleanup::Clean {
-        let neighbors = modlat_mesh::vertex_neighbors(dst.mesh().n_vertices(), dst.mesh().faces());
-        let (vertex_labels, _) = largest_components_only(&neighbors, &out.initial_vertex_labels)?;
-        let face_labels = vertex_to_face_labels(dst.mesh(), &vertex_labels)?;
-        TransferredSegmentation { vertex_labels, face_labels, ..out }
-    } else {
-        out
-    };
+    let out = transfer_labels(&src, &dst, &labels, &options, &method)?;
     phase.done();
     let seconds = start.elapsed().as_secs_f64();
     write_segmentation(&args.out, &out.face_labels)?;
