@@ -52,7 +52,8 @@ use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef, Side};
 use modlat_laplace::Spectrum;
 
-use crate::basis::{a_b, at_b, basis, check_functions, mass_times};
+use crate::basis::{a_b, at_b, mass_times};
+use crate::fit::{Projected, project_descriptors};
 use crate::{FmapError, FunctionalMap, MAX_JOINT_UNKNOWNS};
 
 /// The Laplacian-commutativity mask of [`FmapEnergy`].
@@ -271,24 +272,7 @@ impl FunctionalMap {
     ) -> Result<(Self, EnergyReport), FmapError> {
         options.check()?;
         let (c, r) = (options.k_source, options.k_target);
-        let phi = basis(source, c, "source")?;
-        let phi_t = basis(target, r, "target")?;
-        check_functions(source_desc, source.n_vertices(), "source descriptors")?;
-        check_functions(target_desc, target.n_vertices(), "target descriptors")?;
-        if source_desc.ncols() != target_desc.ncols() {
-            return Err(FmapError::ShapeMismatch {
-                what: format!(
-                    "{} source descriptors against {} target descriptors",
-                    source_desc.ncols(),
-                    target_desc.ncols()
-                ),
-            });
-        }
-        if source_desc.ncols() == 0 {
-            return Err(FmapError::NoDescriptors);
-        }
-        let a = at_b(phi, mass_times(&source.mass, source_desc).as_ref());
-        let b = at_b(phi_t, mass_times(&target.mass, target_desc).as_ref());
+        let Projected { phi, phi_t, a, b } = project_descriptors(source, target, c, r, source_desc, target_desc)?;
         let mask = laplacian_mask(options.mask, &source.evals[..c], &target.evals[..r]);
         let p_eff = (0.5 * (effective_p(a.as_ref()) + effective_p(b.as_ref()))).max(1e-12);
         let m = c.min(r) as f64;

@@ -169,24 +169,8 @@ impl FunctionalMap {
         options: &FmapOptions,
     ) -> Result<(Self, FitReport), FmapError> {
         options.check()?;
-        let phi = basis(source, options.k_source, "source")?;
-        let phi_t = basis(target, options.k_target, "target")?;
-        check_functions(source_desc, source.n_vertices(), "source descriptors")?;
-        check_functions(target_desc, target.n_vertices(), "target descriptors")?;
-        if source_desc.ncols() != target_desc.ncols() {
-            return Err(FmapError::ShapeMismatch {
-                what: format!(
-                    "{} source descriptors against {} target descriptors",
-                    source_desc.ncols(),
-                    target_desc.ncols()
-                ),
-            });
-        }
-        if source_desc.ncols() == 0 {
-            return Err(FmapError::NoDescriptors);
-        }
-        let a = at_b(phi, mass_times(&source.mass, source_desc).as_ref());
-        let b = at_b(phi_t, mass_times(&target.mass, target_desc).as_ref());
+        let Projected { phi, phi_t, a, b } =
+            project_descriptors(source, target, options.k_source, options.k_target, source_desc, target_desc)?;
         let (k, kt) = (options.k_source, options.k_target);
         let lam = &source.evals[..k];
         let lam_t = &target.evals[..kt];
@@ -357,4 +341,44 @@ fn fit_report(c: MatRef<'_, f64>, a: MatRef<'_, f64>, b: MatRef<'_, f64>, lam: &
     let scale = c.norm_l2() * lam.iter().chain(lam_t).fold(0.0f64, |m, v| m.max(v.abs()));
     let commutator_residual = if scale > 0.0 { comm2.sqrt() / scale } else { 0.0 };
     FitReport { descriptor_residual, commutator_residual }
+}
+
+/// Both bases and the descriptors projected on them, `A = Φᵀ M F` and
+/// `B = Φ̃ᵀ M̃ F̃`, after checking the descriptors: the common start of
+/// every functional-map fit.
+pub(crate) struct Projected<'a> {
+    pub(crate) phi: MatRef<'a, f64>,
+    pub(crate) phi_t: MatRef<'a, f64>,
+    pub(crate) a: Mat<f64>,
+    pub(crate) b: Mat<f64>,
+}
+
+/// [`Projected`] for bases of `k_source` and `k_target` eigenfunctions.
+pub(crate) fn project_descriptors<'a>(
+    source: &'a Spectrum,
+    target: &'a Spectrum,
+    k_source: usize,
+    k_target: usize,
+    source_desc: MatRef<'_, f64>,
+    target_desc: MatRef<'_, f64>,
+) -> Result<Projected<'a>, FmapError> {
+    let phi = basis(source, k_source, "source")?;
+    let phi_t = basis(target, k_target, "target")?;
+    check_functions(source_desc, source.n_vertices(), "source descriptors")?;
+    check_functions(target_desc, target.n_vertices(), "target descriptors")?;
+    if source_desc.ncols() != target_desc.ncols() {
+        return Err(FmapError::ShapeMismatch {
+            what: format!(
+                "{} source descriptors against {} target descriptors",
+                source_desc.ncols(),
+                target_desc.ncols()
+            ),
+        });
+    }
+    if source_desc.ncols() == 0 {
+        return Err(FmapError::NoDescriptors);
+    }
+    let a = at_b(phi, mass_times(&source.mass, source_desc).as_ref());
+    let b = at_b(phi_t, mass_times(&target.mass, target_desc).as_ref());
+    Ok(Projected { phi, phi_t, a, b })
 }
