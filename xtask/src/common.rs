@@ -197,3 +197,16 @@ pub fn cell(v: Option<f64>) -> String {
         Some(v) => format!("{v:.3}"),
     }
 }
+
+/// Test helper: both tables (`[full]`, `[quick]`) of `xtask/config/<name>.toml` parse as `C`.
+#[cfg(test)]
+pub fn assert_config_tables_parse<C: serde::de::DeserializeOwned>(name: &str) {
+    let path = workspace_root().join(format!("xtask/config/{name}.toml"));
+    let text = std::fs::read_to_string(&path).expect("config file");
+    let mut table: toml::Table = toml::from_str(&text).expect("valid TOML");
+    for key in ["full", "quick"] {
+        let section = table.remove(key).expect("section present");
+        let parsed: Result<C, _> = section.try_into();
+        assert!(parsed.is_ok(), "[{key}] of {name}.toml: {:?}", parsed.err());
+    }
+}

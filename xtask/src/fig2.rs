@@ -298,12 +298,6 @@ fn plot(
 mod tests {
     #[test]
     fn both_config_tables_parse() {
-        let path = crate::common::workspace_root().join("xtask/config/fig2.toml");
-        let text = std::fs::read_to_string(&path).expect("config file");
-        let mut table: toml::Table = toml::from_str(&text).expect("valid TOML");
-        for key in ["full", "quick"] {
-            let section = table.remove(key).expect("section present");
-            let _: super::Config = section.try_into().expect("section parses");
-        }
+        crate::common::assert_config_tables_parse::<super::Config>("fig2");
     }
 }

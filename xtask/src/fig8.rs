@@ -582,3 +582,12 @@ fn markdown(
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn both_config_tables_parse() {
+        crate::common::assert_config_tables_parse::<super::Config>("fig8");
+        crate::common::assert_config_tables_parse::<super::Config>("fig8_contextual");
+    }
+}

@@ -464,3 +464,11 @@ fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn both_config_tables_parse() {
+        crate::common::assert_config_tables_parse::<super::Config>("table2");
+    }
+}
