@@ -177,6 +177,15 @@ fn check_header(path: &Path, header: &Header) -> Result<(), IoError> {
             None => return Err(IoError::format(path, format!("PLY vertex element has no property `{name}`"))),
         }
     }
+    // A record without properties occupies no bytes: a binary payload of
+    // such records would be read for as long as the declared count, however
+    // short the file (found by fuzzing).
+    if let Some((name, def)) = header.elements.iter().find(|(_, d)| d.count > 0 && d.properties.is_empty()) {
+        return Err(IoError::format(
+            path,
+            format!("PLY element `{name}` declares {} records but no properties", def.count),
+        ));
+    }
     if let Some(face) = header.elements.get("face") {
         let list = INDEX_NAMES.iter().find_map(|n| face.properties.get(*n));
         match list.map(|p| &p.data_type) {

@@ -182,6 +182,14 @@ fn ply_errors_name_the_path_and_reason() {
     assert!(e.to_string().contains("negative vertex index -1"), "{e}");
     let e = read_raw(&write("token.ply", format!("{head}3 0 x 2\n"))).unwrap_err();
     assert!(matches!(e, IoError::Parse { line: 13, .. }), "{e}");
+    // Found by fuzzing: records without properties occupy no bytes, so a
+    // binary payload of 2^62 of them would be read forever from a short file.
+    let bin = "ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n\
+        property double z\nelement junk 4611686018427387904\nend_header\n";
+    let mut bytes = bin.as_bytes().to_vec();
+    bytes.extend_from_slice(&[0u8; 24]);
+    let e = read_raw(&write("emptyrecords.ply", &bytes)).unwrap_err();
+    assert!(e.to_string().contains("element `junk` declares 4611686018427387904 records but no properties"), "{e}");
 }
 
 #[test]
