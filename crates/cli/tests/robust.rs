@@ -1,5 +1,7 @@
 //! `--laplacian robust` end to end: a non-manifold mesh and a point cloud go through
-//! `modlat build` and `modlat transfer`, and the transferred function agrees with the truth.
+//! `modlat build` and `modlat transfer`, and the transferred function agrees with the truth;
+//! `modlat pointmap` and `modlat eval-transfer` take the same flag, `modlat transfer-seg` refuses a
+//! point cloud.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
@@ -19,14 +21,18 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-fn wolf(name: &str) -> modlat_mesh::TriMesh {
-    modlat_io::read_mesh(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name)).unwrap()
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name)
 }
 
-#[test]
-fn robust_laplacian_builds_and_transfers_a_non_manifold_mesh_and_a_point_cloud() {
-    // Source: wolf0 with every 7th face repeated (edges with three and four faces) and every 11th
-    // face flipped (inconsistent orientation): non-manifold, so only the robust Laplacian fits it.
+fn wolf(name: &str) -> modlat_mesh::TriMesh {
+    modlat_io::read_mesh(&fixture(name)).unwrap()
+}
+
+/// wolf0 with every 7th face repeated (edges with three and four faces) and every 11th face
+/// flipped (inconsistent orientation), written as OFF: non-manifold, so only the robust
+/// Laplacian fits it.
+fn nonmanifold_wolf0() -> PathBuf {
     let w0 = wolf("wolf0.off");
     let mut faces: Vec<[usize; 3]> = w0.faces().to_vec();
     for (f, face) in faces.iter_mut().enumerate() {
@@ -46,6 +52,12 @@ fn robust_laplacian_builds_and_transfers_a_non_manifold_mesh_and_a_point_cloud()
     std::fs::write(&src, text).unwrap();
     let report = modlat_mesh::validate(w0.positions(), &faces);
     assert!(report.count("non_manifold_edge") > 0, "{:?}", report);
+    src
+}
+
+#[test]
+fn robust_laplacian_builds_and_transfers_a_non_manifold_mesh_and_a_point_cloud() {
+    let src = nonmanifold_wolf0();
     // Target: wolf1's vertices only, as a PLY point cloud (vertex i of wolf1 is vertex i of wolf0).
     let w1 = wolf("wolf1.off");
     let dst = scratch("wolf1-cloud.ply");
@@ -115,4 +127,91 @@ fn robust_laplacian_builds_and_transfers_a_non_manifold_mesh_and_a_point_cloud()
         assert!(err / norm < 0.6, "column {j}: relative error {}", err / norm);
         assert!(err <= 1.1 * base, "column {j}: transported {err} vs identity {base}");
     }
+}
+
+#[test]
+fn robust_laplacian_reaches_pointmap_eval_transfer_and_transfer_seg() {
+    let src = nonmanifold_wolf0();
+    let w1 = fixture("wolf1.off");
+    let (src_s, w1_s) = (src.to_str().unwrap(), w1.to_str().unwrap());
+    // A point map from the non-manifold wolf0 to wolf1 (vertex i of one is vertex i of the
+    // other): most images land near their true vertex. A random map lands at the mean pairwise
+    // distance, about a third of the wolf's height.
+    let map = scratch("nm-to-wolf1.txt");
+    let out = modlat(&[
+        "pointmap",
+        src_s,
+        w1_s,
+        "--out",
+        map.to_str().unwrap(),
+        "--laplacian",
+        "robust",
+        "--k",
+        "30",
+        "--k-max",
+        "60",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let images: Vec<usize> =
+        std::fs::read_to_string(&map).unwrap().lines().map(|l| l.trim().parse::<usize>().unwrap() - 1).collect();
+    let b = wolf("wolf1.off");
+    assert_eq!(images.len(), b.n_vertices());
+    let dist = |i: usize, j: usize| {
+        let (p, q) = (b.positions()[i], b.positions()[j]);
+        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+    };
+    let mean = images.iter().enumerate().map(|(i, &j)| dist(i, j)).sum::<f64>() / images.len() as f64;
+    let n = b.n_vertices();
+    let random = (0..n).map(|i| dist(i, (i * 7919 + 13) % n)).sum::<f64>() / n as f64;
+    eprintln!("mean error {mean:.3}, random map {random:.3}");
+    assert!(mean < 0.1 * random, "mean error {mean} against {random} for a random map");
+
+    // eval-transfer reads both meshes with the robust Laplacian: held-out HKS carried well.
+    let gt = scratch("identity.gt");
+    std::fs::write(&gt, (1..=n).map(|i| format!("{i}\n")).collect::<String>()).unwrap();
+    let out = modlat(&[
+        "eval-transfer",
+        src_s,
+        w1_s,
+        "--laplacian",
+        "robust",
+        "--eigs",
+        "60",
+        "--train",
+        "hks:16,wks:16",
+        "--gt",
+        gt.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (ce, baseline) =
+        (json["held_out"]["ce"]["mean"].as_f64().unwrap(), json["held_out"]["baseline"]["mean"].as_f64().unwrap());
+    eprintln!("held-out CE {ce:.3} %, identity {baseline:.3} %");
+    // The identity (the source values read on the target) is the baseline to beat.
+    assert!(ce < 0.5 * baseline, "held-out CE {ce} % against the identity's {baseline} %");
+
+    // A point cloud has no faces to carry per-face labels to: refused, naming the file.
+    let cloud = scratch("wolf1-cloud-only.off");
+    let mut text = format!("OFF\n{} 0 0\n", b.n_vertices());
+    for p in b.positions() {
+        text.push_str(&format!("{:?} {:?} {:?}\n", p[0], p[1], p[2]));
+    }
+    std::fs::write(&cloud, text).unwrap();
+    let labels = scratch("wolf0.seg");
+    let a = wolf("wolf0.off");
+    std::fs::write(&labels, (0..a.n_faces()).map(|f| format!("{}\n", f % 2)).collect::<String>()).unwrap();
+    let out = modlat(&[
+        "transfer-seg",
+        fixture("wolf0.off").to_str().unwrap(),
+        cloud.to_str().unwrap(),
+        "--labels",
+        labels.to_str().unwrap(),
+        "--out",
+        scratch("cloud.seg").to_str().unwrap(),
+        "--laplacian",
+        "robust",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+    assert!(stderr(&out).contains("has no faces: segmentation transfer needs meshes"), "{}", stderr(&out));
 }

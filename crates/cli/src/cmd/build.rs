@@ -51,23 +51,14 @@ pub use modlat::{Shape, shape_name};
 
 /// Reads a mesh (or, with the robust Laplacian, a point cloud) and computes its spectrum on the
 /// Laplacian of `config`, announcing the eigensolve.
-pub fn load_shape_with(path: &Path, eigs: usize, config: &modlat::ShapeConfig, quiet: bool) -> anyhow::Result<Shape> {
-    if config.laplacian == modlat_laplace::LaplacianKind::Cotan {
-        return load_shape(path, eigs, quiet);
-    }
-    let phase = Phase::start(format!("robust spectrum of {} (eigs = {eigs})", path.display()), quiet);
+pub fn load_shape(path: &Path, eigs: usize, config: &modlat::ShapeConfig, quiet: bool) -> anyhow::Result<Shape> {
+    let what = match config.laplacian {
+        modlat_laplace::LaplacianKind::Cotan => "spectrum",
+        modlat_laplace::LaplacianKind::Robust => "robust spectrum",
+    };
+    let phase = Phase::start(format!("{what} of {} (eigs = {eigs})", path.display()), quiet);
     let (shape, _) = Shape::load_config_observed(path, eigs, config, &modlat::observe::Silent)
-        .with_context(|| format!("spectrum of {}", path.display()))?;
-    phase.done();
-    Ok(shape)
-}
-
-/// Reads a mesh and computes its spectrum, announcing the eigensolve.
-pub fn load_shape(path: &Path, eigs: usize, quiet: bool) -> anyhow::Result<Shape> {
-    let mesh = modlat_io::read_mesh(path)?;
-    let phase = Phase::start(format!("spectrum of {} (eigs = {eigs})", path.display()), quiet);
-    let shape =
-        Shape::from_mesh(&shape_name(path), mesh, eigs).with_context(|| format!("spectrum of {}", path.display()))?;
+        .with_context(|| format!("{what} of {}", path.display()))?;
     phase.done();
     Ok(shape)
 }
@@ -162,7 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let Some(mesh) = &args.mesh else { anyhow::bail!("give a mesh or --samples") };
     // Parse the spec before the (slow) spectrum, so a typo fails at once.
     let spec = args.spec.as_deref().map(parse_spec).transpose()?;
-    let shape = load_shape_with(mesh, args.method.eigs, &args.shape, args.json)?;
+    let shape = load_shape(mesh, args.method.eigs, &args.shape, args.json)?;
     let resolved = match (&spec, &args.spec_from) {
         (Some(s), _) => s.resolve(&shape.input())?,
         (None, Some(path)) => resolved_of(load_module(path, None)?.spec())?,

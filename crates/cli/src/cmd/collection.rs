@@ -31,6 +31,8 @@ enum Action {
         spec: Option<String>,
         #[command(flatten)]
         method: Box<ModuleArgs>,
+        #[command(flatten)]
+        shape: modlat::ShapeConfig,
     },
     /// List the members.
     List {
@@ -57,7 +59,7 @@ fn write_manifest(dir: &Path, collection: &Collection) -> anyhow::Result<()> {
 /// Runs `modlat collection`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.action {
-        Action::Add { dir, meshes, spec, method } => {
+        Action::Add { dir, meshes, spec, method, shape } => {
             let manifest = dir.join(MANIFEST);
             let checked = method.module.check()?;
             anyhow::ensure!(
@@ -90,7 +92,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let Some(spec) = spec else {
                     anyhow::bail!("{} has no collection yet: give --spec to create one", dir.display());
                 };
-                let shape = load_shape(&meshes[0], method.eigs, false)?;
+                let shape = load_shape(&meshes[0], method.eigs, &shape, false)?;
                 let resolved = parse_spec(&spec)?.resolve(&shape.input())?;
                 first = Some(shape);
                 std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -103,7 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             for (i, path) in meshes.iter().enumerate() {
                 let shape = match (i, first.take()) {
                     (0, Some(s)) => s,
-                    _ => load_shape(path, method.eigs, false)?,
+                    _ => load_shape(path, method.eigs, &shape, false)?,
                 };
                 let d = shape.descriptors(&resolved)?;
                 let names = d.columns.iter().map(|c| c.name.clone()).collect();

@@ -41,6 +41,8 @@ pub struct Args {
     module: ModuleArgs,
     #[command(flatten)]
     transport: TransportArgs,
+    #[command(flatten)]
+    shape: modlat::ShapeConfig,
     /// Print the result as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -272,8 +274,8 @@ pub fn print_table(e: &Evaluation) {
 /// Runs `modlat eval-transfer`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let method = super::build::method(&args.module, &args.transport)?;
-    let src = load_shape(&args.src, args.module.eigs, args.json)?;
-    let dst = load_shape(&args.dst, args.module.eigs, args.json)?;
+    let src = load_shape(&args.src, args.module.eigs, &args.shape, args.json)?;
+    let dst = load_shape(&args.dst, args.module.eigs, &args.shape, args.json)?;
     let (map, baseline) = correspondence(&src, &dst, args.gt.as_deref(), args.gt_dst.as_deref())?;
     let (e, _, _) = evaluate(&src, &dst, &args.train, &args.test, (&map, &baseline), &method, args.json)?;
     if args.json {

@@ -34,6 +34,8 @@ pub struct Args {
     /// ZoomOut's growth of k per iteration.
     #[arg(long, default_value_t = 5)]
     step: usize,
+    #[command(flatten)]
+    shape: modlat::ShapeConfig,
     /// Print a summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -60,7 +62,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let quiet = args.json;
     let phase = Phase::start("spectra", quiet);
-    let load = |path: &PathBuf| Shape::load(path, args.k_max).with_context(|| format!("loading {}", path.display()));
+    let load = |path: &PathBuf| {
+        Shape::load_config(path, args.k_max, &args.shape).with_context(|| format!("loading {}", path.display()))
+    };
     let (src, dst) = rayon::join(|| load(&args.src), || load(&args.dst));
     let (src, dst) = (src?, dst?);
     phase.done();

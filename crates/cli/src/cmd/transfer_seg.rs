@@ -65,6 +65,8 @@ pub struct Args {
     method: ModuleArgs,
     #[command(flatten)]
     transport: TransportArgs,
+    #[command(flatten)]
+    shape: modlat::ShapeConfig,
     /// Also write the target coloured by label as PLY.
     #[arg(long)]
     ply: Option<PathBuf>,
@@ -85,8 +87,18 @@ pub fn label_scalar(labels: &[usize]) -> Vec<f64> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let quiet = args.json;
     let method = super::build::method(&args.method, &args.transport)?;
-    let src = load_shape(&args.src, args.method.eigs, quiet)?;
-    let dst = load_shape(&args.dst, args.method.eigs, quiet)?;
+    if args.shape.laplacian == modlat_laplace::LaplacianKind::Robust {
+        for path in [&args.src, &args.dst] {
+            // A `.seg` holds one label per face: a point cloud has none to give or take.
+            anyhow::ensure!(
+                !modlat_io::read_raw(path)?.faces.is_empty(),
+                "{} has no faces: segmentation transfer needs meshes (a .seg holds one label per face)",
+                path.display()
+            );
+        }
+    }
+    let src = load_shape(&args.src, args.method.eigs, &args.shape, quiet)?;
+    let dst = load_shape(&args.dst, args.method.eigs, &args.shape, quiet)?;
     let labels = read_segmentation(&args.labels)?;
     anyhow::ensure!(
         labels.len() == src.mesh().n_faces(),
