@@ -29,6 +29,21 @@
 //!   whole pool, each refined by ZoomOut;
 //! * `pyfm`: pyFM's WKS functional map + ZoomOut, read from the maps that
 //!   `benches/python/fig7_pyfm.py` wrote (when present).
+//!
+//! Pipelines may use any `modlat_fmap::PipelineFit`: the energy (with or
+//! without orientation), coupled functional maps (Eynard et al. 2016) or the
+//! adjoint-regularised map (Huang & Ovsjanikov 2017).
+//!
+//! Function transfer (config `transfer`): on every shape, functions built
+//! from its own landmarks at a few fixed `.vts` lines (the same points on
+//! every shape): Gaussian bumps of the Dijkstra distance to each, and the
+//! indicators of their geodesic Voronoi cells. A map π source → target
+//! carries a target function `g` to `g ∘ π` on the source, which is scored
+//! against the source's own copy (relative `L²(M)` error on the source); the
+//! target's coordinates are carried the same way and scored at the source
+//! landmarks against the coordinates of the true images. The latent row
+//! (config `latent`) carries the same functions by `modlat::transfer` from
+//! the target's module to the source's (one module per shape).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -108,6 +123,9 @@ struct PipelineVariant {
     name: String,
     /// Its options.
     options: modlat_fmap::PipelineOptions,
+    /// Refine by the options' ZoomOut (`false`: the fit's map only).
+    #[serde(default = "yes")]
+    refine: bool,
 }
 
 /// Scaling of the descriptor columns of a functional map.
@@ -148,6 +166,142 @@ struct Config {
     curve_max: f64,
     /// Where pyFM's maps are (relative to the workspace root).
     pyfm_dir: String,
+    /// Function transfer through every map (absent: not scored).
+    #[serde(default)]
+    transfer: Option<TransferConfig>,
+    /// The latent transfer of the same functions (absent: not run).
+    #[serde(default)]
+    latent: Option<LatentConfig>,
+}
+
+/// The functions carried through every map (module docs, "Function transfer").
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct TransferConfig {
+    /// Landmark lines the bumps and parts are built around (evenly spaced in the `.vts`).
+    landmarks: usize,
+    /// Width σ of the bumps, in units of √area.
+    sigma: f64,
+}
+
+/// The latent transfer row of the function-transfer table.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct LatentConfig {
+    /// Training descriptors of the modules (one module per shape).
+    descriptors: String,
+    /// Module options.
+    method: MethodConfig,
+}
+
+/// Row name of the latent transfer in the function-transfer table.
+const LATENT: &str = "latent transfer (modlat::transfer)";
+
+/// Kinds of transferred functions, in table order.
+const KINDS: [&str; 3] = ["bumps", "parts", "coordinates"];
+
+/// The functions of one shape built from its own landmarks (line k of every
+/// shape's `.vts` is the same point, so these are the same functions on every shape).
+struct Functions {
+    /// Gaussians `exp(−d²/2σ²)` of the Dijkstra distance to each chosen landmark (|V| × l).
+    bumps: Mat<f64>,
+    /// Indicators of the geodesic Voronoi cells of the chosen landmarks (|V| × l).
+    parts: Mat<f64>,
+}
+
+impl Functions {
+    fn new(shape: &Shape, landmarks: &[usize], t: &TransferConfig) -> Result<Self> {
+        let l = t.landmarks.clamp(1, landmarks.len().max(1));
+        let chosen: Vec<usize> = (0..l).map(|i| landmarks[i * landmarks.len() / l]).collect();
+        let d = EdgeGraph::new(&shape.mesh).distances_from_each(&chosen)?;
+        let sigma = t.sigma * shape.mesh.total_area().sqrt();
+        let n = shape.mesh.n_vertices();
+        let bumps = Mat::from_fn(n, l, |v, k| (-(d[(v, k)] / sigma).powi(2) / 2.0).exp());
+        let cell: Vec<usize> =
+            (0..n).map(|v| (0..l).min_by(|&a, &b| d[(v, a)].total_cmp(&d[(v, b)])).unwrap_or(0)).collect();
+        let parts = Mat::from_fn(n, l, |v, k| if cell[v] == k { 1.0 } else { 0.0 });
+        Ok(Self { bumps, parts })
+    }
+
+    /// The target's functions carried to the source: `g ∘ π` for the map π source → target.
+    fn pulled(&self, map: &PointMap) -> [Mat<f64>; 2] {
+        let pull = |f: &Mat<f64>| Mat::from_fn(map.from_vertices(), f.ncols(), |v, k| f[(map.images()[v], k)]);
+        [pull(&self.bumps), pull(&self.parts)]
+    }
+}
+
+/// Mean over columns of `‖got − want‖_M / ‖want‖_M` (lumped mass of the source).
+fn relative_l2(mass: &[f64], got: &Mat<f64>, want: &Mat<f64>) -> f64 {
+    let per: Vec<f64> = (0..want.ncols())
+        .map(|k| {
+            let (mut num, mut den) = (0.0, 0.0);
+            for (v, m) in mass.iter().enumerate() {
+                num += m * (got[(v, k)] - want[(v, k)]).powi(2);
+                den += m * want[(v, k)].powi(2);
+            }
+            if den > 0.0 { (num / den).sqrt() } else { f64::NAN }
+        })
+        .collect();
+    crate::common::mean(&per)
+}
+
+/// Relative error of the target's coordinates carried to the source
+/// landmarks `a_k` (`got`, one row per vertex of the source) against the
+/// coordinates of the true images `b_k`, weighted by the source's lumped mass
+/// and relative to the spread of the true coordinates about their mean.
+fn coordinate_error(src: &Loaded, tgt: &Loaded, got: &Mat<f64>) -> f64 {
+    let pos = tgt.shape.mesh.positions();
+    let mass = &src.shape.spectrum.mass.diagonal;
+    let total: f64 = src.landmarks.iter().map(|&a| mass[a]).sum();
+    let mut centre = [0.0; 3];
+    for (&a, &b) in src.landmarks.iter().zip(&tgt.landmarks) {
+        for (c, p) in centre.iter_mut().zip(pos[b]) {
+            *c += mass[a] * p / total;
+        }
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    for (&a, &b) in src.landmarks.iter().zip(&tgt.landmarks) {
+        for x in 0..3 {
+            num += mass[a] * (got[(a, x)] - pos[b][x]).powi(2);
+            den += mass[a] * (pos[b][x] - centre[x]).powi(2);
+        }
+    }
+    if den > 0.0 { (num / den).sqrt() } else { f64::NAN }
+}
+
+/// The three transfer errors ([`KINDS`]) of the target's functions carried to the source.
+fn transfer_errors(src: &Loaded, tgt: &Loaded, carried: &[Mat<f64>; 3]) -> Option<[f64; 3]> {
+    let (fs, _) = (src.funcs.as_ref()?, tgt.funcs.as_ref()?);
+    let mass = &src.shape.spectrum.mass.diagonal;
+    Some([
+        relative_l2(mass, &carried[0], &fs.bumps),
+        relative_l2(mass, &carried[1], &fs.parts),
+        coordinate_error(src, tgt, &carried[2]),
+    ])
+}
+
+/// A point map's transfer errors.
+fn map_transfer_errors(src: &Loaded, tgt: &Loaded, map: &PointMap) -> Option<[f64; 3]> {
+    let ft = tgt.funcs.as_ref()?;
+    let [bumps, parts] = ft.pulled(map);
+    let pos = tgt.shape.mesh.positions();
+    let coords = Mat::from_fn(map.from_vertices(), 3, |v, x| pos[map.images()[v]][x]);
+    transfer_errors(src, tgt, &[bumps, parts, coords])
+}
+
+/// The latent transfer (`modlat::transfer`, target module → source module)
+/// of the target's functions, scored like a map's.
+fn latent_transfer_errors(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Option<[f64; 3]>> {
+    let (Some(lc), Some(a), Some(b), Some(ft)) = (&config.latent, &src.latent, &tgt.latent, &tgt.funcs) else {
+        return Ok(None);
+    };
+    let method = check(&lc.method)?;
+    let seam = modlat::transfer(b, a, &method)?;
+    let pos = tgt.shape.mesh.positions();
+    let coords = Mat::from_fn(pos.len(), 3, |v, x| pos[v][x]);
+    let carry = |f: &Mat<f64>| -> Result<Mat<f64>> { Ok(seam.transfer(f.as_ref())?.values) };
+    let carried = [carry(&ft.bumps)?, carry(&ft.parts)?, carry(&coords)?];
+    Ok(transfer_errors(src, tgt, &carried))
 }
 
 /// A shape with everything the methods and the evaluation need.
@@ -159,6 +313,10 @@ struct Loaded {
     landmarks: Vec<usize>,
     flipped: Vec<usize>,
     preprocess_seconds: f64,
+    /// Functions for the transfer scores (config `transfer`).
+    funcs: Option<Functions>,
+    /// The latent module (config `latent`).
+    latent: Option<modlat::ShapeModule>,
 }
 
 /// One method's result on one pair.
@@ -169,6 +327,8 @@ struct PairResult {
     mean: f64,
     flipped: f64,
     seconds: f64,
+    /// Relative errors of the functions carried through the map ([`KINDS`]).
+    transfer: Option<[f64; 3]>,
     #[serde(skip)]
     errors: Vec<f64>,
 }
@@ -234,7 +394,17 @@ struct DatasetReport {
     order: Vec<String>,
     pairs: usize,
     results: BTreeMap<String, Vec<PairResult>>,
+    /// The latent transfer's function-transfer errors per pair.
+    latent: Vec<PairTransfer>,
     preprocess_seconds: f64,
+}
+
+/// The latent transfer's errors on one pair ([`KINDS`]).
+#[derive(Debug, Clone, Serialize)]
+struct PairTransfer {
+    source: String,
+    target: String,
+    errors: [f64; 3],
 }
 
 impl DatasetReport {
@@ -244,6 +414,16 @@ impl DatasetReport {
             return None;
         }
         Some(r.iter().map(f).sum::<f64>() / r.len() as f64)
+    }
+
+    /// Mean transfer error of kind `k` of a method (`LATENT` for the latent row).
+    fn transfer_of(&self, method: &str, k: usize) -> Option<f64> {
+        let v: Vec<f64> = if method == LATENT {
+            self.latent.iter().map(|p| p.errors[k]).collect()
+        } else {
+            self.results.get(method)?.iter().filter_map(|p| p.transfer.map(|t| t[k])).collect()
+        };
+        if v.is_empty() { None } else { Some(crate::common::mean(&v)) }
     }
 
     fn curve(&self, method: &str, max: f64) -> Option<Vec<(f64, f64)>> {
@@ -264,6 +444,15 @@ impl DatasetReport {
         )
     }
 
+    fn transfer_json(&self, method: &str) -> serde_json::Value {
+        let map: serde_json::Map<String, serde_json::Value> = KINDS
+            .iter()
+            .enumerate()
+            .map(|(k, kind)| ((*kind).to_string(), json!(self.transfer_of(method, k))))
+            .collect();
+        serde_json::Value::Object(map)
+    }
+
     fn json(&self) -> serde_json::Value {
         let methods: serde_json::Map<String, serde_json::Value> = self
             .results
@@ -276,12 +465,19 @@ impl DatasetReport {
                         "flipped": self.mean_of(m, |p| p.flipped),
                         "seconds_per_pair": self.mean_of(m, |p| p.seconds),
                         "curve": self.curve(m, 0.25),
+                        "transfer": self.transfer_json(m),
                         "pairs": r,
                     }),
                 )
             })
             .collect();
-        json!({ "dataset": self.name, "pairs": self.pairs, "preprocess_seconds_per_shape": self.preprocess_seconds, "methods": methods })
+        json!({
+            "dataset": self.name,
+            "pairs": self.pairs,
+            "preprocess_seconds_per_shape": self.preprocess_seconds,
+            "methods": methods,
+            "latent_transfer": { "mean": self.transfer_json(LATENT), "pairs": self.latent },
+        })
     }
 }
 
@@ -305,6 +501,8 @@ fn run_dataset(
     let paper_spec = config.paper.as_ref().map(|p| resolve(&p.descriptors)).transpose()?;
     let pool_spec = resolve(&config.pool)?;
     let fmap_specs: Vec<ResolvedSpec> = config.fmaps.iter().map(|v| resolve(&v.descriptors)).collect::<Result<_>>()?;
+    let latent_spec = config.latent.as_ref().map(|l| resolve(&l.descriptors)).transpose()?;
+    let latent_method = config.latent.as_ref().map(|l| check(&l.method)).transpose()?;
     drop(first);
     let loaded: Vec<Loaded> = names
         .par_iter()
@@ -341,15 +539,16 @@ fn run_dataset(
             if let Some(v) = landmarks.iter().chain(&flipped).find(|&&v| v >= n) {
                 bail!("{name}: landmark {v} beyond {n} vertices");
             }
-            Ok(Loaded {
-                shape,
-                fmap_desc,
-                paper_desc,
-                pool,
-                landmarks,
-                flipped,
-                preprocess_seconds: t.elapsed().as_secs_f64(),
-            })
+            let preprocess_seconds = t.elapsed().as_secs_f64();
+            let funcs = config.transfer.as_ref().map(|tc| Functions::new(&shape, &landmarks, tc)).transpose()?;
+            let latent = match (&config.latent, &latent_spec, &latent_method) {
+                (Some(lc), Some(spec), Some(method)) => {
+                    let train = shape.descriptors(spec)?.values;
+                    Some(build_module(method, name, &lc.descriptors, train.as_ref())?.0)
+                }
+                _ => None,
+            };
+            Ok(Loaded { shape, fmap_desc, paper_desc, pool, landmarks, flipped, preprocess_seconds, funcs, latent })
         })
         .collect::<Result<_>>()?;
     let by_name: HashMap<&str, &Loaded> = names.iter().map(String::as_str).zip(&loaded).collect();
@@ -361,10 +560,11 @@ fn run_dataset(
         by_target.entry(p.1.as_str()).or_default().push(p);
     }
     let mut results: BTreeMap<String, Vec<PairResult>> = BTreeMap::new();
+    let mut latent_results: Vec<PairTransfer> = Vec::new();
     let mut order: Vec<String> = Vec::new();
     for (target, group) in by_target {
         let tgt = by_name[target];
-        let maps: Vec<Vec<(String, PointMap, f64)>> = group
+        let maps: Vec<(Vec<NamedMap>, Option<[f64; 3]>)> = group
             .par_iter()
             .map(|(s, t)| {
                 let src = by_name[s.as_str()];
@@ -372,14 +572,20 @@ fn run_dataset(
                 if let Some(m) = read_pyfm(pyfm_dir, &d.name, s, t, src, tgt)? {
                     maps.push(m);
                 }
-                Ok(maps)
+                let latent = latent_transfer_errors(config, src, tgt)
+                    .with_context(|| format!("{} {s} -> {t} latent", d.name))?;
+                Ok((maps, latent))
             })
             .collect::<Result<_>>()?;
         let t0 = Instant::now();
         let distances = LandmarkDistances::new(&tgt.shape, &tgt.landmarks, &tgt.flipped)?;
         let scale = tgt.shape.mesh.total_area().sqrt();
-        for ((s, t), maps) in group.iter().zip(maps) {
+        for ((s, t), (maps, latent)) in group.iter().zip(maps) {
             let src = by_name[s.as_str()];
+            if let Some(e) = latent {
+                exp.progress(&format!("{} {s} -> {t} latent transfer: {e:.3?}", d.name));
+                latent_results.push(PairTransfer { source: s.clone(), target: t.clone(), errors: e });
+            }
             for (method, map, seconds) in maps {
                 let images: Vec<usize> = src.landmarks.iter().map(|&a| map.images()[a]).collect();
                 let errors: Vec<f64> =
@@ -392,20 +598,32 @@ fn run_dataset(
                     order.push(method.clone());
                 }
                 exp.progress(&format!("{} {s} -> {t} {method}: {mean:.4} (flipped {flip:.4}), {seconds:.2} s", d.name));
+                let transfer = map_transfer_errors(src, tgt, &map);
                 results.entry(method).or_default().push(PairResult {
                     source: s.clone(),
                     target: t.clone(),
                     mean,
                     flipped: flip,
                     seconds,
+                    transfer,
                     errors,
                 });
             }
         }
         exp.progress(&format!("{} target {target}: distances {:.1} s", d.name, t0.elapsed().as_secs_f64()));
     }
-    Ok(DatasetReport { name: d.name.clone(), order, pairs: pairs.len(), results, preprocess_seconds })
+    Ok(DatasetReport {
+        name: d.name.clone(),
+        order,
+        pairs: pairs.len(),
+        results,
+        latent: latent_results,
+        preprocess_seconds,
+    })
 }
+
+/// A method's name, its map source → target and its seconds.
+type NamedMap = (String, PointMap, f64);
 
 /// Edge-graph distances from every true (and flipped) landmark of a target.
 struct LandmarkDistances {
@@ -450,10 +668,14 @@ fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, P
     // Whole pipelines, source → target.
     for v in &config.pipelines {
         let t0 = Instant::now();
-        let (map, report) = modlat_fmap::point_map_between((&src.shape.mesh, s), (&tgt.shape.mesh, t), &v.options)?;
+        let mut options = v.options;
+        if !v.refine {
+            options.zoomout = None;
+        }
+        let (map, report) = modlat_fmap::point_map_between((&src.shape.mesh, s), (&tgt.shape.mesh, t), &options)?;
         let seconds = t0.elapsed().as_secs_f64();
         out.push((v.name.clone(), report.initial, report.fit_seconds));
-        if v.options.zoomout.is_some() {
+        if options.zoomout.is_some() {
             out.push((format!("{}+zoomout", v.name), map, seconds));
         }
     }
@@ -564,19 +786,39 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
                 .iter()
                 .map(|v| {
                     let (o, e) = (&v.options, &v.options.energy);
+                    let fit = match &o.fit {
+                        modlat_fmap::PipelineFit::Energy => format!(
+                            "k = {}, weights descriptor {} / Laplacian {} ({:?} mask) / commutativity {} / \
+                             orientation {} (every {}th descriptor)",
+                            e.k_source,
+                            e.descriptor,
+                            e.laplacian,
+                            e.mask,
+                            e.commutativity,
+                            e.orientation,
+                            o.orientation_every
+                        ),
+                        modlat_fmap::PipelineFit::Coupled(c) if c.coupling == 0.0 => format!(
+                            "the classical functional map (the coupled energy without its coupling: descriptor \
+                             {} / Laplacian {} ({:?} mask)), k = {}",
+                            c.descriptor, c.laplacian, c.mask, c.k_source
+                        ),
+                        modlat_fmap::PipelineFit::Coupled(c) => format!(
+                            "coupled functional maps (Eynard et al. 2016), k = {}, weights descriptor {} / \
+                             Laplacian {} ({:?} mask) / coupling {}, at most {} alternations",
+                            c.k_source, c.descriptor, c.laplacian, c.mask, c.coupling, c.iterations
+                        ),
+                        modlat_fmap::PipelineFit::Adjoint(a) => format!(
+                            "adjoint-regularised functional map (Huang & Ovsjanikov 2017), k = {}, weights \
+                             descriptor {} / adjoint {} / Laplacian {} ({:?} mask)",
+                            a.k_source, a.descriptor, a.adjoint, a.laplacian, a.mask
+                        ),
+                    };
                     format!(
-                        "`{}` = {} WKS, k = {}, weights descriptor {} / Laplacian {} ({:?} mask) / commutativity {} / \
-                         orientation {} (every {}th descriptor){}",
+                        "`{}` = {} WKS, {fit}{}",
                         v.name,
                         o.descriptors,
-                        e.k_source,
-                        e.descriptor,
-                        e.laplacian,
-                        e.mask,
-                        e.commutativity,
-                        e.orientation,
-                        o.orientation_every,
-                        o.zoomout.map_or(String::new(), |z| format!(
+                        o.zoomout.filter(|_| v.refine).map_or(String::new(), |z| format!(
                             ", ZoomOut k {} → {} by {}",
                             z.k_start, z.k_end, z.step
                         ))
@@ -657,10 +899,61 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
     for r in report {
         md.push_str(&format!(" {:.2} |", r.preprocess_seconds));
     }
-    md.push_str("\n\nCumulative error curves (fraction of landmarks with error ≤ x, x up to ");
+    md.push('\n');
+    if let Some(t) = &config.transfer {
+        md.push_str(&transfer_table(config, t, report, &methods));
+    }
+    md.push_str("\nCumulative error curves (fraction of landmarks with error ≤ x, x up to ");
     md.push_str(&format!("{}):\n\n", config.curve_max));
     for r in report {
         md.push_str(&format!("![{}](fig7_{}.svg)\n", r.name, r.name));
+    }
+    md
+}
+
+/// The function-transfer table: methods × datasets × kinds.
+fn transfer_table(config: &Config, t: &TransferConfig, report: &[DatasetReport], methods: &[&str]) -> String {
+    let mut md = format!(
+        "\nFunction transfer (module docs): functions on the target carried to the source through each \
+         method's map (`g ∘ π`), against the same function built on the source through the ground truth; relative \
+         L²(M) error on the source, mean over the functions and pairs. Bumps: `exp(−d²/2σ²)` of the Dijkstra \
+         distance to {} landmarks (evenly spaced lines of the `.vts`), σ = {} √area; parts: indicators of their \
+         geodesic Voronoi cells; coordinates: the target's x, y, z, scored at the source landmarks against the \
+         coordinates of the true images (relative to their spread). {}\n\n| method |",
+        t.landmarks,
+        t.sigma,
+        match &config.latent {
+            Some(l) => format!(
+                "Last row: the latent transfer `modlat::transfer` (target module → source module, modules on `{}`, \
+                 rank cap {}) of the same functions, as in Table 1.",
+                l.descriptors, l.method.module.max_rank
+            ),
+            None => String::new(),
+        }
+    );
+    for r in report {
+        for kind in KINDS {
+            md.push_str(&format!(" {} {kind} |", r.name));
+        }
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(report.len() * KINDS.len()));
+    md.push('\n');
+    let mut rows: Vec<&str> = methods.to_vec();
+    if config.latent.is_some() {
+        rows.push(LATENT);
+    }
+    for m in rows {
+        md.push_str(&format!("| {m} |"));
+        for r in report {
+            for k in 0..KINDS.len() {
+                match r.transfer_of(m, k) {
+                    Some(e) => md.push_str(&format!(" {e:.3} |")),
+                    None => md.push_str(" – |"),
+                }
+            }
+        }
+        md.push('\n');
     }
     md
 }

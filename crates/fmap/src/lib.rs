@@ -22,6 +22,9 @@
 //!   resolvent Laplacian mask, descriptor commutativity, orientation
 //!   preservation of Ren et al. 2018 through [`orientation_operators`]),
 //!   minimised exactly with the constant function's image fixed.
+//! * [`FunctionalMap::fit_coupled`] / [`FunctionalMap::fit_adjoint`]: the
+//!   coupled (Eynard et al. 2016) and adjoint-regularised (Huang & Ovsjanikov
+//!   2017) baselines, which estimate both directions of a map together.
 //!
 //! Conventions: rows are vertices, f64; bases are the first `k` columns of a
 //! [`modlat_laplace::Spectrum`] (`L φ = λ M φ`, eigenvalues ascending,
@@ -52,6 +55,7 @@
 //! ```
 
 mod basis;
+mod coupled;
 mod energy;
 mod error;
 mod fit;
@@ -64,11 +68,14 @@ mod truth;
 mod zoomout;
 
 pub use basis::{project, reconstruct};
+pub use coupled::{
+    AdjointOptions, CoupledOptions, CoupledReport, adjoint_coefficients, coupled_coefficients, solve_sylvester_masked,
+};
 pub use energy::{EnergyReport, FmapEnergy, LaplacianMask, OrientationOperators, laplacian_mask};
 pub use error::FmapError;
 pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};
 pub use orient::orientation_operators;
-pub use pipeline::{PipelineOptions, PipelineReport, point_map_between, wks_unit};
+pub use pipeline::{PipelineFit, PipelineOptions, PipelineReport, point_map_between, wks_unit};
 pub use pointmap::{nearest_rows, point_map, pull_back};
 pub use seam::FmapTransfer;
 pub use truth::{ground_truth_map, landmark_map};

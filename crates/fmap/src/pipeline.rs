@@ -1,6 +1,8 @@
 //! The whole point-map pipeline between two meshes: WKS descriptors of unit
-//! `L²(M)` norm, the energy of [`FunctionalMap::fit_energy`] (optionally with
-//! orientation preservation), nearest neighbours, and ZoomOut.
+//! `L²(M)` norm, a fit ([`PipelineFit`]: the energy of
+//! [`FunctionalMap::fit_energy`], optionally with orientation preservation,
+//! or the coupled / adjoint-regularised baselines), nearest neighbours, and
+//! ZoomOut.
 //!
 //! Directions: the map goes from `from` to `to`. The functional map is fitted
 //! from `to` to `from` (it pulls functions on `to` back to `from`), so the
@@ -28,6 +30,21 @@ pub struct PipelineOptions {
     pub orientation_every: usize,
     /// ZoomOut schedule (`None`: the map of the fit as it is).
     pub zoomout: Option<ZoomOutOptions>,
+    /// Which fit gives the initial functional map.
+    pub fit: PipelineFit,
+}
+
+/// The fit of [`point_map_between`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PipelineFit {
+    /// [`FunctionalMap::fit_energy`] with the options' `energy` (and orientation operators).
+    #[default]
+    Energy,
+    /// [`FunctionalMap::fit_coupled`] (Eynard et al. 2016).
+    Coupled(crate::CoupledOptions),
+    /// [`FunctionalMap::fit_adjoint`] (Huang & Ovsjanikov 2017).
+    Adjoint(crate::AdjointOptions),
 }
 
 impl Default for PipelineOptions {
@@ -37,6 +54,7 @@ impl Default for PipelineOptions {
             energy: FmapEnergy::default(),
             orientation_every: 4,
             zoomout: Some(ZoomOutOptions { k_start: 50, k_end: 100, step: 5 }),
+            fit: PipelineFit::Energy,
         }
     }
 }
@@ -49,8 +67,10 @@ pub struct PipelineReport {
     pub initial: PointMap,
     /// Seconds of descriptors, fit and nearest neighbours (before ZoomOut).
     pub fit_seconds: f64,
-    /// The fitted map's energy terms.
-    pub energy: crate::EnergyReport,
+    /// The fitted map's energy terms (`None` for the coupled and adjoint fits).
+    pub energy: Option<crate::EnergyReport>,
+    /// The coupled fit's report (`None` for the other fits).
+    pub coupled: Option<crate::CoupledReport>,
     /// ZoomOut's basis sizes and changed vertices per iteration (empty without ZoomOut).
     pub zoomout_sizes: Vec<usize>,
     /// Vertices whose image changed at every ZoomOut iteration.
@@ -101,28 +121,25 @@ pub fn point_map_between(
 ) -> Result<(PointMap, PipelineReport), FmapError> {
     let t0 = std::time::Instant::now();
     let (df, dt) = (wks_unit(from.1, options.descriptors)?, wks_unit(to.1, options.descriptors)?);
-    let e = &options.energy;
     // The fit goes `to` → `from`: its source is `to`.
-    let orient = if e.orientation > 0.0 {
-        let every = options.orientation_every.max(1);
-        let pick = |d: &Mat<f64>| {
-            let cols: Vec<usize> = (0..d.ncols()).step_by(every).collect();
-            Mat::from_fn(d.nrows(), cols.len(), |i, j| d[(i, cols[j])])
-        };
-        Some(OrientationOperators {
-            source: orientation_operators(to.0, to.1, e.k_source, pick(&dt).as_ref())?,
-            target: orientation_operators(from.0, from.1, e.k_target, pick(&df).as_ref())?,
-        })
-    } else {
-        None
+    let (c, energy, coupled) = match &options.fit {
+        PipelineFit::Energy => {
+            let (c, energy) = energy_fit(from, to, df.as_ref(), dt.as_ref(), options)?;
+            (c, Some(energy), None)
+        }
+        PipelineFit::Coupled(o) => {
+            let (c, _, report) = FunctionalMap::fit_coupled(to.1, from.1, dt.as_ref(), df.as_ref(), o)?;
+            (c, None, Some(report))
+        }
+        PipelineFit::Adjoint(o) => (FunctionalMap::fit_adjoint(to.1, from.1, dt.as_ref(), df.as_ref(), o)?, None, None),
     };
-    let (c, energy) = FunctionalMap::fit_energy(to.1, from.1, dt.as_ref(), df.as_ref(), orient.as_ref(), e)?;
     let map = c.target_to_source(to.1, from.1)?;
     let fit_seconds = t0.elapsed().as_secs_f64();
     let mut report = PipelineReport {
         initial: map.clone(),
         fit_seconds,
         energy,
+        coupled,
         zoomout_sizes: Vec::new(),
         zoomout_changed: Vec::new(),
     };
@@ -135,4 +152,30 @@ pub fn point_map_between(
             Ok((out.map, report))
         }
     }
+}
+
+/// The energy fit `to` → `from` of [`point_map_between`], with orientation operators when asked.
+fn energy_fit(
+    from: (&TriMesh, &Spectrum),
+    to: (&TriMesh, &Spectrum),
+    df: faer::MatRef<'_, f64>,
+    dt: faer::MatRef<'_, f64>,
+    options: &PipelineOptions,
+) -> Result<(FunctionalMap, crate::EnergyReport), FmapError> {
+    let e = &options.energy;
+    // The fit goes `to` → `from`: its source is `to`.
+    let orient = if e.orientation > 0.0 {
+        let every = options.orientation_every.max(1);
+        let pick = |d: faer::MatRef<'_, f64>| {
+            let cols: Vec<usize> = (0..d.ncols()).step_by(every).collect();
+            Mat::from_fn(d.nrows(), cols.len(), |i, j| d[(i, cols[j])])
+        };
+        Some(OrientationOperators {
+            source: orientation_operators(to.0, to.1, e.k_source, pick(dt).as_ref())?,
+            target: orientation_operators(from.0, from.1, e.k_target, pick(df).as_ref())?,
+        })
+    } else {
+        None
+    };
+    FunctionalMap::fit_energy(to.1, from.1, dt, df, orient.as_ref(), e)
 }
