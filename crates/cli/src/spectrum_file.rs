@@ -21,7 +21,7 @@ use std::path::Path;
 
 use anyhow::{Context, bail};
 use faer::Mat;
-use modlat_io::{NpyArray, NpzArray, read_npz, write_npz_arrays};
+use modlat_io::{NpyArray, NpzArray, RowSink, read_npz_streamed, write_npz_arrays};
 use modlat_laplace::{Mass, MassKind, SparseMat, Spectrum};
 
 fn kind_code(kind: MassKind) -> f64 {
@@ -34,12 +34,12 @@ fn kind_code(kind: MassKind) -> f64 {
 
 /// Writes `spectrum` (and the optional vertex map of a repair) to `path`.
 pub fn write_spectrum(path: &Path, spectrum: &Spectrum, vertex_map: Option<&[usize]>) -> anyhow::Result<()> {
-    let (n, k) = (spectrum.evecs.nrows(), spectrum.evecs.ncols());
-    let evecs: Vec<f64> =
-        (0..n).flat_map(|i| (0..k).map(move |j| (i, j))).map(|(i, j)| spectrum.evecs[(i, j)]).collect();
+    let n = spectrum.evecs.nrows();
+    // The eigenvectors go to the file column by column (converted to C order in blocks), with
+    // no row-major copy of the |V| × k matrix.
+    let columns: Vec<&[f64]> = (0..spectrum.evecs.ncols()).map(|j| column(&spectrum.evecs, j)).collect();
     let mut arrays: Vec<(String, NpyArray)> = vec![
         ("evals".into(), NpyArray::vector(spectrum.evals.clone())),
-        ("evecs".into(), NpyArray::matrix(n, k, evecs)?),
         ("mass".into(), NpyArray::vector(spectrum.mass.diagonal.clone())),
         ("mass_kind".into(), NpyArray::vector(vec![kind_code(spectrum.mass.kind)])),
     ];
@@ -69,6 +69,7 @@ pub fn write_spectrum(path: &Path, spectrum: &Spectrum, vertex_map: Option<&[usi
     let shapes: Vec<[usize; 1]> = indices.iter().map(|(_, v)| [v.len()]).collect();
     let mut refs: Vec<(&str, NpzArray<'_>)> =
         arrays.iter().map(|(name, a)| (name.as_str(), NpzArray::F64(a))).collect();
+    refs.insert(1, ("evecs", NpzArray::Columns { rows: n, columns: &columns }));
     for ((name, data), shape) in indices.iter().zip(&shapes) {
         refs.push((name, NpzArray::I64 { shape, data }));
     }
@@ -76,24 +77,75 @@ pub fn write_spectrum(path: &Path, spectrum: &Spectrum, vertex_map: Option<&[usi
     Ok(())
 }
 
+/// Column `j` of a faer matrix as a slice (faer stores every column contiguously).
+fn column(m: &Mat<f64>, j: usize) -> &[f64] {
+    m.col(j).try_as_col_major().map(|c| c.as_slice()).unwrap_or(&[])
+}
+
+/// Receives the `evecs` array of a spectrum file straight into a (column-major) faer matrix,
+/// block of rows by block of rows, noting the first non-finite entry.
+#[derive(Default)]
+struct EvecsSink {
+    evecs: Option<Mat<f64>>,
+    non_finite: Option<(usize, usize)>,
+    shape: Vec<usize>,
+}
+
+impl RowSink for EvecsSink {
+    fn start(&mut self, shape: &[usize]) -> Result<(), String> {
+        self.shape = shape.to_vec();
+        match *shape {
+            [n, k] => {
+                self.evecs = Some(Mat::zeros(n, k));
+                Ok(())
+            }
+            _ => Err(format!("evecs must be a |V| x k matrix, its shape is {shape:?}")),
+        }
+    }
+
+    fn rows(&mut self, first: usize, values: &[f64]) {
+        let Some(evecs) = self.evecs.as_mut() else { return };
+        let k = evecs.ncols();
+        if k == 0 {
+            return;
+        }
+        let rows = values.len() / k;
+        for j in 0..k {
+            let Some(col) = evecs.as_mut().col_mut(j).try_as_col_major_mut().map(|c| c.as_slice_mut()) else {
+                return;
+            };
+            for (i, x) in col[first..first + rows].iter_mut().enumerate() {
+                *x = values[i * k + j];
+            }
+        }
+        if self.non_finite.is_none()
+            && let Some(at) = values.iter().position(|v| !v.is_finite())
+        {
+            self.non_finite = Some((first + at / k, at % k));
+        }
+    }
+}
+
 /// Reads a spectrum written by [`write_spectrum`] (or by numpy with the same arrays).
 pub fn read_spectrum(path: &Path) -> anyhow::Result<Spectrum> {
-    let arrays = read_npz(path)?;
+    let mut sink = EvecsSink::default();
+    let arrays = read_npz_streamed(path, "evecs", &mut sink)
+        .with_context(|| format!("{}: expected a spectrum written by `modlat spectrum`", path.display()))?;
     let get = |name: &str| {
         arrays.iter().find(|(n, _)| n == name).map(|(_, a)| a).with_context(|| {
             format!("{}: no array `{name}` (expected a spectrum written by `modlat spectrum`)", path.display())
         })
     };
     let evals = get("evals")?.data.clone();
-    let evecs = get("evecs")?;
     let diagonal = get("mass")?.data.clone();
-    let (n, k) = (evecs.rows(), evecs.cols());
-    if evecs.shape.len() != 2 || k != evals.len() || n != diagonal.len() {
+    let Some(evecs) = sink.evecs else { bail!("{}: no eigenvectors read", path.display()) };
+    let (n, k) = (evecs.nrows(), evecs.ncols());
+    if k != evals.len() || n != diagonal.len() {
         bail!(
             "{}: inconsistent shapes: evals {}, evecs {:?}, mass {}",
             path.display(),
             evals.len(),
-            evecs.shape,
+            sink.shape,
             diagonal.len()
         );
     }
@@ -128,14 +180,13 @@ pub fn read_spectrum(path: &Path) -> anyhow::Result<Spectrum> {
         SparseMat::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| anyhow::anyhow!("{}: mass matrix: {e:?}", path.display()))?
     } else {
-        let triplets: Vec<_> = diagonal.iter().enumerate().map(|(i, &m)| faer::sparse::Triplet::new(i, i, m)).collect();
-        SparseMat::try_new_from_triplets(n, n, &triplets)
-            .map_err(|e| anyhow::anyhow!("{}: mass matrix: {e:?}", path.display()))?
+        // The diagonal matrix directly in CSC form (one entry per column).
+        let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(n, n, (0..=n).collect(), None, (0..n).collect());
+        SparseMat::new(symbolic, diagonal.clone())
     };
-    if let Some(i) = evecs.data.iter().position(|v| !v.is_finite()) {
-        bail!("{}: evecs entry ({}, {}) is not finite", path.display(), i / k.max(1), i % k.max(1));
+    if let Some((i, j)) = sink.non_finite {
+        bail!("{}: evecs entry ({i}, {j}) is not finite", path.display());
     }
-    let evecs = Mat::from_fn(n, k, |i, j| evecs.data[i * k + j]);
     Ok(Spectrum::from_parts(evals, evecs, Mass { kind, diagonal, matrix })?)
 }
 
@@ -143,6 +194,7 @@ pub fn read_spectrum(path: &Path) -> anyhow::Result<Spectrum> {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use modlat_io::read_npz;
     use modlat_laplace::SpectrumOptions;
 
     fn scratch(name: &str) -> std::path::PathBuf {

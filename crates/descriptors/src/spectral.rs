@@ -38,13 +38,29 @@ pub(crate) fn nonzero_range(spectrum: &Spectrum, family: &str, needed: usize) ->
     }
 }
 
-/// `Φ∘Φ` restricted to the modes `modes` (|V| × |modes|).
-fn squared_evecs(spectrum: &Spectrum, modes: &[usize]) -> Mat<f64> {
+/// `(Φ∘Φ) C` for `Φ` restricted to the modes `modes` and coefficients `C` (|modes| × m),
+/// sequential. `Φ∘Φ` is formed one block of rows at a time, so the |V| × |modes| squares are
+/// never held whole (on 28k vertices and 200 modes that would be a 45 MB matrix per family).
+fn squared_product(spectrum: &Spectrum, modes: &[usize], coefs: MatRef<'_, f64>) -> Mat<f64> {
+    const BLOCK_ROWS: usize = 512;
     let phi = spectrum.evecs.as_ref();
-    Mat::from_fn(phi.nrows(), modes.len(), |i, j| {
-        let v = phi[(i, modes[j])];
-        v * v
-    })
+    let n = phi.nrows();
+    let mut out = Mat::zeros(n, coefs.ncols());
+    let mut squares = Mat::zeros(BLOCK_ROWS.min(n), modes.len());
+    let mut first = 0;
+    while first < n {
+        let rows = BLOCK_ROWS.min(n - first);
+        let mut block = squares.as_mut().subrows_mut(0, rows);
+        for (j, &mode) in modes.iter().enumerate() {
+            let src = phi.col(mode).subrows(first, rows);
+            for (x, &v) in block.as_mut().col_mut(j).iter_mut().zip(src.iter()) {
+                *x = v * v;
+            }
+        }
+        matmul(out.as_mut().subrows_mut(first, rows), Accum::Replace, block.as_ref(), coefs, 1.0, Par::Seq);
+        first += rows;
+    }
+    out
 }
 
 /// `a · b` (sequential: parallelism is across families and columns).
@@ -117,10 +133,9 @@ impl Hks {
     pub fn values(spectrum: &Spectrum, times: &[f64], scaled: bool) -> Result<Mat<f64>, DescriptorError> {
         check_times("hks", times)?;
         let modes: Vec<usize> = (0..spectrum.len()).collect();
-        let phi2 = squared_evecs(spectrum, &modes);
         // Negative round-off eigenvalues would make exp(-λt) > 1; clamp at 0.
         let coefs = Mat::from_fn(modes.len(), times.len(), |k, j| (-spectrum.evals[k].max(0.0) * times[j]).exp());
-        let mut values = product(phi2.as_ref(), coefs.as_ref());
+        let mut values = squared_product(spectrum, &modes, coefs.as_ref());
         if scaled {
             for j in 0..times.len() {
                 let trace: f64 = coefs.col(j).iter().sum();
@@ -204,7 +219,6 @@ impl Wks {
             });
         }
         let log_evals: Vec<f64> = modes.iter().map(|&k| spectrum.evals[k].ln()).collect();
-        let phi2 = squared_evecs(spectrum, &modes);
         let mut coefs = Mat::from_fn(modes.len(), energies.len(), |k, j| {
             let d = energies[j] - log_evals[k];
             (-d * d / (2.0 * sigma * sigma)).exp()
@@ -225,7 +239,7 @@ impl Wks {
                 *c /= total;
             }
         }
-        Ok(product(phi2.as_ref(), coefs.as_ref()))
+        Ok(squared_product(spectrum, &modes, coefs.as_ref()))
     }
 }
 

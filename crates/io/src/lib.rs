@@ -45,8 +45,8 @@ pub use data::{DATA_ENV, REQUIRE_DATA_ENV, check_data_dir, require_shared_data, 
 pub use error::IoError;
 pub use fsutil::write_bytes_atomic;
 pub use gt::{read_barycentric_gt, read_index_map, read_segmentation, write_segmentation};
-pub use npy::{NpyArray, decode_npy, read_npy, write_npy, write_npy_i64};
-pub use npz::{NpzArray, crc32, decode_npz, read_npz, write_npz, write_npz_arrays};
+pub use npy::{NpyArray, decode_npy, read_npy, write_npy, write_npy_columns, write_npy_i64};
+pub use npz::{NpzArray, RowSink, crc32, decode_npz, read_npz, read_npz_streamed, write_npz, write_npz_arrays};
 pub use off::write_off;
 pub use ply::{PlyOptions, write_ply};
 

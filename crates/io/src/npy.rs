@@ -2,10 +2,11 @@
 //! C or Fortran order, converted to f64 in C order) and writer (`<f8` or `<i8`, C order, version
 //! 1.0, header padded so the data starts at a multiple of 64 bytes, as NumPy does).
 
+use std::io::Write;
 use std::path::Path;
 
 use crate::IoError;
-use crate::fsutil::{read_bytes, write_bytes_atomic};
+use crate::fsutil::{read_bytes, write_atomic, write_bytes_atomic};
 
 const MAGIC: &[u8] = b"\x93NUMPY";
 
@@ -94,6 +95,19 @@ fn check_len(path: &Path, shape: &[usize], len: usize) -> Result<(), IoError> {
     Ok(())
 }
 
+/// Appends the `.npy` preamble of a `<f8` array of the given shape and `len` values to `out`
+/// (fails if the shape does not match `len`).
+pub(crate) fn push_f64_preamble(out: &mut Vec<u8>, path: &Path, shape: &[usize], len: usize) -> Result<(), IoError> {
+    check_len(path, shape, len)?;
+    push_preamble(out, path, "<f8", shape)
+}
+
+/// As [`push_f64_preamble`] for `<i8`.
+pub(crate) fn push_i64_preamble(out: &mut Vec<u8>, path: &Path, shape: &[usize], len: usize) -> Result<(), IoError> {
+    check_len(path, shape, len)?;
+    push_preamble(out, path, "<i8", shape)
+}
+
 /// Appends the `.npy` bytes of an f64 array (`<f8`) to `out`.
 pub(crate) fn push_f64(out: &mut Vec<u8>, path: &Path, array: &NpyArray) -> Result<(), IoError> {
     check_len(path, &array.shape, array.data.len())?;
@@ -116,6 +130,72 @@ pub(crate) fn encode_f64(path: &Path, array: &NpyArray) -> Result<Vec<u8>, IoErr
 pub fn write_npy(path: &Path, array: &NpyArray) -> Result<(), IoError> {
     let bytes = encode_f64(path, array)?;
     write_bytes_atomic(path, &bytes)
+}
+
+/// Bytes per block when values are converted on their way to or from a file.
+pub(crate) const BLOCK_BYTES: usize = 1 << 20;
+
+/// The `.npy` preamble (magic, version, header) of a `<f8` array of the given shape.
+pub(crate) fn f64_preamble(path: &Path, shape: &[usize]) -> Result<Vec<u8>, IoError> {
+    let mut out = Vec::with_capacity(128);
+    push_preamble(&mut out, path, "<f8", shape)?;
+    Ok(out)
+}
+
+/// Checks that every column of a `rows × columns.len()` matrix has `rows` values.
+pub(crate) fn check_columns(path: &Path, rows: usize, columns: &[&[f64]]) -> Result<(), IoError> {
+    if let Some(j) = columns.iter().position(|c| c.len() != rows) {
+        return Err(IoError::mismatch(
+            path,
+            format!("column {j} has {} values, the matrix has {rows} rows", columns[j].len()),
+        ));
+    }
+    Ok(())
+}
+
+/// Writes the values of the matrix with the given columns in C order (row by row, `<f8`) to
+/// `w`, converting one block of rows at a time; every byte written also goes to `hash`.
+pub(crate) fn write_columns_c_order(
+    w: &mut impl Write,
+    rows: usize,
+    columns: &[&[f64]],
+    mut hash: Option<&mut crc32fast::Hasher>,
+) -> std::io::Result<()> {
+    let cols = columns.len();
+    if cols == 0 || rows == 0 {
+        return Ok(());
+    }
+    let block_rows = (BLOCK_BYTES / (8 * cols)).clamp(1, rows);
+    let mut buf = vec![0u8; block_rows * cols * 8];
+    let mut first = 0;
+    while first < rows {
+        let n = block_rows.min(rows - first);
+        let bytes = &mut buf[..n * cols * 8];
+        for (j, column) in columns.iter().enumerate() {
+            for (i, v) in column[first..first + n].iter().enumerate() {
+                let at = (i * cols + j) * 8;
+                bytes[at..at + 8].copy_from_slice(&v.to_le_bytes());
+            }
+        }
+        if let Some(h) = hash.as_deref_mut() {
+            h.update(bytes);
+        }
+        w.write_all(bytes)?;
+        first += n;
+    }
+    Ok(())
+}
+
+/// Writes the `rows × columns.len()` float64 matrix whose column `j` is `columns[j]` as a
+/// `.npy` (`<f8`, C order, atomically), converting it block by block: the matrix is never
+/// gathered in row-major order in memory. Errors if a column's length is not `rows`.
+pub fn write_npy_columns(path: &Path, rows: usize, columns: &[&[f64]]) -> Result<(), IoError> {
+    check_columns(path, rows, columns)?;
+    let preamble = f64_preamble(path, &[rows, columns.len()])?;
+    write_atomic(path, |w| {
+        w.write_all(&preamble)?;
+        write_columns_c_order(w, rows, columns, None)
+    })
 }
 
 /// Appends the `.npy` bytes of an i64 array (`<i8`) of the given shape to `out`.
@@ -152,8 +232,40 @@ pub fn decode_npy(path: &Path, bytes: &[u8]) -> Result<NpyArray, IoError> {
     decode(path, bytes)
 }
 
-/// Parses `.npy` bytes; `path` is used in error messages.
-pub(crate) fn decode(path: &Path, bytes: &[u8]) -> Result<NpyArray, IoError> {
+/// What the preamble of an `.npy` says: shape, dtype, order, and where the values start.
+pub(crate) struct Preamble {
+    pub(crate) shape: Vec<usize>,
+    dtype: Dtype,
+    descr: String,
+    pub(crate) fortran_order: bool,
+    /// Offset of the first value byte.
+    pub(crate) data_start: usize,
+    /// Number of value bytes the shape and dtype need.
+    pub(crate) data_len: usize,
+}
+
+impl Preamble {
+    /// Little-endian float64 (`<f8`), the layout modlat writes.
+    pub(crate) fn is_le_f64(&self) -> bool {
+        matches!(self.dtype, Dtype { kind: Kind::Float, size: 8, big_endian: false })
+    }
+}
+
+/// How many bytes of an `.npy` the preamble takes, from its first 12 bytes (or fewer: then
+/// `None`, the file is too short). Used by readers that fetch the preamble before the values.
+pub(crate) fn preamble_len(bytes: &[u8]) -> Option<usize> {
+    let len_size = match bytes.get(6)? {
+        1 => 2,
+        _ => 4,
+    };
+    let len_bytes = bytes.get(8..8 + len_size)?;
+    let header_len = len_bytes.iter().rev().fold(0usize, |acc, &b| (acc << 8) | usize::from(b));
+    (8 + len_size).checked_add(header_len)
+}
+
+/// Parses the preamble (magic, version, header dictionary) of `.npy` bytes; `bytes` may hold
+/// just the preamble. `path` is used in error messages.
+pub(crate) fn parse_preamble(path: &Path, bytes: &[u8]) -> Result<Preamble, IoError> {
     let bad = |reason: String| IoError::format(path, reason);
     if bytes.len() < MAGIC.len() + 2 || &bytes[..MAGIC.len()] != MAGIC {
         return Err(bad("not a NumPy .npy file (bad magic, expected \\x93NUMPY)".into()));
@@ -181,26 +293,56 @@ pub(crate) fn decode(path: &Path, bytes: &[u8]) -> Result<NpyArray, IoError> {
     let dtype = Dtype::parse(&header.descr).map_err(bad)?;
     let count = element_count(&header.shape)
         .ok_or_else(|| bad(format!("npy shape {:?} overflows the number of elements", header.shape)))?;
-    let data = &bytes[start + header_len..];
-    let expected = count.checked_mul(dtype.size).ok_or_else(|| bad("npy data size overflows".into()))?;
-    if data.len() != expected {
-        return Err(bad(format!(
-            "npy data has {} bytes, but shape {:?} of {} needs {expected}{}",
-            data.len(),
-            header.shape,
-            header.descr,
-            if data.len() < expected { " (truncated file)" } else { "" }
-        )));
+    let data_len = count.checked_mul(dtype.size).ok_or_else(|| bad("npy data size overflows".into()))?;
+    Ok(Preamble {
+        shape: header.shape,
+        dtype,
+        descr: header.descr,
+        fortran_order: header.fortran_order,
+        data_start: start + header_len,
+        data_len,
+    })
+}
+
+/// The error for value bytes whose length does not match the preamble.
+pub(crate) fn data_len_error(path: &Path, preamble: &Preamble, len: usize) -> IoError {
+    IoError::format(
+        path,
+        format!(
+            "npy data has {len} bytes, but shape {:?} of {} needs {}{}",
+            preamble.shape,
+            preamble.descr,
+            preamble.data_len,
+            if len < preamble.data_len { " (truncated file)" } else { "" }
+        ),
+    )
+}
+
+/// Little-endian float64 values of `bytes` (a multiple of 8 long) into `out` (`bytes.len() / 8` long).
+pub(crate) fn le_f64_into(bytes: &[u8], out: &mut [f64]) {
+    for (o, c) in out.iter_mut().zip(bytes.chunks_exact(8)) {
+        *o = f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]);
     }
-    let values: Vec<f64> = match dtype {
+}
+
+/// Parses `.npy` bytes; `path` is used in error messages.
+pub(crate) fn decode(path: &Path, bytes: &[u8]) -> Result<NpyArray, IoError> {
+    let preamble = parse_preamble(path, bytes)?;
+    let data = &bytes[preamble.data_start..];
+    if data.len() != preamble.data_len {
+        return Err(data_len_error(path, &preamble, data.len()));
+    }
+    let values: Vec<f64> = if preamble.is_le_f64() {
         // Fast path for the common little-endian f64.
-        Dtype { kind: Kind::Float, size: 8, big_endian: false } => {
-            data.chunks_exact(8).map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]])).collect()
-        }
-        _ => data.chunks_exact(dtype.size).map(|c| dtype.value(c)).collect(),
+        let mut values = vec![0.0; data.len() / 8];
+        le_f64_into(data, &mut values);
+        values
+    } else {
+        let dtype = preamble.dtype;
+        data.chunks_exact(dtype.size).map(|c| dtype.value(c)).collect()
     };
-    let values = if header.fortran_order { fortran_to_c(&header.shape, &values) } else { values };
-    Ok(NpyArray { shape: header.shape, data: values })
+    let values = if preamble.fortran_order { fortran_to_c(&preamble.shape, &values) } else { values };
+    Ok(NpyArray { shape: preamble.shape, data: values })
 }
 
 /// Reorders column-major values into row-major order.

@@ -3,70 +3,32 @@
 //! (`numpy.savez_compressed`), the latter inflated by `flate2` (pure-Rust `miniz_oxide`).
 
 use std::borrow::Cow;
-use std::io::Read;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
 use crate::IoError;
-use crate::fsutil::{read_bytes, write_bytes_atomic};
-use crate::npy::{NpyArray, decode, push_f64, push_i64};
-
-/// Lookup tables for slicing-by-8 CRC-32: `TABLES[0]` is the classic byte table, `TABLES[k][b]`
-/// the CRC of byte `b` followed by `k` zero bytes.
-const CRC_TABLES: [[u32; 256]; 8] = {
-    let mut tables = [[0u32; 256]; 8];
-    let mut n = 0;
-    while n < 256 {
-        let mut c = n as u32;
-        let mut k = 0;
-        while k < 8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
-            k += 1;
-        }
-        tables[0][n] = c;
-        n += 1;
-    }
-    let mut t = 1;
-    while t < 8 {
-        let mut n = 0;
-        while n < 256 {
-            let prev = tables[t - 1][n];
-            tables[t][n] = (prev >> 8) ^ tables[0][(prev & 0xFF) as usize];
-            n += 1;
-        }
-        t += 1;
-    }
-    tables
+use crate::fsutil::{read_bytes, write_atomic};
+use crate::npy::{
+    BLOCK_BYTES, NpyArray, check_columns, data_len_error, decode, f64_preamble, le_f64_into, parse_preamble,
+    preamble_len, push_f64_preamble, push_i64_preamble, write_columns_c_order,
 };
 
-/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as used by ZIP; slicing-by-8.
+/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as used by ZIP; `crc32fast` (PCLMULQDQ
+/// folding where the CPU has it, chosen at run time; slicing-by-16 tables otherwise).
 pub fn crc32(bytes: &[u8]) -> u32 {
-    let t = &CRC_TABLES;
-    let mut crc = 0xFFFF_FFFFu32;
-    let mut chunks = bytes.chunks_exact(8);
-    for c in &mut chunks {
-        let lo = crc ^ u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
-        let hi = u32::from_le_bytes([c[4], c[5], c[6], c[7]]);
-        crc = t[7][(lo & 0xFF) as usize]
-            ^ t[6][((lo >> 8) & 0xFF) as usize]
-            ^ t[5][((lo >> 16) & 0xFF) as usize]
-            ^ t[4][(lo >> 24) as usize]
-            ^ t[3][(hi & 0xFF) as usize]
-            ^ t[2][((hi >> 8) & 0xFF) as usize]
-            ^ t[1][((hi >> 16) & 0xFF) as usize]
-            ^ t[0][(hi >> 24) as usize];
-    }
-    for &b in chunks.remainder() {
-        crc = t[0][((crc ^ u32::from(b)) & 0xFF) as usize] ^ (crc >> 8);
-    }
-    !crc
+    crc32fast::hash(bytes)
 }
 
-/// Bytewise reference CRC-32, for testing the sliced version.
+/// Bytewise reference CRC-32, written from the definition, for testing [`crc32`].
 #[cfg(test)]
 fn crc32_bytewise(bytes: &[u8]) -> u32 {
     let mut crc = 0xFFFF_FFFFu32;
     for &b in bytes {
-        crc = CRC_TABLES[0][((crc ^ u32::from(b)) & 0xFF) as usize] ^ (crc >> 8);
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 { 0xEDB8_8320 ^ (crc >> 1) } else { crc >> 1 };
+        }
     }
     !crc
 }
@@ -98,6 +60,14 @@ pub enum NpzArray<'a> {
         /// The values, C order.
         data: &'a [i64],
     },
+    /// A `rows × columns.len()` float64 matrix given by its columns (e.g. of a column-major
+    /// matrix), written in C order block by block without gathering it first.
+    Columns {
+        /// Number of rows; every column has this many values.
+        rows: usize,
+        /// The columns.
+        columns: &'a [&'a [f64]],
+    },
 }
 
 impl<'a> From<&'a NpyArray> for NpzArray<'a> {
@@ -115,7 +85,45 @@ pub fn write_npz(path: &Path, arrays: &[(&str, &NpyArray)]) -> Result<(), IoErro
     write_npz_arrays(path, &arrays)
 }
 
-/// [`write_npz`] for arrays of either dtype: float64 ones as `<f8`, int64 ones as `<i8`.
+/// One entry, checked and ready to stream: its file name, its `.npy` preamble and its size.
+struct Prepared<'a> {
+    file_name: String,
+    preamble: Vec<u8>,
+    array: NpzArray<'a>,
+    size: u32,
+}
+
+/// Writes the value bytes of `array` (after its preamble) to `w`, hashing them into `hash`.
+fn write_values(w: &mut impl Write, array: &NpzArray<'_>, hash: &mut crc32fast::Hasher) -> std::io::Result<()> {
+    let mut chunk = |w: &mut dyn Write, bytes: &[u8]| {
+        hash.update(bytes);
+        w.write_all(bytes)
+    };
+    let mut buf = Vec::with_capacity(BLOCK_BYTES);
+    match *array {
+        NpzArray::F64(a) => {
+            for block in a.data.chunks(BLOCK_BYTES / 8) {
+                buf.clear();
+                block.iter().for_each(|v| buf.extend_from_slice(&v.to_le_bytes()));
+                chunk(w, &buf)?;
+            }
+        }
+        NpzArray::I64 { data, .. } => {
+            for block in data.chunks(BLOCK_BYTES / 8) {
+                buf.clear();
+                block.iter().for_each(|v| buf.extend_from_slice(&v.to_le_bytes()));
+                chunk(w, &buf)?;
+            }
+        }
+        NpzArray::Columns { rows, columns } => write_columns_c_order(w, rows, columns, Some(hash))?,
+    }
+    Ok(())
+}
+
+/// [`write_npz`] for arrays of either dtype: float64 ones as `<f8`, int64 ones as `<i8`, and
+/// float64 matrices given by columns ([`NpzArray::Columns`]). The archive is streamed to the
+/// file (values converted block by block; each entry's CRC-32 is patched into its local header
+/// once its values are written), so no copy of the arrays is held in memory.
 pub fn write_npz_arrays(path: &Path, arrays: &[(&str, NpzArray<'_>)]) -> Result<(), IoError> {
     let mut names: Vec<&str> = Vec::with_capacity(arrays.len());
     for (name, _) in arrays {
@@ -131,69 +139,98 @@ pub fn write_npz_arrays(path: &Path, arrays: &[(&str, NpzArray<'_>)]) -> Result<
         return Err(IoError::mismatch(path, "too many arrays for one npz file"));
     }
     let too_big = || IoError::mismatch(path, "npz archive would exceed 4 GiB (ZIP64 is not written)");
-    let mut out = Vec::new();
-    let mut central = Vec::new();
+    // Check every array and lay out the archive before the file is created.
+    let mut prepared = Vec::with_capacity(arrays.len());
+    let mut end: u64 = 0;
     for (name, array) in arrays {
         let file_name = format!("{name}.npy");
-        let name_len = u16::try_from(file_name.len()).map_err(|_| too_big())?;
-        let offset = u32::try_from(out.len()).map_err(|_| too_big())?;
-        // Local file header; CRC and sizes are patched in once the data is appended.
-        put32(&mut out, LOCAL_SIG);
-        put16(&mut out, 20); // version needed
-        put16(&mut out, 0); // flags
-        put16(&mut out, 0); // method: stored
-        put16(&mut out, 0); // time
-        put16(&mut out, DOS_DATE);
-        let fields = out.len();
-        put32(&mut out, 0); // crc
-        put32(&mut out, 0); // compressed size
-        put32(&mut out, 0); // uncompressed size
-        put16(&mut out, name_len);
-        put16(&mut out, 0); // extra length
-        out.extend_from_slice(file_name.as_bytes());
-        let start = out.len();
-        match *array {
-            NpzArray::F64(a) => push_f64(&mut out, path, a)?,
-            NpzArray::I64 { shape, data } => push_i64(&mut out, path, shape, data)?,
-        }
-        let size = u32::try_from(out.len() - start).map_err(|_| too_big())?;
-        let crc = crc32(&out[start..]);
-        out[fields..fields + 4].copy_from_slice(&crc.to_le_bytes());
-        out[fields + 4..fields + 8].copy_from_slice(&size.to_le_bytes());
-        out[fields + 8..fields + 12].copy_from_slice(&size.to_le_bytes());
-        // Central directory entry.
-        put32(&mut central, CENTRAL_SIG);
-        put16(&mut central, 20); // version made by
-        put16(&mut central, 20); // version needed
-        put16(&mut central, 0);
-        put16(&mut central, 0);
-        put16(&mut central, 0);
-        put16(&mut central, DOS_DATE);
-        put32(&mut central, crc);
-        put32(&mut central, size);
-        put32(&mut central, size);
-        put16(&mut central, name_len);
-        put16(&mut central, 0); // extra
-        put16(&mut central, 0); // comment
-        put16(&mut central, 0); // disk
-        put16(&mut central, 0); // internal attributes
-        put32(&mut central, 0o600 << 16); // external attributes: rw-------
-        put32(&mut central, offset);
-        central.extend_from_slice(file_name.as_bytes());
+        u16::try_from(file_name.len()).map_err(|_| too_big())?;
+        let (preamble, count) = match *array {
+            NpzArray::F64(a) => {
+                let mut p = Vec::new();
+                push_f64_preamble(&mut p, path, &a.shape, a.data.len())?;
+                (p, a.data.len())
+            }
+            NpzArray::I64 { shape, data } => {
+                let mut p = Vec::new();
+                push_i64_preamble(&mut p, path, shape, data.len())?;
+                (p, data.len())
+            }
+            NpzArray::Columns { rows, columns } => {
+                check_columns(path, rows, columns)?;
+                (f64_preamble(path, &[rows, columns.len()])?, rows.checked_mul(columns.len()).ok_or_else(too_big)?)
+            }
+        };
+        let size = (count as u64).checked_mul(8).and_then(|b| b.checked_add(preamble.len() as u64));
+        let size = size.and_then(|s| u32::try_from(s).ok()).ok_or_else(too_big)?;
+        end += 30 + file_name.len() as u64 + u64::from(size) + 46 + file_name.len() as u64;
+        prepared.push(Prepared { file_name, preamble, array: *array, size });
     }
-    let cd_offset = u32::try_from(out.len()).map_err(|_| too_big())?;
-    let cd_size = u32::try_from(central.len()).map_err(|_| too_big())?;
-    out.extend_from_slice(&central);
-    let n = arrays.len() as u16;
-    put32(&mut out, EOCD_SIG);
-    put16(&mut out, 0);
-    put16(&mut out, 0);
-    put16(&mut out, n);
-    put16(&mut out, n);
-    put32(&mut out, cd_size);
-    put32(&mut out, cd_offset);
-    put16(&mut out, 0);
-    write_bytes_atomic(path, &out)
+    if end + 22 > u64::from(u32::MAX) {
+        return Err(too_big());
+    }
+    write_atomic(path, |w| {
+        let mut central = Vec::new();
+        let mut offset: u32 = 0;
+        for entry in &prepared {
+            let name_len = entry.file_name.len() as u16;
+            let mut header = Vec::with_capacity(30 + entry.file_name.len());
+            put32(&mut header, LOCAL_SIG);
+            put16(&mut header, 20); // version needed
+            put16(&mut header, 0); // flags
+            put16(&mut header, 0); // method: stored
+            put16(&mut header, 0); // time
+            put16(&mut header, DOS_DATE);
+            put32(&mut header, 0); // crc, patched below
+            put32(&mut header, entry.size); // compressed size
+            put32(&mut header, entry.size); // uncompressed size
+            put16(&mut header, name_len);
+            put16(&mut header, 0); // extra length
+            header.extend_from_slice(entry.file_name.as_bytes());
+            w.write_all(&header)?;
+            let mut hash = crc32fast::Hasher::new();
+            hash.update(&entry.preamble);
+            w.write_all(&entry.preamble)?;
+            write_values(w, &entry.array, &mut hash)?;
+            let crc = hash.finalize();
+            let next = offset + header.len() as u32 + entry.size;
+            w.seek(SeekFrom::Start(u64::from(offset) + 14))?;
+            w.write_all(&crc.to_le_bytes())?;
+            w.seek(SeekFrom::Start(u64::from(next)))?;
+            // Central directory entry.
+            put32(&mut central, CENTRAL_SIG);
+            put16(&mut central, 20); // version made by
+            put16(&mut central, 20); // version needed
+            put16(&mut central, 0);
+            put16(&mut central, 0);
+            put16(&mut central, 0);
+            put16(&mut central, DOS_DATE);
+            put32(&mut central, crc);
+            put32(&mut central, entry.size);
+            put32(&mut central, entry.size);
+            put16(&mut central, name_len);
+            put16(&mut central, 0); // extra
+            put16(&mut central, 0); // comment
+            put16(&mut central, 0); // disk
+            put16(&mut central, 0); // internal attributes
+            put32(&mut central, 0o600 << 16); // external attributes: rw-------
+            put32(&mut central, offset);
+            central.extend_from_slice(entry.file_name.as_bytes());
+            offset = next;
+        }
+        let mut tail = central;
+        let cd_size = tail.len() as u32;
+        let n = prepared.len() as u16;
+        put32(&mut tail, EOCD_SIG);
+        put16(&mut tail, 0);
+        put16(&mut tail, 0);
+        put16(&mut tail, n);
+        put16(&mut tail, n);
+        put32(&mut tail, cd_size);
+        put32(&mut tail, offset);
+        put16(&mut tail, 0);
+        w.write_all(&tail)
+    })
 }
 
 /// Little-endian field reader over a byte slice that reports truncation instead of panicking.
@@ -220,7 +257,7 @@ impl<'a> Fields<'a> {
 }
 
 /// One central-directory entry.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 struct Entry {
     name: String,
     flags: u16,
@@ -255,11 +292,164 @@ pub fn decode_npz(path: &Path, bytes: &[u8]) -> Result<Vec<(String, NpyArray)>, 
     Ok(arrays)
 }
 
-fn central_directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, IoError> {
-    let bad = |reason: &str| IoError::format(path, format!("not a valid npz (ZIP) file: {reason}"));
-    if !bytes.starts_with(&LOCAL_SIG.to_le_bytes()) && !bytes.starts_with(&EOCD_SIG.to_le_bytes()) {
-        return Err(bad("bad magic, expected PK\\x03\\x04"));
+/// Receives one array of an `.npz`, a block of rows at a time (see [`read_npz_streamed`]).
+pub trait RowSink {
+    /// Called once with the array's shape before any values, after the shape was checked
+    /// against the size of the entry; an `Err` (the reason) aborts the read.
+    fn start(&mut self, shape: &[usize]) -> Result<(), String>;
+    /// The values of rows `first..first + values.len() / cols` in C order, `cols` being the
+    /// product of the axes after the first. Blocks arrive in order and cover every row once.
+    fn rows(&mut self, first: usize, values: &[f64]);
+}
+
+/// Reads an `.npz` file as [`read_npz`] does, except that the array `name` is not returned but
+/// handed to `sink` block by block as it is read: a stored little-endian float64 array in C
+/// order (what modlat and `numpy.savez` write) is never held whole in memory, neither as bytes
+/// nor as a second copy of its values; any other (deflated, other dtype, Fortran order) is
+/// decoded whole and handed over as one block. Returns the other arrays.
+///
+/// Every check of [`read_npz`] is made, but the CRC-32 of the streamed array can only be
+/// checked after its last block: when this returns an error, `sink` may have received values
+/// of a corrupt file and its contents must be discarded. Errors if there is no array `name`.
+pub fn read_npz_streamed(path: &Path, name: &str, sink: &mut dyn RowSink) -> Result<Vec<(String, NpyArray)>, IoError> {
+    let open = |source| IoError::Open { path: path.to_path_buf(), source };
+    let mut file = File::open(path).map_err(open)?;
+    let len = file.metadata().map_err(open)?.len();
+    let read_at = |file: &mut File, at: u64, n: u64| -> Result<Vec<u8>, IoError> {
+        let n = usize::try_from(n).map_err(|_| IoError::format(path, "npz entry too large"))?;
+        let mut buf = vec![0u8; n];
+        file.seek(SeekFrom::Start(at)).and_then(|_| file.read_exact(&mut buf)).map_err(open)?;
+        Ok(buf)
+    };
+    check_magic(path, &read_at(&mut file, 0, len.min(4))?)?;
+    // The end-of-central-directory record lies in the last 22 bytes plus a comment (< 64 KiB).
+    let mut base = len.saturating_sub(22 + u64::from(u16::MAX) + 20 + 56 + 4096);
+    let entries = loop {
+        let tail = read_at(&mut file, base, len - base)?;
+        match directory_in(path, &tail, base)? {
+            Ok(entries) => break entries,
+            Err(at) if at < base => base = at,
+            Err(_) => return Err(IoError::format(path, "not a valid npz (ZIP) file: bad central directory")),
+        }
+    };
+    let mut arrays = Vec::with_capacity(entries.len());
+    let mut found = false;
+    for entry in entries {
+        let bad = |reason: String| IoError::format(path, format!("npz entry {:?}: {reason}", entry.name));
+        let short = || bad("data truncated".into());
+        let array_name = entry.name.strip_suffix(".npy").unwrap_or(&entry.name).to_string();
+        let entry_path = path.join(&entry.name);
+        // The local header, then the entry's (compressed) bytes, which must lie inside the file.
+        let header = read_at(&mut file, entry.local_offset, 30.min(len.saturating_sub(entry.local_offset)))?;
+        if header.len() < 30 || !header.starts_with(&LOCAL_SIG.to_le_bytes()) {
+            return Err(bad("bad or truncated local file header".into()));
+        }
+        let skip = 30
+            + u64::from(u16::from_le_bytes([header[26], header[27]]))
+            + u64::from(u16::from_le_bytes([header[28], header[29]]));
+        let data_at = entry.local_offset + skip;
+        if data_at.checked_add(entry.compressed).is_none_or(|end| end > len) {
+            return Err(short());
+        }
+        let streams = array_name == name && entry.method == STORED && entry.flags & 1 == 0;
+        if array_name == name {
+            found = true;
+        }
+        if !streams {
+            // Whole entry: the local header (name and extra included) and its data, checked as
+            // `read_npz` checks it.
+            let bytes = read_at(&mut file, entry.local_offset, skip + entry.compressed)?;
+            let local = Entry { local_offset: 0, ..entry.clone() };
+            let data = entry_data(path, &bytes, &local)?.into_owned();
+            let array = decode(&entry_path, &data)?;
+            if array_name == name {
+                sink.start(&array.shape).map_err(bad)?;
+                sink.rows(0, &array.data);
+            } else {
+                arrays.push((array_name, array));
+            }
+            continue;
+        }
+        if entry.compressed != entry.uncompressed {
+            return Err(bad("stored entry has different compressed and uncompressed sizes".into()));
+        }
+        let size = entry.compressed;
+        // The `.npy` preamble: its length is in the first 12 bytes.
+        let head = read_at(&mut file, data_at, size.min(12))?;
+        let pre_len = preamble_len(&head).map_or(head.len() as u64, |l| l as u64).min(size);
+        let pre = read_at(&mut file, data_at, pre_len)?;
+        let preamble = parse_preamble(&entry_path, &pre)?;
+        let values_len = size - pre_len;
+        if values_len != preamble.data_len as u64 {
+            return Err(data_len_error(&entry_path, &preamble, values_len as usize));
+        }
+        if !preamble.is_le_f64() || preamble.fortran_order {
+            let bytes = read_at(&mut file, entry.local_offset, skip + size)?;
+            let local = Entry { local_offset: 0, ..entry.clone() };
+            let array = decode(&entry_path, &entry_data(path, &bytes, &local)?)?;
+            sink.start(&array.shape).map_err(bad)?;
+            sink.rows(0, &array.data);
+            continue;
+        }
+        sink.start(&preamble.shape).map_err(bad)?;
+        let cols: usize = preamble.shape.iter().skip(1).product();
+        let mut hash = crc32fast::Hasher::new();
+        hash.update(&pre);
+        if cols > 0 && values_len > 0 {
+            let row_bytes = 8 * cols;
+            let block_rows = (BLOCK_BYTES / row_bytes).max(1);
+            let rows = preamble.data_len / row_bytes;
+            let mut bytes = vec![0u8; block_rows.min(rows) * row_bytes];
+            let mut values = vec![0.0; block_rows.min(rows) * cols];
+            let mut first = 0;
+            file.seek(SeekFrom::Start(data_at + pre_len)).map_err(open)?;
+            while first < rows {
+                let n = block_rows.min(rows - first);
+                let chunk = &mut bytes[..n * row_bytes];
+                file.read_exact(chunk).map_err(open)?;
+                hash.update(chunk);
+                le_f64_into(chunk, &mut values[..n * cols]);
+                sink.rows(first, &values[..n * cols]);
+                first += n;
+            }
+        }
+        let crc = hash.finalize();
+        if crc != entry.crc {
+            return Err(bad(format!("CRC-32 mismatch: stored {:08x}, computed {crc:08x} (corrupt file)", entry.crc)));
+        }
     }
+    if !found {
+        return Err(IoError::format(path, format!("no array `{name}` in the npz archive")));
+    }
+    Ok(arrays)
+}
+
+fn central_directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, IoError> {
+    check_magic(path, bytes)?;
+    match directory_in(path, bytes, 0)? {
+        Ok(entries) => Ok(entries),
+        Err(_) => Err(IoError::format(path, "not a valid npz (ZIP) file: bad central directory offset")),
+    }
+}
+
+/// Errors unless `bytes` starts like a ZIP file (a local header or an empty archive).
+fn check_magic(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    if !bytes.starts_with(&LOCAL_SIG.to_le_bytes()) && !bytes.starts_with(&EOCD_SIG.to_le_bytes()) {
+        return Err(IoError::format(path, "not a valid npz (ZIP) file: bad magic, expected PK\\x03\\x04"));
+    }
+    Ok(())
+}
+
+/// The central directory from `bytes`, the end of the file from offset `base` on; `Ok(Err(at))`
+/// when the directory starts at `at < base` (read more of the file and try again).
+fn directory_in(path: &Path, bytes: &[u8], base: u64) -> Result<Result<Vec<Entry>, u64>, IoError> {
+    let bad = |reason: &str| IoError::format(path, format!("not a valid npz (ZIP) file: {reason}"));
+    let rel = |at: u64| -> Result<Result<usize, u64>, IoError> {
+        match at.checked_sub(base) {
+            None => Ok(Err(at)),
+            Some(r) => Ok(Ok(usize::try_from(r).map_err(|_| bad("offset too large"))?)),
+        }
+    };
     // The end-of-central-directory record is the last 22 bytes plus an optional comment (< 64 KiB).
     let min = bytes.len().saturating_sub(22 + usize::from(u16::MAX));
     let eocd = (min..=bytes.len().saturating_sub(22))
@@ -282,7 +472,11 @@ fn central_directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, IoError> {
         }
         let _disk = loc.u32();
         let record = loc.u64().ok_or_else(|| bad("truncated ZIP64 locator"))?;
-        let mut z = Fields { bytes, at: usize::try_from(record).map_err(|_| bad("ZIP64 offset too large"))? };
+        let at = match rel(record)? {
+            Ok(at) => at,
+            Err(at) => return Ok(Err(at)),
+        };
+        let mut z = Fields { bytes, at };
         if z.u32() != Some(ZIP64_EOCD_SIG) {
             return Err(bad("bad ZIP64 end-of-central-directory record"));
         }
@@ -292,8 +486,11 @@ fn central_directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, IoError> {
         let _size = z.u64().ok_or_else(t)?;
         cd_offset = z.u64().ok_or_else(t)?;
     }
-    let mut f =
-        Fields { bytes, at: usize::try_from(cd_offset).map_err(|_| bad("central directory offset too large"))? };
+    let at = match rel(cd_offset)? {
+        Ok(at) => at,
+        Err(at) => return Ok(Err(at)),
+    };
+    let mut f = Fields { bytes, at };
     let mut entries = Vec::new();
     for k in 0..n_entries {
         let t = || bad(&format!("truncated central directory entry {k}"));
@@ -330,7 +527,7 @@ fn central_directory(path: &Path, bytes: &[u8]) -> Result<Vec<Entry>, IoError> {
         }
         entries.push(Entry { name, flags, method, crc, compressed, uncompressed, local_offset });
     }
-    Ok(entries)
+    Ok(Ok(entries))
 }
 
 /// ZIP compression methods: stored and deflated (the only two numpy writes).

@@ -4,7 +4,10 @@
 
 mod common;
 
-use modlat_io::{NpyArray, crc32, read_npy, read_npz, write_npy, write_npy_i64, write_npz};
+use modlat_io::{
+    NpyArray, NpzArray, RowSink, crc32, read_npy, read_npz, read_npz_streamed, write_npy, write_npy_columns,
+    write_npy_i64, write_npz, write_npz_arrays,
+};
 use proptest::prelude::*;
 
 /// `10 i + j + frac` on a `rows × cols` grid, row-major — the formula of make_fixtures.py.
@@ -284,4 +287,104 @@ fn index_arrays_are_written_as_int64() {
     assert_eq!(arrays[1].1.data[..2], [3.0, 0.0]);
     // A shape that does not match the data is refused.
     assert!(write_npz_arrays(&path, &[("ids", NpzArray::I64 { shape: &[2], data: &ids })]).is_err());
+}
+
+/// Collects what [`read_npz_streamed`] hands over: the shape, and the rows in C order with the
+/// first row of every block.
+#[derive(Default)]
+struct Collect {
+    shape: Vec<usize>,
+    data: Vec<f64>,
+    firsts: Vec<usize>,
+}
+
+impl RowSink for Collect {
+    fn start(&mut self, shape: &[usize]) -> Result<(), String> {
+        self.shape = shape.to_vec();
+        Ok(())
+    }
+    fn rows(&mut self, first: usize, values: &[f64]) {
+        let cols: usize = self.shape.iter().skip(1).product();
+        assert_eq!(first * cols, self.data.len(), "blocks arrive in order, every row once");
+        self.firsts.push(first);
+        self.data.extend_from_slice(values);
+    }
+}
+
+/// Columns of the row-major `rows × cols` matrix `data`.
+fn columns_of(rows: usize, cols: usize, data: &[f64]) -> Vec<Vec<f64>> {
+    (0..cols).map(|j| (0..rows).map(|i| data[i * cols + j]).collect()).collect()
+}
+
+#[test]
+fn matrices_written_from_columns_are_the_same_bytes_as_from_rows() {
+    let dir = common::scratch("npy-columns");
+    // 3000 x 50 doubles span two conversion blocks of 1 MiB; 7 x 3 and 0 x 4 are the small cases.
+    for (rows, cols) in [(3000, 50), (7, 3), (0, 4), (5, 0)] {
+        let data: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin() * 1e3).collect();
+        let columns = columns_of(rows, cols, &data);
+        let refs: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        let array = NpyArray::matrix(rows, cols, data.clone()).unwrap();
+        write_npy(&dir.join("rows.npy"), &array).unwrap();
+        write_npy_columns(&dir.join("cols.npy"), rows, &refs).unwrap();
+        assert_eq!(std::fs::read(dir.join("rows.npy")).unwrap(), std::fs::read(dir.join("cols.npy")).unwrap());
+        let evals = NpyArray::vector(vec![0.5, 1.5]);
+        write_npz(&dir.join("rows.npz"), &[("evals", &evals), ("evecs", &array)]).unwrap();
+        let streamed = [("evals", NpzArray::F64(&evals)), ("evecs", NpzArray::Columns { rows, columns: &refs })];
+        write_npz_arrays(&dir.join("cols.npz"), &streamed).unwrap();
+        assert_eq!(std::fs::read(dir.join("rows.npz")).unwrap(), std::fs::read(dir.join("cols.npz")).unwrap());
+    }
+    // A column of the wrong length is refused before anything is written.
+    let (a, b) = (vec![1.0, 2.0], vec![3.0]);
+    assert!(write_npy_columns(&dir.join("bad.npy"), 2, &[&a, &b]).is_err());
+    assert!(!dir.join("bad.npy").exists());
+}
+
+#[test]
+fn streamed_npz_reads_give_the_values_of_read_npz_and_check_the_crc() {
+    let dir = common::scratch("npz-streamed");
+    let (rows, cols) = (3000, 50);
+    let big = NpyArray::matrix(rows, cols, (0..rows * cols).map(|i| i as f64 - 0.25).collect()).unwrap();
+    let evals = NpyArray::vector(vec![0.0, 1.5, 2.5]);
+    let path = dir.join("s.npz");
+    write_npz(&path, &[("evals", &evals), ("evecs", &big)]).unwrap();
+    let mut sink = Collect::default();
+    let rest = read_npz_streamed(&path, "evecs", &mut sink).unwrap();
+    assert_eq!(sink.shape, vec![rows, cols]);
+    assert_eq!(sink.data, big.data);
+    assert!(sink.firsts.len() >= 2, "more than one block: {:?}", sink.firsts);
+    assert_eq!(rest, vec![("evals".to_string(), evals.clone())]);
+    // numpy's own savez file (every array read; `evecs` streamed) and a missing name.
+    let mut sink = Collect::default();
+    let rest = read_npz_streamed(&common::test_data("savez.npz"), "evecs", &mut sink).unwrap();
+    assert_eq!((sink.shape.clone(), sink.data.clone()), (vec![4, 2], grid(4, 2, 0.5)));
+    assert_eq!(rest.len(), 2);
+    assert!(read_npz_streamed(&path, "nope", &mut Collect::default()).is_err());
+    // One flipped bit in the last value: read_npz and the streamed read both refuse the file.
+    // The archive is evals then evecs, so the bytes right before the first central directory
+    // entry are the last value of evecs.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let first_central = bytes.windows(4).position(|w| w == [0x50, 0x4b, 0x01, 0x02]).unwrap();
+    bytes[first_central - 3] ^= 0x10;
+    let corrupt = dir.join("corrupt.npz");
+    std::fs::write(&corrupt, &bytes).unwrap();
+    assert!(read_npz(&corrupt).unwrap_err().to_string().contains("CRC"));
+    let e = read_npz_streamed(&corrupt, "evecs", &mut Collect::default()).unwrap_err().to_string();
+    assert!(e.contains("CRC"), "{e}");
+    // Truncated: the directory is gone.
+    std::fs::write(&corrupt, &bytes[..bytes.len() / 2]).unwrap();
+    assert!(read_npz_streamed(&corrupt, "evecs", &mut Collect::default()).is_err());
+}
+
+#[test]
+fn a_fortran_order_or_deflated_array_is_streamed_as_one_block() {
+    let dir = common::scratch("npz-streamed-other");
+    // The numpy-written Fortran-order fixture, stored in an archive as is.
+    let fortran = std::fs::read(common::test_data("fortran_f8_3x4.npy")).unwrap();
+    let zip = deflated_zip(&[("f.npy", fortran)]);
+    let path = dir.join("f.npz");
+    std::fs::write(&path, zip).unwrap();
+    let mut sink = Collect::default();
+    read_npz_streamed(&path, "f", &mut sink).unwrap();
+    assert_eq!((sink.shape.clone(), sink.data.clone(), sink.firsts.clone()), (vec![3, 4], grid(3, 4, 0.5), vec![0]));
 }

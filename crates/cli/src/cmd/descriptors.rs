@@ -9,7 +9,7 @@ use modlat_descriptors::{
     Descriptor, DescriptorInput, DescriptorSpec, Descriptors, FamilyKind, Operators, ResolvedFamily, ResolvedSpec,
     UserFunctions,
 };
-use modlat_io::{NpyArray, read_mesh, read_npy, write_npy};
+use modlat_io::{NpyArray, read_mesh, read_npy, write_npy_columns};
 use modlat_laplace::{EigsOptions, MassKind, Spectrum, SpectrumOptions};
 
 use crate::progress::Phase;
@@ -176,8 +176,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     phase.done();
 
     let (n, m) = (descriptors.n_vertices(), descriptors.len());
-    let data: Vec<f64> = (0..n * m).map(|i| descriptors.values[(i / m, i % m)]).collect();
-    write_npy(&args.out, &NpyArray::matrix(n, m, data)?)?;
+    // Column by column (converted to C order in blocks): no row-major copy of the matrix.
+    let columns: Vec<&[f64]> = (0..m)
+        .map(|j| descriptors.values.col(j).try_as_col_major().map(|c| c.as_slice()))
+        .collect::<Option<_>>()
+        .context("descriptor columns are not contiguous")?;
+    write_npy_columns(&args.out, n, &columns)?;
 
     let summary = Summary {
         mesh: args.mesh.display().to_string(),
