@@ -199,6 +199,17 @@ pub(crate) fn shift_invert_block_lanczos_observed(
     }
 }
 
+/// `(Vᵀ X)ᵀ = Xᵀ V` (b × w) for a tall basis `V` (n × w) and a thin block `X`
+/// (n × b), sequentially. Formed with `V` as the right-hand operand, read in
+/// place: as the left operand `Vᵀ`, a row-major view, the GEMM copies all of
+/// `V` into packed panels first, which cost as much as the product itself in
+/// the memory-bound reorthogonalisation (measured in docs/benchmarks.md).
+fn inner_products(v: MatRef<'_, f64>, x: MatRef<'_, f64>) -> Mat<f64> {
+    let mut t = Mat::zeros(x.ncols(), v.ncols());
+    matmul(t.as_mut(), Accum::Replace, x.transpose(), v, 1.0, Par::Seq);
+    t
+}
+
 /// The eigenpairs of the small projected matrix of Rayleigh–Ritz. A failed
 /// or non-finite decomposition is [`LaplaceError::RayleighRitz`]: taking
 /// θ = 0 instead would pass off the unconverged basis as Ritz vectors.
@@ -344,7 +355,7 @@ impl<'a> State<'a> {
     fn coefficients(&self, mx: MatRef<'_, f64>, lo: usize, hi: usize) -> Mat<f64> {
         let w = hi - lo;
         let mut step = Mat::zeros(hi, mx.ncols());
-        matmul(step.as_mut().subrows_mut(lo, w), Accum::Replace, self.v.subcols(lo, w).transpose(), mx, 1.0, Par::Seq);
+        step.as_mut().subrows_mut(lo, w).copy_from(inner_products(self.v.subcols(lo, w), mx).transpose());
         step
     }
 
@@ -422,8 +433,7 @@ impl<'a> State<'a> {
     /// Removes from column `col` its M-components along all columns before it.
     fn project_out(&mut self, col: usize) {
         let mx = apply_mass(self.mass, self.v.subcols(col, 1));
-        let mut c = Mat::zeros(col, 1);
-        matmul(c.as_mut(), Accum::Replace, self.v.subcols(0, col).transpose(), mx.as_ref(), 1.0, Par::Seq);
+        let c = inner_products(self.v.subcols(0, col), mx.as_ref()).transpose().to_owned();
         let (head, mut tail) = self.v.as_mut().split_at_col_mut(col);
         matmul(tail.as_mut().subcols_mut(0, 1), Accum::Add, head.as_ref(), c.as_ref(), -1.0, Par::Seq);
     }
