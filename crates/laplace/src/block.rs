@@ -20,6 +20,31 @@ pub fn relative_residuals(stiffness: &SparseMat, mass: &Mass, evals: &[f64], eve
         (0..m.ncols()).map(|j| m.val_of_col(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
     };
     let (nl, nm) = (norm1(stiffness), norm1(&mass.matrix));
+    if mass.is_lumped() {
+        // One column at a time into one buffer: no |V| × k products, and `M φ`
+        // straight from the diagonal.
+        let (n, l) = (evecs.nrows(), stiffness.as_ref());
+        let mut lx = vec![0.0; n];
+        let mut x = vec![0.0; n];
+        return (0..evals.len())
+            .map(|j| {
+                x.iter_mut().zip(evecs.col(j).iter()).for_each(|(a, b)| *a = *b);
+                lx.iter_mut().for_each(|v| *v = 0.0);
+                for (c, &xc) in x.iter().enumerate() {
+                    for (i, v) in l.row_idx_of_col(c).zip(l.val_of_col(c)) {
+                        lx[i] += v * xc;
+                    }
+                }
+                let (mut r2, mut p2) = (0.0, 0.0);
+                for ((&li, &xi), &mi) in lx.iter().zip(&x).zip(&mass.diagonal) {
+                    let r = li - evals[j] * (mi * xi);
+                    r2 += r * r;
+                    p2 += xi * xi;
+                }
+                r2.sqrt() / ((nl + evals[j].abs() * nm) * p2.sqrt())
+            })
+            .collect();
+    }
     let lphi = spmm(stiffness, evecs);
     let mphi = spmm(&mass.matrix, evecs);
     (0..evals.len())

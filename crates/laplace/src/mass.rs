@@ -144,7 +144,6 @@ pub fn mass_matrix(mesh: &TriMesh, kind: MassKind) -> Result<Mass, LaplaceError>
     if kind != MassKind::Galerkin {
         triplets = diagonal.iter().enumerate().map(|(i, &m)| Triplet::new(i, i, m)).collect();
     }
-    let matrix = SparseMat::try_new_from_triplets(n, n, &triplets)
-        .map_err(|e| LaplaceError::ShapeMismatch { what: format!("assembling M: {e:?}") })?;
+    let matrix = crate::cotan::assemble(n, &triplets, "M")?;
     Ok(Mass { kind, diagonal, matrix })
 }
