@@ -9,16 +9,18 @@
 //! (defaults K = 200, SPEC = `hks:50,wks:50,curv:50`); `--export` also writes
 //! the spectrum, the resolved scales and the values for
 //! `benches/python/descriptors_pyfm.py`; `--write DIR` also times writing
-//! the spectrum (eigenvalues, the |V| × K eigenvectors row-major, mass) as
-//! an `.npz` with `modlat_io::write_npz` (CRC-32, fsync, atomic rename) and
-//! the same bytes with a plain `std::fs::write` (no fsync), into DIR.
+//! the spectrum (eigenvalues, the |V| × K eigenvectors, mass) as an `.npz`
+//! the way `modlat spectrum` does (`modlat_io::write_npz_arrays`, eigenvectors
+//! by columns, streamed, CRC-32, fsync, atomic rename) and the same bytes
+//! from memory with a plain `std::fs::write` and with `write` + fsync, into DIR.
 
 use std::error::Error;
+use std::io::Write;
 use std::time::Instant;
 
 use faer::Mat;
 use modlat::descriptors::ResolvedFamily;
-use modlat::io::{NpyArray, read_mesh, write_npz};
+use modlat::io::{NpyArray, NpzArray, read_mesh, write_npz, write_npz_arrays};
 use modlat::{Method, Shape, spec_key};
 
 fn matrix(m: &Mat<f64>) -> Result<NpyArray, Box<dyn Error>> {
@@ -64,22 +66,39 @@ fn main() -> Result<(), Box<dyn Error>> {
     if let Some(dir) = write_dir {
         let dir = std::path::Path::new(&dir);
         let spectrum = shape.spectrum();
+        // What `modlat spectrum --out` does: the eigenvectors by columns, streamed, CRC-32,
+        // fsync, atomic rename.
         let t = Instant::now();
-        let arrays = [
-            ("evals", NpyArray::vector(spectrum.evals.clone())),
-            ("evecs", matrix(&spectrum.evecs)?),
-            ("mass", NpyArray::vector(spectrum.mass.diagonal.clone())),
-        ];
-        let refs: Vec<(&str, &NpyArray)> = arrays.iter().map(|(n, a)| (*n, a)).collect();
+        let columns: Vec<&[f64]> = (0..spectrum.evecs.ncols())
+            .map(|j| spectrum.evecs.col(j).try_as_col_major().map(|c| c.as_slice()).unwrap_or(&[]))
+            .collect();
+        let (evals, mass) =
+            (NpyArray::vector(spectrum.evals.clone()), NpyArray::vector(spectrum.mass.diagonal.clone()));
         let npz = dir.join("pipeline-spectrum.npz");
-        write_npz(&npz, &refs)?;
+        write_npz_arrays(
+            &npz,
+            &[
+                ("evals", NpzArray::F64(&evals)),
+                ("evecs", NpzArray::Columns { rows: spectrum.evecs.nrows(), columns: &columns }),
+                ("mass", NpzArray::F64(&mass)),
+            ],
+        )?;
         let npz_seconds = t.elapsed().as_secs_f64();
         let bytes = std::fs::read(&npz)?;
+        // The same bytes from memory: plain, and with fsync.
         let t = Instant::now();
         std::fs::write(dir.join("pipeline-plain.bin"), &bytes)?;
         let plain_seconds = t.elapsed().as_secs_f64();
-        writes =
-            format!(", \"npz_bytes\": {}, \"write_npz\": {npz_seconds}, \"write_plain\": {plain_seconds}", bytes.len());
+        let t = Instant::now();
+        let mut file = std::fs::File::create(dir.join("pipeline-synced.bin"))?;
+        file.write_all(&bytes)?;
+        file.sync_all()?;
+        drop(file);
+        let synced_seconds = t.elapsed().as_secs_f64();
+        writes = format!(
+            ", \"npz_bytes\": {}, \"write_npz\": {npz_seconds}, \"write_plain\": {plain_seconds}, \"write_plain_fsync\": {synced_seconds}",
+            bytes.len()
+        );
     }
     println!(
         "{{\"n\": {}, \"k\": {k}, \"columns\": {}, \"rank\": {}, \"read\": {}, \"spectrum\": {}, \"descriptors\": {}, \"module\": {}, \"total\": {}{writes}}}",
