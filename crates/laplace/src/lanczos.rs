@@ -318,8 +318,8 @@ impl<'a> State<'a> {
             // The full pass: its coefficients are at rounding level while the
             // basis stays orthogonal; the update is skipped when all of them
             // are below `SKIP_RELATIVE` of the column norms.
-            let norms = self.block_m_norms(x.as_ref());
             let mx = apply_mass(self.mass, x.as_ref());
+            let norms: Vec<f64> = (0..b).map(|j| dot(x.col(j), mx.col(j)).max(0.0).sqrt()).collect();
             let step = self.coefficients(mx.as_ref(), 0, filled);
             let big = (0..b).any(|j| (0..filled).any(|i| step[(i, j)].abs() > SKIP_RELATIVE * norms[j]));
             if big {
