@@ -53,6 +53,12 @@ pub enum SegmentError {
         /// The allowed range in words.
         range: &'static str,
     },
+    /// The refinement's sparse matrix could not be factorised.
+    #[error("factorising the boundary refinement's diffusion: {reason}")]
+    Factorisation {
+        /// faer's message.
+        reason: String,
+    },
     /// The transfer of the indicator functions failed.
     #[error("transferring the part indicators: {0}")]
     Transfer(#[from] TransferError),

@@ -14,6 +14,10 @@
 //!   [`part_adjacency_of_faces`]; thresholds in [`PostProcessOptions`]
 //!   (paper: 5 % and 15 % of the target's vertices); outside the paper,
 //!   [`largest_components_only`] (one connected region per label).
+//! * Boundary refinement on the target's own geometry ([`BoundaryRefiner`],
+//!   [`RefineOptions`], [`crease_factors`]): the carried indicators diffused
+//!   with edge weights that drop across concave creases, so that the argmax
+//!   cuts where segmentations cut.
 //! * [`transfer_segmentation`]: the whole route through any
 //!   [`modlat_transfer::Transfer`] (latent transport, a point map, …).
 //!
@@ -36,6 +40,7 @@
 mod error;
 mod labels;
 mod postprocess;
+mod refine;
 #[cfg(test)]
 mod testing;
 mod transfer;
@@ -49,4 +54,5 @@ pub use postprocess::{
     largest_components_only, largest_of_each_label, part_adjacency_of_faces, postprocess, propagate, unlabel_small,
     unlabel_violations,
 };
+pub use refine::{BoundaryRefiner, EdgeFactor, RefineOptions, crease_factors};
 pub use transfer::{IndicatorKind, SegmentTransferOptions, TransferredSegmentation, transfer_segmentation};
