@@ -242,11 +242,12 @@ pub fn nearest_point_map<'py>(
 
 /// Carries a per-face segmentation of shape 1 (`face_labels`, one id per
 /// face) to shape 2 (paper §4.2) by `modlat::segmentation::transfer_labels`,
-/// as `modlat transfer-seg`: route `zoomout` (default), `pointmap` or
-/// `latent`; cleanup `clean` (default), `paper`, `keep` or `none`; returns
+/// as `modlat transfer-seg`: route `orient`, `zoomout`, `pointmap` or
+/// `latent`; cleanup `refine`, `clean`, `paper`, `keep` or `none` (`None`:
+/// the defaults of `SegmentationOptions`, as the CLI's); returns
 /// `(face labels (m2,), vertex labels (n2,))` in the source's ids.
 #[pyfunction]
-#[pyo3(signature = (v1, f1, v2, f2, face_labels, method="zoomout", post="clean", train="hks:50,wks:50,curv:50", fmap_k=20, zoomout_to=60, k=200, options=None, progress=None))]
+#[pyo3(signature = (v1, f1, v2, f2, face_labels, method=None, post=None, train="hks:50,wks:50,curv:50", fmap_k=20, zoomout_to=60, k=200, options=None, progress=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn transfer_segmentation<'py>(
     py: Python<'py>,
@@ -255,8 +256,8 @@ pub fn transfer_segmentation<'py>(
     v2: PyReadonlyArray2<'py, f64>,
     f2: PyReadonlyArray2<'py, i64>,
     face_labels: PyReadonlyArray1<'py, i64>,
-    method: &str,
-    post: &str,
+    method: Option<&str>,
+    post: Option<&str>,
     train: &str,
     fmap_k: usize,
     zoomout_to: usize,
@@ -269,22 +270,26 @@ pub fn transfer_segmentation<'py>(
     if labels.len() != m1.n_faces() {
         return Err(bad(format!("face_labels has {} entries but shape 1 has {} faces", labels.len(), m1.n_faces())));
     }
+    let defaults = SegmentationOptions::default();
     let route = match method {
-        "zoomout" => SegmentationRoute::Zoomout,
-        "pointmap" => SegmentationRoute::Pointmap,
-        "latent" => SegmentationRoute::Latent,
-        other => return Err(bad(format!("method must be zoomout, pointmap or latent, got '{other}'"))),
+        None => defaults.route,
+        Some("orient") => SegmentationRoute::Orient,
+        Some("zoomout") => SegmentationRoute::Zoomout,
+        Some("pointmap") => SegmentationRoute::Pointmap,
+        Some("latent") => SegmentationRoute::Latent,
+        Some(other) => return Err(bad(format!("method must be orient, zoomout, pointmap or latent, got '{other}'"))),
     };
     let cleanup = match post {
-        "clean" => Cleanup::Clean,
-        "paper" => Cleanup::Paper,
-        "keep" => Cleanup::Keep,
-        "none" => Cleanup::None,
-        other => return Err(bad(format!("post must be clean, paper, keep or none, got '{other}'"))),
+        None => defaults.cleanup,
+        Some("refine") => Cleanup::Refine,
+        Some("clean") => Cleanup::Clean,
+        Some("paper") => Cleanup::Paper,
+        Some("keep") => Cleanup::Keep,
+        Some("none") => Cleanup::None,
+        Some(other) => return Err(bad(format!("post must be refine, clean, paper, keep or none, got '{other}'"))),
     };
     let config = method_config(options)?.check().map_err(to_py)?;
-    let seg =
-        SegmentationOptions { route, cleanup, train: train.to_string(), fmap_k, zoomout_to, ..Default::default() };
+    let seg = SegmentationOptions { route, cleanup, train: train.to_string(), fmap_k, zoomout_to, ..defaults };
     let observer = PyObserver::new(progress);
     let result = py.detach(|| {
         let src = Shape::from_mesh_observed("src", m1, k, &observer).map_err(to_py)?.0;

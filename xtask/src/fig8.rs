@@ -37,8 +37,9 @@ use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, point_map, zoomout
 use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
 use modlat_latent::ShapeModule;
 use modlat_segment::{
-    LabelSet, PostProcessOptions, SegmentTransferOptions, largest_components_only, part_adjacency_of_faces,
-    postprocess, transfer_segmentation, vertex_to_face_labels,
+    BoundaryRefiner, LabelSet, PostProcessOptions, RefineOptions, SegmentTransferOptions, columns_to_ids,
+    face_to_vertex_labels, largest_components_only, part_adjacency_of_faces, postprocess, transfer_segmentation,
+    vertex_to_face_labels,
 };
 use modlat_transfer::{PointMap, PullBack, Transfer};
 use rayon::prelude::*;
@@ -81,6 +82,38 @@ struct Config {
     /// map refined); absent = no such route.
     #[serde(default)]
     zoomout: Option<ZoomOutOptions>,
+    /// The `orient` route: the façade's default point map
+    /// (`modlat::pointmap::point_map`, `fmap-orient-zoomout`) from the target
+    /// to the source, pulled back; absent = no such route.
+    #[serde(default)]
+    orient: Option<OrientConfig>,
+    /// The `rigid` route (`modlat::segmentation::rigid_point_map`: the target
+    /// rigidly aligned onto the source, nearest neighbours) and, with
+    /// `zoomout`, `rigid-zoomout` (that map refined by ZoomOut).
+    #[serde(default)]
+    rigid: bool,
+    /// A directory of per-category results (`target/fig8-cache/...`, relative
+    /// to the workspace) whose latent routes are taken instead of computed,
+    /// when their run had the same spectrum, descriptors and method.
+    #[serde(default)]
+    latent_from: Option<PathBuf>,
+    /// The `consensus` route: per pair and source segmentation, the labelling
+    /// of these routes (with the same variant, `+clean` or a refinement) that
+    /// agrees best with the others (smallest summed Rand index error).
+    #[serde(default)]
+    consensus: Vec<String>,
+    /// The route whose four metrics are listed per category (the façade's
+    /// default; not part of the cache key).
+    #[serde(default = "default_route", skip_serializing)]
+    default_route: String,
+    /// The `vote` route: the mean of the `zoomout` and `orient` indicators.
+    #[serde(default)]
+    vote: bool,
+    /// Boundary refinements (`modlat_segment::BoundaryRefiner`), each a
+    /// variant `+<name>` of every route: the refined face labels, then the
+    /// largest component of every label kept.
+    #[serde(default)]
+    refine: BTreeMap<String, RefineOptions>,
     /// Transferred labellings drawn in the category pictures (and written as
     /// PLYs), `<route><variant>` names of the tables.
     pictures: Vec<String>,
@@ -91,17 +124,36 @@ struct Config {
     reuse: bool,
 }
 
+fn default_route() -> String {
+    "zoomout+clean".into()
+}
+
+/// The basis sizes of the `orient` route's point map (method `fmap-orient-zoomout`).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct OrientConfig {
+    /// Size of the functional map.
+    k: usize,
+    /// ZoomOut's last basis size.
+    k_max: usize,
+    /// ZoomOut's step.
+    step: usize,
+}
+
 /// Routes of the indicator functions, in table order.
-const BASES: [&str; 3] = ["latent", "pointmap", "zoomout"];
+const BASES: [&str; 8] = ["latent", "pointmap", "zoomout", "orient", "vote", "rigid", "rigid-zoomout", "consensus"];
 
 /// Labelling variants of every route: the plain argmax, the paper's §4.2
 /// post-processing, the same sparing the largest component of every label,
-/// and the largest component of every label only.
+/// and the largest component of every label only; then the configured
+/// refinements.
 const VARIANTS: [&str; 4] = ["", "+post", "+keep", "+clean"];
 
 /// Every route × variant name, then `human`, in table order.
-fn routes() -> Vec<String> {
-    let mut out: Vec<String> = BASES.iter().flat_map(|b| VARIANTS.iter().map(move |v| format!("{b}{v}"))).collect();
+fn routes(config: &Config) -> Vec<String> {
+    let variants: Vec<String> =
+        VARIANTS.iter().map(|v| v.to_string()).chain(config.refine.keys().map(|k| format!("+{k}"))).collect();
+    let mut out: Vec<String> = BASES.iter().flat_map(|b| variants.iter().map(move |v| format!("{b}{v}"))).collect();
     out.push("human".into());
     out
 }
@@ -129,6 +181,35 @@ struct CategoryResult {
     /// Problems met (a route that failed on a pair).
     failures: Vec<String>,
     seconds: f64,
+}
+
+/// The mean of two pull-backs' results (the `vote` route).
+struct Vote([PullBack; 2]);
+
+impl Transfer for Vote {
+    fn method(&self) -> &str {
+        "vote"
+    }
+
+    fn source_vertices(&self) -> usize {
+        self.0[0].source_vertices()
+    }
+
+    fn target_vertices(&self) -> usize {
+        self.0[0].target_vertices()
+    }
+
+    fn transfer(
+        &self,
+        f: faer::MatRef<'_, f64>,
+    ) -> Result<modlat_transfer::Transferred, modlat_transfer::TransferError> {
+        let mut out = self.0[0].transfer(f)?;
+        let other = self.0[1].transfer(f)?;
+        out.values = Mat::from_fn(out.values.nrows(), out.values.ncols(), |i, j| {
+            0.5 * (out.values[(i, j)] + other.values[(i, j)])
+        });
+        Ok(out)
+    }
 }
 
 /// Loads mesh `id` of a category directory scaled to unit area, its spectrum,
@@ -224,8 +305,10 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     let descriptors: Vec<Mat<f64>> =
         members.par_iter().map(|m| Ok(m.shape.descriptors(&resolved)?.values)).collect::<Result<_>>()?;
     let method = check(&config.method)?;
+    let reused = reused_latent(config, category)?;
+    let compute_latent = config.latent && reused.is_none();
     let latent_spec = config.latent_descriptors.clone().unwrap_or_else(|| config.descriptors.clone());
-    let latent_train: Vec<Mat<f64>> = if config.latent_descriptors.is_some() && config.latent {
+    let latent_train: Vec<Mat<f64>> = if config.latent_descriptors.is_some() && compute_latent {
         let resolved = DescriptorSpec::parse(&latent_spec)?
             .resolve(&members[0].shape.input())
             .with_context(|| format!("resolving the latent descriptors on {}", ids[0]))?;
@@ -234,7 +317,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         Vec::new()
     };
     let train = if latent_train.is_empty() { &descriptors } else { &latent_train };
-    let modules: Vec<Option<ShapeModule>> = if config.latent {
+    let modules: Vec<Option<ShapeModule>> = if compute_latent {
         members
             .par_iter()
             .zip(train)
@@ -245,7 +328,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     };
     let mut result = CategoryResult { category: category.into(), meshes: ids.clone(), ..Default::default() };
     for (i, m) in modules.iter().enumerate() {
-        if config.latent && m.is_none() {
+        if compute_latent && m.is_none() {
             result.failures.push(format!("latent module of {}", ids[i]));
         }
     }
@@ -256,6 +339,24 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         .iter()
         .map(|m| modlat_mesh::vertex_neighbors(m.shape.mesh.n_vertices(), m.shape.mesh.faces()))
         .collect();
+    let refiners: Vec<BTreeMap<String, BoundaryRefiner>> = members
+        .par_iter()
+        .map(|m| {
+            config
+                .refine
+                .iter()
+                .map(|(name, o)| Ok((name.clone(), BoundaryRefiner::new(&m.shape.mesh, o)?)))
+                .collect::<Result<_>>()
+        })
+        .collect::<Result<_>>()?;
+    let facade: Vec<modlat::Shape> = if config.orient.is_some() {
+        members
+            .iter()
+            .map(|m| Ok(modlat::Shape::from_parts(&m.shape.name, m.shape.mesh.clone(), m.shape.spectrum.clone())?))
+            .collect::<Result<_>>()?
+    } else {
+        Vec::new()
+    };
     let mut picture: Option<Vec<Vec<[u8; 3]>>> = None;
     for i in 0..members.len() {
         for j in 0..members.len() {
@@ -268,6 +369,17 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 match modlat::transfer(a, b, &method) {
                     Ok(t) => routes.push(("latent", Box::new(t))),
                     Err(e) => result.failures.push(format!("latent {} -> {}: {e}", ids[i], ids[j])),
+                }
+            }
+            let mut orient_map = None;
+            let mut zoomout_map = None;
+            if let Some(o) = &config.orient {
+                let options =
+                    modlat::pointmap::PointMapOptions { k: o.k, k_max: o.k_max, step: o.step, ..Default::default() };
+                // From the target to the source: its pull-back carries source functions to the target.
+                match modlat::pointmap::point_map(&facade[j], &facade[i], &options) {
+                    Ok(r) => orient_map = Some(r.map),
+                    Err(e) => result.failures.push(format!("orient {} -> {}: {e}", ids[i], ids[j])),
                 }
             }
             let fmap = FunctionalMap::fit(
@@ -285,13 +397,36 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 Ok(map) => {
                     if let Some(z) = &config.zoomout {
                         match zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z) {
-                            Ok(refined) => routes.push(("zoomout", Box::new(PullBack::new(refined.map)))),
+                            Ok(refined) => {
+                                zoomout_map = Some(refined.map.clone());
+                                routes.push(("zoomout", Box::new(PullBack::new(refined.map))));
+                            }
                             Err(e) => result.failures.push(format!("zoomout {} -> {}: {e}", ids[i], ids[j])),
                         }
                     }
                     routes.push(("pointmap", Box::new(PullBack::new(map))));
                 }
                 Err(e) => result.failures.push(format!("pointmap {} -> {}: {e:#}", ids[i], ids[j])),
+            }
+            if config.rigid {
+                match modlat::segmentation::rigid_point_map(&src.shape.mesh, &tgt.shape.mesh) {
+                    Ok(map) => {
+                        if let Some(z) = &config.zoomout {
+                            match zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z) {
+                                Ok(r) => routes.push(("rigid-zoomout", Box::new(PullBack::new(r.map)))),
+                                Err(e) => result.failures.push(format!("rigid-zoomout {} -> {}: {e}", ids[i], ids[j])),
+                            }
+                        }
+                        routes.push(("rigid", Box::new(PullBack::new(map))));
+                    }
+                    Err(e) => result.failures.push(format!("rigid {} -> {}: {e}", ids[i], ids[j])),
+                }
+            }
+            if let Some(map) = &orient_map {
+                routes.push(("orient", Box::new(PullBack::new(map.clone()))));
+                if let (true, Some(z)) = (config.vote, &zoomout_map) {
+                    routes.push(("vote", Box::new(Vote([PullBack::new(z.clone()), PullBack::new(map.clone())]))));
+                }
             }
             let mut pair_panels: Vec<Vec<[u8; 3]>> = Vec::new();
             let truths: Vec<&[usize]> = tgt.segs.iter().map(Vec::as_slice).collect();
@@ -309,15 +444,48 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                             continue;
                         }
                     };
+                    let mut refined = Vec::new();
+                    for (rname, refiner) in &refiners[j] {
+                        let columns = refiner.refine(out.soft.as_ref())?;
+                        let faces = columns_to_ids(&columns, &out.labels)?;
+                        let vertices = face_to_vertex_labels(&tgt.shape.mesh, &faces)?;
+                        let (clean, _) = largest_components_only(&neighbours[j], &vertices)?;
+                        refined.push((format!("+{rname}"), clean));
+                    }
                     let initial = out.initial_vertex_labels;
                     let (kept, _) = postprocess(&neighbours[j], &initial, &allowed, &keep)?;
                     let (clean, _) = largest_components_only(&neighbours[j], &initial)?;
-                    for (variant, vertex_labels) in
-                        [("", initial.clone()), ("+post", out.vertex_labels), ("+keep", kept), ("+clean", clean)]
-                    {
+                    let fixed =
+                        [("", initial.clone()), ("+post", out.vertex_labels), ("+keep", kept), ("+clean", clean)];
+                    for (variant, vertex_labels) in fixed.into_iter().map(|(v, l)| (v.to_string(), l)).chain(refined) {
                         let faces = vertex_to_face_labels(&tgt.shape.mesh, &vertex_labels)?;
                         labellings.insert(format!("{name}{variant}"), (vertex_labels, faces));
                     }
+                }
+                for variant in ["+clean".to_string()].into_iter().chain(config.refine.keys().map(|k| format!("+{k}"))) {
+                    let candidates: Vec<&Vec<usize>> = config
+                        .consensus
+                        .iter()
+                        .filter_map(|b| labellings.get(&format!("{b}{variant}")).map(|(_, f)| f))
+                        .collect();
+                    if candidates.len() < 2 {
+                        continue;
+                    }
+                    let mut best = (f64::INFINITY, 0);
+                    for (a, fa) in candidates.iter().enumerate() {
+                        let mut sum = 0.0;
+                        for (b, fb) in candidates.iter().enumerate() {
+                            if a != b {
+                                sum += segmentation_scores(fa, fb, None)?.rand_index_error;
+                            }
+                        }
+                        if sum < best.0 {
+                            best = (sum, a);
+                        }
+                    }
+                    let faces = candidates[best.1].clone();
+                    let vertices = face_to_vertex_labels(&tgt.shape.mesh, &faces)?;
+                    labellings.insert(format!("consensus{variant}"), (vertices, faces));
                 }
                 for (name, (_, faces)) in &labellings {
                     tally.score(name, faces, &truths, &tgt.areas, n_labels)?;
@@ -385,8 +553,39 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     for (route, list) in &tally.missing {
         result.missing_labels.insert(route.clone(), crate::common::mean(list));
     }
+    if let Some(old) = reused {
+        for (route, scores) in old.routes.into_iter().filter(|(r, _)| r.starts_with("latent")) {
+            result.routes.insert(route, scores);
+        }
+        for (route, scores) in old.routes_area.into_iter().filter(|(r, _)| r.starts_with("latent")) {
+            result.routes_area.insert(route, scores);
+        }
+        for (route, n) in old.comparisons.into_iter().filter(|(r, _)| r.starts_with("latent")) {
+            result.comparisons.insert(route, n);
+        }
+        for (route, n) in old.missing_labels.into_iter().filter(|(r, _)| r.starts_with("latent")) {
+            result.missing_labels.insert(route, n);
+        }
+        result.failures.extend(old.failures.into_iter().filter(|f| f.starts_with("latent")));
+    }
     result.seconds = t0.elapsed().as_secs_f64();
     Ok(result)
+}
+
+/// The latent routes of `category` from `config.latent_from`, when that run
+/// had the same spectrum size, descriptors and method.
+fn reused_latent(config: &Config, category: &str) -> Result<Option<CategoryResult>> {
+    let (Some(dir), true) = (&config.latent_from, config.latent) else { return Ok(None) };
+    let path = workspace_root().join(dir).join(format!("{category}.json"));
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
+    let (key, old): (String, CategoryResult) =
+        serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+    let old_config: serde_json::Value = serde_json::from_str(&key)?;
+    let now = serde_json::to_value(config)?;
+    let same = ["k_spectrum", "descriptors", "latent_descriptors", "method", "latent"].iter().all(|f| {
+        old_config.get(f).unwrap_or(&serde_json::Value::Null) == now.get(f).unwrap_or(&serde_json::Value::Null)
+    });
+    Ok((same && old.routes.keys().any(|r| r.starts_with("latent"))).then_some(old))
 }
 
 /// The categories (sub-directories) of `root`, sorted, or `wanted` when not empty.
@@ -464,7 +663,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             }
         }
     }
-    let all = routes();
+    let all = routes(&config);
     let means: BTreeMap<String, SegmentationScores> = all
         .iter()
         .filter_map(|r| {
@@ -494,32 +693,79 @@ fn markdown(
     means_area: &BTreeMap<String, SegmentationScores>,
     seconds: f64,
 ) -> String {
-    let shown: Vec<String> = routes().into_iter().filter(|r| means.contains_key(r)).collect();
+    let shown: Vec<String> = routes(config).into_iter().filter(|r| means.contains_key(r)).collect();
+    let complete = |r: &str| results.iter().filter(|c| c.routes.contains_key(r)).count();
     let mut s = String::new();
     s.push_str("# Figure 8: segmentation transfer on the Princeton Segmentation Benchmark\n\n");
     s.push_str(&format!(
-        "Generated by `cargo xtask fig8` (config `xtask/config/fig8.toml`, {seconds:.0} s). Descriptors \
-         `{}` (resolved on each category's first mesh; meshes scaled to unit area), {} eigenpairs, \
-         functional map k = {} / {}. Every ordered pair of a category's meshes, every human segmentation \
-         of the source, scored against every human segmentation of the target; `human` is one person \
-         against the others on the same mesh. Lower is better; metrics count faces (the benchmark's \
-         Rand index, GCE and LCE; area-weighted values are in fig8.json).\n\n",
+        "Generated by `cargo xtask fig8` (config `xtask/config/fig8.toml`, {seconds:.0} s for the routes \
+         computed in this run). Descriptors `{}` (resolved on each category's first mesh; meshes scaled to \
+         unit area), {} eigenpairs, functional map k = {} / {}. Every ordered pair of a category's meshes, \
+         every human segmentation of the source, scored against every human segmentation of the target; \
+         `human` is one person against the others on the same mesh. Lower is better; metrics count faces \
+         (the benchmark's Rand index, GCE and LCE; area-weighted values are in fig8.json).\n\n",
         config.descriptors, config.k_spectrum, config.fmap.k_source, config.fmap.k_target
     ));
+    if let Some(dir) = &config.latent_from {
+        s.push_str(&format!(
+            "The `latent` routes were taken from an earlier run with the same spectrum, descriptors and \
+             method (`latent_from = \"{}\"`; without it they are recomputed).\n\n",
+            dir.display()
+        ));
+    }
+    s.push_str("Routes (how the source's part indicators reach the target):\n\n");
+    s.push_str("- `latent`: the paper's transport through the two latent spaces (Eq. 8);\n");
+    s.push_str("- `pointmap`: pull-back along the classical functional map's point map;\n");
     if let Some(z) = &config.zoomout {
         s.push_str(&format!(
-            "`zoomout` is the `pointmap` map refined by ZoomOut (k {} → {} by {}). Variants: `+post` the \
-             paper's §4.2 post-processing, `+keep` the same sparing the largest component of every label, \
-             `+clean` only the largest component of every label kept (the rest take their largest \
-             neighbour's label).\n\n",
+            "- `zoomout`: that map refined by ZoomOut (k {} → {} by {});\n",
             z.k_start, z.k_end, z.step
         ));
     }
-    s.push_str("## Means over the categories\n\n| route | Rand index error | Hamming | H missing | H false alarm | GCE | LCE | RI error (area) | Hamming (area) |\n|---|---|---|---|---|---|---|---|---|\n");
+    if let Some(o) = &config.orient {
+        s.push_str(&format!(
+            "- `orient`: the façade's default point map (`modlat::pointmap`, `fmap-orient-zoomout`: WKS \
+             energy with the orientation term, k = {}, ZoomOut to {} by {}) from the target to the source;\n",
+            o.k, o.k_max, o.step
+        ));
+    }
+    if config.rigid {
+        s.push_str(
+            "- `rigid`: the target rigidly aligned onto the source (centred, unit area; the best of the identity \
+             and the 8 principal-axis frames after ICP), nearest neighbours; `rigid-zoomout` that map refined by \
+             ZoomOut;\n",
+        );
+    }
+    if config.vote {
+        s.push_str("- `vote`: the mean of the `zoomout` and `orient` indicators;\n");
+    }
+    if !config.consensus.is_empty() {
+        s.push_str(&format!(
+            "- `consensus`: per pair and source segmentation, the labelling of {} (same variant) that agrees best \
+             with the others (smallest summed Rand index error between them; no ground truth involved).\n",
+            config.consensus.join(", ")
+        ));
+    }
+    s.push_str(
+        "\nVariants: plain argmax; `+post` the paper's §4.2 post-processing; `+keep` the same sparing the largest \
+         component of every label; `+clean` only the largest component of every label kept (the rest take their \
+         largest neighbour's label)",
+    );
+    for (name, o) in &config.refine {
+        s.push_str(&format!(
+            "; `+{name}` the boundary refinement of `modlat_segment::BoundaryRefiner` (indicators diffused on the \
+             faces with weights that drop across concave creases, time {} × area, sharpness {}, convex factor {}, \
+             {} step(s); argmax), then `+clean`",
+            o.time, o.sharpness, o.convex, o.steps
+        ));
+    }
+    s.push_str(".\n\n");
+    s.push_str("## Means over the categories\n\n| route | categories | Rand index error | Hamming | H missing | H false alarm | GCE | LCE | RI error (area) | Hamming (area) |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for r in &shown {
         if let (Some(m), Some(a)) = (means.get(r), means_area.get(r)) {
             s.push_str(&format!(
-                "| {r} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                "| {r} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                complete(r),
                 m.rand_index_error,
                 m.hamming,
                 m.hamming_missing,
@@ -531,37 +777,81 @@ fn markdown(
             ));
         }
     }
-    s.push_str("\n## Rand index error per category\n\n| category |");
-    for r in &shown {
+    // The per-category table: the paper's route, the baselines and every route's best variants.
+    let refine_names: Vec<String> = config.refine.keys().map(|k| format!("+{k}")).collect();
+    let columns: Vec<String> = shown
+        .iter()
+        .filter(|r| {
+            r.as_str() == "human"
+                || matches!(r.as_str(), "latent" | "latent+post" | "latent+clean" | "pointmap" | "pointmap+clean")
+                || (!r.starts_with("latent")
+                    && !r.starts_with("pointmap")
+                    && (r.ends_with("+clean") || refine_names.iter().any(|n| r.ends_with(n.as_str()))))
+        })
+        .cloned()
+        .collect();
+    s.push_str("\n## Rand index error per category\n\n(The other variants are in fig8.json.)\n\n| category |");
+    for r in &columns {
         s.push_str(&format!(" {r} |"));
     }
-    s.push_str(" missing labels (latent+post / pointmap+post) |\n|---|");
-    for _ in &shown {
+    s.push_str("\n|---|");
+    for _ in &columns {
         s.push_str("---|");
     }
-    s.push_str("---|\n");
+    s.push('\n');
     for c in results {
         s.push_str(&format!("| {} |", c.category));
-        for r in &shown {
+        for r in &columns {
             s.push_str(&match c.routes.get(r) {
                 Some(m) => format!(" {:.3} |", m.rand_index_error),
                 None => " – |".into(),
             });
         }
-        let miss = |r: &str| c.missing_labels.get(r).map_or("–".to_string(), |v| format!("{v:.1}"));
-        s.push_str(&format!(" {} / {} |\n", miss("latent+post"), miss("pointmap+post")));
+        s.push('\n');
     }
-    s.push_str("\n## All four metrics per category (face count)\n\n| category | route | RI error | Hamming | GCE | LCE |\n|---|---|---|---|---|---|\n");
+    let detail: Vec<&str> = [config.default_route.as_str(), "latent+post", "human"]
+        .into_iter()
+        .filter(|r| means.contains_key(*r))
+        .collect();
+    s.push_str(&format!(
+        "\n## All four metrics per category (face count): {}\n\n| category | route | RI error | Hamming | GCE | LCE | missing labels |\n|---|---|---|---|---|---|---|\n",
+        detail.join(", ")
+    ));
     for c in results {
-        for r in &shown {
-            if let Some(m) = c.routes.get(r) {
+        for r in &detail {
+            if let Some(m) = c.routes.get(*r) {
+                let miss = c.missing_labels.get(*r).map_or("–".to_string(), |v| format!("{v:.1}"));
                 s.push_str(&format!(
-                    "| {} | {r} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                    "| {} | {r} | {:.3} | {:.3} | {:.3} | {:.3} | {miss} |\n",
                     c.category, m.rand_index_error, m.hamming, m.gce, m.lce
                 ));
             }
         }
     }
+    // Figure 11: the paper's failure cases.
+    let ri = |c: &str, r: &str| {
+        results
+            .iter()
+            .find(|x| x.category == c)
+            .and_then(|x| x.routes.get(r))
+            .map_or("–".to_string(), |m| format!("{:.3}", m.rand_index_error))
+    };
+    let d = config.default_route.as_str();
+    s.push_str(&format!(
+        "\n## Failure cases (paper Fig. 11: hand, bust)\n\nRand index error, default route `{d}` / paper route \
+         `latent+post` / human: Hand {} / {} / {}, Bust {} / {} / {}. Hand: the descriptors barely tell the fingers apart; the latent transfer is one palm label, and the \
+         point maps keep the thumb, wrist and palm but swap or merge neighbouring fingers — a swap costs little \
+         in the Rand index (it compares partitions, not label names), a merge does. Bust: the facial parts are \
+         small islands inside the face, the three busts differ in shape (the second one a curly head of hair), \
+         the spectral descriptors do not locate eyes or mouth; \
+         the rigid alignment (the busts share their pose) helps but does not close the gap.\n",
+        ri("Hand", d),
+        ri("Hand", "latent+post"),
+        ri("Hand", "human"),
+        ri("Bust", d),
+        ri("Bust", "latent+post"),
+        ri("Bust", "human")
+    ));
     let failures: Vec<String> =
         results.iter().flat_map(|c| c.failures.iter().map(move |f| format!("- {}: {f}", c.category))).collect();
     if !failures.is_empty() {

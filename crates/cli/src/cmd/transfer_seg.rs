@@ -1,14 +1,14 @@
 //! `modlat transfer-seg`: carries a per-face segmentation (PSB `.seg`) from
 //! one mesh to another (paper §4.2) by `modlat::segmentation::transfer_labels`:
-//! the part indicators go through a point map (by default the classical
-//! functional map's, refined by ZoomOut) or through the latent spaces, the
-//! argmax gives the initial labelling and a cleanup repairs it (by default
-//! one connected region per label; the paper's post-processing on request).
+//! the part indicators go through a point map or through the latent spaces,
+//! the argmax gives the initial labelling and a cleanup repairs it (the
+//! defaults are those of `SegmentationOptions`; the paper's post-processing
+//! on request).
 //! Label ids of the output are those of the source file.
 
 use std::path::PathBuf;
 
-use modlat::segment::PostProcessOptions;
+use modlat::segment::{PostProcessOptions, RefineOptions};
 use modlat::segmentation::{Cleanup, SegmentationOptions, SegmentationRoute, transfer_labels};
 use modlat_io::{Colormap, PlyOptions, read_segmentation, write_ply, write_segmentation};
 
@@ -29,11 +29,17 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Route of the indicator functions.
-    #[arg(long = "method", value_enum, default_value_t = SegmentationRoute::Zoomout)]
+    #[arg(long = "method", value_enum, default_value_t = SegmentationOptions::default().route)]
     route: SegmentationRoute,
     /// Cleanup of the argmax labelling.
-    #[arg(long, value_enum, default_value_t = Cleanup::Clean)]
+    #[arg(long, value_enum, default_value_t = SegmentationOptions::default().cleanup)]
     post: Cleanup,
+    /// Diffusion time of `--post refine`, a fraction of the target's area.
+    #[arg(long, default_value_t = SegmentationOptions::default().refine.time)]
+    refine_time: f64,
+    /// Diffusion steps of `--post refine` (argmax between steps).
+    #[arg(long, default_value_t = SegmentationOptions::default().refine.steps)]
+    refine_steps: usize,
     /// Keep the plain argmax labelling (the same as `--post none`).
     #[arg(long)]
     no_postprocess: bool,
@@ -56,10 +62,10 @@ pub struct Args {
     /// Basis size of the functional map (needs `--eigs` at least this large);
     /// 20 transferred PSB segmentations better than 30 or 60
     /// (docs/experiments.md, Figure 8).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = SegmentationOptions::default().fmap_k)]
     fmap_k: usize,
     /// Last basis size of ZoomOut (from `--fmap-k` by 10; capped at `--eigs`).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = SegmentationOptions::default().zoomout_to)]
     zoomout_to: usize,
     #[command(flatten)]
     method: ModuleArgs,
@@ -111,6 +117,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         train: args.train.clone(),
         fmap_k: args.fmap_k,
         zoomout_to: args.zoomout_to,
+        refine: RefineOptions {
+            time: args.refine_time,
+            steps: args.refine_steps,
+            ..SegmentationOptions::default().refine
+        },
+        ..SegmentationOptions::default()
     };
     let start = std::time::Instant::now();
     let phase = Phase::start(format!("transfer ({:?})", args.route), quiet);
@@ -148,6 +160,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 r.components, r.small, r.fixed, r.violations, r.changed_vertices
             ),
             None if cleanup == Cleanup::Clean => "cleanup: largest component of every label".into(),
+            None if cleanup == Cleanup::Refine => {
+                "cleanup: boundaries refined on the creases, largest component of every label".into()
+            }
             None => "no post-processing".into(),
         };
         println!(
