@@ -102,6 +102,11 @@ struct Config {
     /// agrees best with the others (smallest summed Rand index error).
     #[serde(default)]
     consensus: Vec<String>,
+    /// Compute nothing: every category comes from the cache, or else whole
+    /// from `latent_from` (the earlier run's routes only; not part of the
+    /// cache key).
+    #[serde(default, skip_serializing)]
+    assemble_only: bool,
     /// The route whose four metrics are listed per category (the façade's
     /// default; not part of the cache key).
     #[serde(default = "default_route", skip_serializing)]
@@ -633,6 +638,21 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
                 continue;
             }
         }
+        if config.assemble_only {
+            let old = config.latent_from.as_ref().map(|d| workspace_root().join(d).join(format!("{category}.json")));
+            let earlier = old
+                .and_then(|p| std::fs::read_to_string(p).ok())
+                .and_then(|t| serde_json::from_str::<(String, CategoryResult)>(&t).ok());
+            match earlier {
+                Some((_, mut r)) => {
+                    exp.progress(&format!("{category}: the earlier run's routes only"));
+                    r.failures.push("not rerun: only the routes of the earlier run (latent_from)".into());
+                    results.push(r);
+                }
+                None => exp.progress(&format!("{category}: no result")),
+            }
+            continue;
+        }
         match run_category(&exp, &config, category, &ply_dir) {
             Ok(r) => {
                 std::fs::write(&cached, serde_json::to_string(&(&key, &r))?)
@@ -775,6 +795,27 @@ fn markdown(
                 a.rand_index_error,
                 a.hamming
             ));
+        }
+    }
+    let common: Vec<&CategoryResult> =
+        results.iter().filter(|c| c.routes.contains_key(config.default_route.as_str())).collect();
+    if common.len() < results.len() && !common.is_empty() {
+        s.push_str(&format!(
+            "\nOn the {} categories where every route ran ({}):\n\n| route | Rand index error | Hamming | GCE | LCE |\n|---|---|---|---|---|\n",
+            common.len(),
+            common.iter().map(|c| c.category.as_str()).collect::<Vec<_>>().join(", ")
+        ));
+        for r in &shown {
+            let list: Vec<SegmentationScores> = common.iter().filter_map(|c| c.routes.get(r).copied()).collect();
+            if list.len() != common.len() {
+                continue;
+            }
+            if let Some(m) = SegmentationScores::mean(&list) {
+                s.push_str(&format!(
+                    "| {r} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+                    m.rand_index_error, m.hamming, m.gce, m.lce
+                ));
+            }
         }
     }
     // The per-category table: the paper's route, the baselines and every route's best variants.
