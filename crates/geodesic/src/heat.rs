@@ -16,11 +16,10 @@
 //! up to a constant because `b` sums to zero.
 
 use faer::Mat;
-use modlat_laplace::{MassKind, SparseMat, cotan_laplacian, mass_matrix};
+use modlat_laplace::{Cholesky, LaplaceError, MassKind, SparseMat, cotan_laplacian, mass_matrix};
 use modlat_mesh::{TriMesh, connected_components, cross, dot, norm, sub};
 
 use crate::GeodesicError;
-use crate::factor::Cholesky;
 
 /// Options of the heat method.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,6 +71,14 @@ fn add_scaled(a: &SparseMat, b: &SparseMat, s: f64) -> Result<SparseMat, Geodesi
         .map_err(|e| GeodesicError::Factorisation { what: "assembly", reason: format!("{e:?}") })
 }
 
+/// A failed factorisation as this crate names it (the matrix and faer's reason).
+fn factorisation(e: LaplaceError) -> GeodesicError {
+    match e {
+        LaplaceError::NotFactorable { what, reason } => GeodesicError::Factorisation { what, reason },
+        other => GeodesicError::Operators(other),
+    }
+}
+
 impl HeatSolver {
     /// Builds `L`, `M`, the per-face gradients and factorises `M + tL` and
     /// `L + εM`, with `t = time_factor · h²`.
@@ -83,11 +90,12 @@ impl HeatSolver {
         let mass = mass_matrix(mesh, options.mass)?;
         let h = mesh.mean_edge_length();
         let time = options.time_factor * h * h;
-        let heat = Cholesky::new(&add_scaled(&mass.matrix, &stiffness, time)?, "M + tL")?;
+        let heat = Cholesky::new(&add_scaled(&mass.matrix, &stiffness, time)?, "M + tL").map_err(factorisation)?;
         // ε = 1e-10 / area: a relative change of about 1e-11 on the lowest
         // non-zero mode (λ₁ · area is of order 10 on a closed surface).
         let epsilon = 1e-10 / mass.total_area();
-        let poisson = Cholesky::new(&add_scaled(&stiffness, &mass.matrix, epsilon)?, "L + εM")?;
+        let poisson =
+            Cholesky::new(&add_scaled(&stiffness, &mass.matrix, epsilon)?, "L + εM").map_err(factorisation)?;
         let faces = (0..mesh.n_faces())
             .map(|f| {
                 let vertices = mesh.faces()[f];

@@ -34,7 +34,6 @@
 //! ```
 
 mod error;
-mod factor;
 mod graph;
 mod heat;
 

@@ -124,6 +124,14 @@ pub enum LaplaceError {
         /// The factorisation's reason.
         reason: String,
     },
+    /// A symmetric positive definite matrix other than a pencil's could not be factored.
+    #[error("{what} could not be factored by Cholesky: {reason}")]
+    NotFactorable {
+        /// Which matrix (e.g. `M + tL`).
+        what: &'static str,
+        /// faer's reason.
+        reason: String,
+    },
     /// An option out of its range.
     #[error("invalid eigensolver option: {what}")]
     InvalidOption {

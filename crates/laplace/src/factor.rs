@@ -25,6 +25,7 @@ enum Kind {
 }
 
 /// `A = P Lᶜ Lᶜᵀ Pᵀ` or `A = P Lᶜ D Lᶜᵀ Pᵀ`: AMD-ordered, supernodal where it pays.
+#[derive(Clone)]
 pub(crate) struct Factor {
     symbolic: Arc<SymbolicCholesky<usize>>,
     values: Vec<f64>,

@@ -48,7 +48,7 @@ pub use eigs::{eigs, eigs_observed};
 pub use error::LaplaceError;
 pub use mass::{Mass, MassKind, mass_matrix};
 pub use options::{DENSE_MAX_BYTES, EigsMethod, EigsOptions, EigsReport};
-pub use pencil::{FactorStructure, Pencil, PencilFactor};
+pub use pencil::{Cholesky, FactorStructure, Pencil, PencilFactor};
 pub use robust::{LaplacianKind, RobustOperators, RobustOptions, point_cloud_laplacian, robust_laplacian};
 pub use spectrum::{Spectrum, SpectrumOptions, SpectrumTimings};
 

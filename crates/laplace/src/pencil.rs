@@ -106,6 +106,39 @@ impl Pencil {
     }
 }
 
+/// The Cholesky factor of a symmetric positive definite sparse matrix that is
+/// not one of a [`Pencil`] (AMD ordering, faer's choice of structure, one
+/// factorisation and solves against many right-hand sides): the heat method's
+/// `M + tL` and `L + εM`, or a diffusion on the faces of a mesh.
+#[derive(Clone)]
+pub struct Cholesky {
+    factor: Factor,
+}
+
+impl Cholesky {
+    /// Factors `a` (both triangles stored; the lower one is read); `what`
+    /// names the matrix in the error if it is not positive definite.
+    pub fn new(a: &SparseMat, what: &'static str) -> Result<Self, LaplaceError> {
+        if a.nrows() != a.ncols() {
+            return Err(LaplaceError::ShapeMismatch { what: format!("{what} is {} x {}", a.nrows(), a.ncols()) });
+        }
+        let fail = |reason: String| LaplaceError::NotFactorable { what, reason };
+        let symbolic = analyse_pattern(a.symbolic(), false).map_err(fail)?;
+        Ok(Self { factor: Factor::llt_ref(a.as_ref(), &symbolic).map_err(fail)? })
+    }
+
+    /// Overwrites `rhs` (n × b) with `A⁻¹ rhs`, sequentially.
+    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        self.factor.solve_in_place(rhs, &mut SolveScratch::new());
+    }
+}
+
+impl std::fmt::Debug for Cholesky {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Cholesky").field("nnz", &self.factor.nnz()).finish()
+    }
+}
+
 /// A factorisation of a matrix of a [`Pencil`] (see [`Pencil::factor_heat`]).
 pub struct PencilFactor {
     factor: Factor,
@@ -247,6 +280,33 @@ mod tests {
             }
         }
         SparseMat::try_new_from_triplets(n, n, &triplets).unwrap()
+    }
+
+    #[test]
+    fn cholesky_solves_an_spd_system_and_names_an_indefinite_one() {
+        // A = M + 0.1 L on an icosphere: A x = b for a known x, to rounding.
+        let mesh = primitives::icosphere(2);
+        let l = cotan_laplacian(&mesh).unwrap();
+        let mass = mass_matrix(&mesh, MassKind::Galerkin).unwrap();
+        let a = as_before(&l, &mass.matrix, 0.1, 1.0);
+        let n = a.nrows();
+        let x = faer::Mat::from_fn(n, 2, |i, j| ((i * (j + 3)) as f64 * 0.37).sin());
+        let mut b = faer::Mat::<f64>::zeros(n, 2);
+        faer::sparse::linalg::matmul::sparse_dense_matmul(
+            b.as_mut(),
+            faer::Accum::Replace,
+            a.as_ref(),
+            x.as_ref(),
+            1.0,
+            faer::Par::Seq,
+        );
+        let factor = Cholesky::new(&a, "M + 0.1 L").unwrap();
+        factor.solve_in_place(b.as_mut());
+        let err = (0..n).flat_map(|i| (0..2).map(move |j| (i, j))).map(|(i, j)| (b[(i, j)] - x[(i, j)]).abs());
+        assert!(err.fold(0.0, f64::max) < 1e-10);
+        // −L is negative semidefinite (negative diagonal): refused, naming the matrix.
+        let e = Cholesky::new(&as_before(&l, &mass.matrix, -1.0, 0.0), "-L").unwrap_err();
+        assert!(matches!(e, LaplaceError::NotFactorable { what: "-L", .. }), "{e}");
     }
 
     #[test]

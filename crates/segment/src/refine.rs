@@ -17,15 +17,9 @@
 //! indicators `F` within the parts and hardly across their creases. The
 //! matrix is factorised once per target and solved for every labelling.
 
-use std::sync::Arc;
-
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
-};
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Conj, Mat, MatRef, Par, Side};
+use faer::{Mat, MatRef};
+use modlat_laplace::Cholesky;
 use modlat_mesh::{EdgeMap, TriMesh, cross, dot, norm, sub};
 
 use crate::{SegmentError, argmax};
@@ -117,8 +111,7 @@ pub struct BoundaryRefiner {
     faces: Vec<[usize; 3]>,
     n_vertices: usize,
     mass: Vec<f64>,
-    symbolic: Arc<SymbolicCholesky<usize>>,
-    values: Vec<f64>,
+    factor: Cholesky,
     steps: usize,
 }
 
@@ -163,36 +156,8 @@ impl BoundaryRefiner {
         let fail = |reason: String| SegmentError::Factorisation { reason };
         let matrix = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
             .map_err(|e| fail(format!("assembling: {e:?}")))?;
-        let symbolic = factorize_symbolic_cholesky(
-            matrix.symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .map_err(|e| fail(format!("symbolic: {e:?}")))?;
-        let mut values = vec![0.0; symbolic.len_val()];
-        let scratch = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
-        let mut mem = MemBuffer::try_new(scratch).map_err(|e| fail(format!("out of memory: {e:?}")))?;
-        let none = LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 };
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                matrix.as_ref(),
-                Side::Lower,
-                none,
-                Par::Seq,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| fail(format!("{e:?}")))?;
-        Ok(Self {
-            faces: mesh.faces().to_vec(),
-            n_vertices: mesh.n_vertices(),
-            mass,
-            symbolic: Arc::new(symbolic),
-            values,
-            steps: options.steps,
-        })
+        let factor = Cholesky::new(&matrix, "M + t L_w").map_err(|e| fail(e.to_string()))?;
+        Ok(Self { faces: mesh.faces().to_vec(), n_vertices: mesh.n_vertices(), mass, factor, steps: options.steps })
     }
 
     /// The diffused face indicators `U = (M + t L_w)⁻¹ M F` (|F| × labels).
@@ -212,13 +177,7 @@ impl BoundaryRefiner {
             return Err(SegmentError::NonFinite { row, column });
         }
         let mut u = Mat::from_fn(n, face_soft.ncols(), |i, j| self.mass[i] * face_soft[(i, j)]);
-        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(u.ncols(), Par::Seq));
-        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
-            Conj::No,
-            u.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut mem),
-        );
+        self.factor.solve_in_place(u.as_mut());
         Ok(u)
     }
 
