@@ -87,7 +87,12 @@ pub fn crease_factors(mesh: &TriMesh, options: &RefineOptions) -> Result<Vec<Edg
     let positions = mesh.positions();
     let edges = EdgeMap::from_faces(faces);
     let mut out = Vec::with_capacity(edges.len());
-    for ((a, b), incident) in edges.iter() {
+    // In edge order, not the hash map's: the matrix assembled from these
+    // sums its diagonal in this order, and the same input must give the
+    // same bits (and the same argmax at ties) in every process.
+    let mut sorted: Vec<_> = edges.iter().collect();
+    sorted.sort_unstable_by_key(|(edge, _)| *edge);
+    for ((a, b), incident) in sorted {
         let factor = if let [f, g] = *incident {
             let (nf, ng) = (normals[f], normals[g]);
             // The corner of g opposite the edge: above f's plane = concave.
