@@ -368,8 +368,8 @@ def transfer_segmentation(
     V2,
     F2,
     face_labels,
-    method="zoomout",
-    post="clean",
+    method=None,
+    post=None,
     train="hks:50,wks:50,curv:50",
     fmap_k=20,
     zoomout_to=60,
@@ -378,22 +378,39 @@ def transfer_segmentation(
     progress=None,
 ):
     """Carry a per-face segmentation of shape 1 to shape 2 (paper section
-    4.2), as ``modlat transfer-seg``.
+    4.2), as ``modlat transfer-seg`` (``None`` takes its defaults).
 
-    The part indicators (area shares) travel by ``zoomout`` (default: the
-    point map of a classical functional map of size ``fmap_k`` on the
-    ``train`` descriptors, refined by ZoomOut to ``zoomout_to``),
-    ``pointmap`` (the same without ZoomOut) or ``latent`` (transport
-    through both shapes' latent spaces trained on ``train``). The argmax is
-    then cleaned by ``post``: ``clean`` (default: the largest connected
-    component of every label), ``paper`` (the paper's post-processing),
-    ``keep`` (the paper's, sparing every label's largest component) or
-    ``none``. Returns ``(face_labels (m2,), vertex_labels (n2,))`` int64, in
-    the source's label ids.
+    The part indicators (area shares) travel by ``method``: ``consensus``
+    (default: of the ``zoomout``, ``orient`` and ``rigid-zoomout`` labellings,
+    the one that agrees best with the other two), ``zoomout`` (the point map
+    of a classical functional map of size ``fmap_k`` on the ``train``
+    descriptors, refined by ZoomOut to ``zoomout_to``), ``orient`` (the
+    default point map of :func:`point_map`), ``rigid`` / ``rigid-zoomout``
+    (a rigid alignment of shape 2 onto shape 1, nearest neighbours, then
+    ZoomOut), ``pointmap`` (the functional map's point map without ZoomOut)
+    or ``latent`` (transport through both shapes' latent spaces trained on
+    ``train``). The argmax is then cleaned by ``post``: ``refine`` (default:
+    the boundary refinement on the target's creases, then ``clean``),
+    ``clean`` (the largest connected component of every label), ``paper``
+    (the paper's post-processing), ``keep`` (the paper's, sparing every
+    label's largest component) or ``none``. Returns ``(face_labels (m2,),
+    vertex_labels (n2,))`` int64, in the source's label ids.
     """
     v1, f1 = _mesh(V1, F1, "1")
     v2, f2 = _mesh(V2, F2, "2")
     labels = _ints(face_labels, "face_labels", 1)
     return _modlat.transfer_segmentation(
-        v1, f1, v2, f2, labels, method, str(post), train, int(fmap_k), int(zoomout_to), int(k), _method(options), progress
+        v1,
+        f1,
+        v2,
+        f2,
+        labels,
+        None if method is None else str(method),
+        None if post is None else str(post),
+        train,
+        int(fmap_k),
+        int(zoomout_to),
+        int(k),
+        _method(options),
+        progress,
     )

@@ -273,11 +273,18 @@ pub fn transfer_segmentation<'py>(
     let defaults = SegmentationOptions::default();
     let route = match method {
         None => defaults.route,
+        Some("consensus") => SegmentationRoute::Consensus,
+        Some("rigid") => SegmentationRoute::Rigid,
+        Some("rigid-zoomout") => SegmentationRoute::RigidZoomout,
         Some("orient") => SegmentationRoute::Orient,
         Some("zoomout") => SegmentationRoute::Zoomout,
         Some("pointmap") => SegmentationRoute::Pointmap,
         Some("latent") => SegmentationRoute::Latent,
-        Some(other) => return Err(bad(format!("method must be orient, zoomout, pointmap or latent, got '{other}'"))),
+        Some(other) => {
+            return Err(bad(format!(
+                "method must be consensus, rigid, rigid-zoomout, orient, zoomout, pointmap or latent, got '{other}'"
+            )));
+        }
     };
     let cleanup = match post {
         None => defaults.cleanup,

@@ -173,20 +173,16 @@ def test_segmentation_transfer_equals_the_cli(tmp_path, cli, wolves):
     centroid = v0[f0].mean(axis=1)[:, axis]
     labels = np.digitize(centroid, np.quantile(centroid, [1 / 3, 2 / 3])).astype(np.int64) + 4
     (tmp_path / "a.seg").write_text("".join(f"{l}\n" for l in labels))
-    # Up to the argmax of the labels (the default route with the largest-component cleanup) the
-    # extension and the binary compute the same bits.
+    # The defaults are the CLI's (consensus + boundary refinement), and so is a named cleanup.
     args = ("--labels", tmp_path / "a.seg", "--eigs", 40)
     cli("transfer-seg", WOLF0, WOLF1, *args, "--post", "clean", "--out", tmp_path / "b.seg")
     ref = np.loadtxt(tmp_path / "b.seg", dtype=np.int64)
     faces, _ = modlat.transfer_segmentation(v0, f0, v1, f1, labels, k=40, post="clean")
     assert np.array_equal(faces, ref)
-    # With the default cleanup (the boundary refinement) they agree on all but 40 of the wolf's
-    # 8684 faces; the cause of that difference between the extension and the binary is not yet
-    # found (every stage before the refinement is bit-equal, see above).
     cli("transfer-seg", WOLF0, WOLF1, *args, "--out", tmp_path / "c.seg")
     ref = np.loadtxt(tmp_path / "c.seg", dtype=np.int64)
     faces, verts = modlat.transfer_segmentation(v0, f0, v1, f1, labels, k=40)
-    assert (faces == ref).mean() > 0.99
+    assert np.array_equal(faces, ref)
     assert set(np.unique(faces)) <= {4, 5, 6} and verts.shape == (len(v1),)
     # Same vertex order on both poses: most faces keep their band.
     assert (faces == labels).mean() > 0.8
