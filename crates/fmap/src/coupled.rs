@@ -426,6 +426,31 @@ fn check_sizes(k_source: usize, k_target: usize) -> Result<(), FmapError> {
     Ok(())
 }
 
+/// The checked inputs both fits share: the descriptors' coefficients `A`
+/// (k_source × q), `B` (k_target × q) and the Laplacian mask.
+struct Inputs {
+    a: Mat<f64>,
+    b: Mat<f64>,
+    mask: Mat<f64>,
+}
+
+/// [`Inputs`] of a fit, its sizes and mask checked.
+fn projected(
+    source: &Spectrum,
+    target: &Spectrum,
+    source_desc: MatRef<'_, f64>,
+    target_desc: MatRef<'_, f64>,
+    mask: LaplacianMask,
+    k_source: usize,
+    k_target: usize,
+) -> Result<Inputs, FmapError> {
+    check_mask(mask)?;
+    check_sizes(k_source, k_target)?;
+    let Projected { a, b, .. } = project_descriptors(source, target, k_source, k_target, source_desc, target_desc)?;
+    let mask = laplacian_mask(mask, &source.evals[..k_source], &target.evals[..k_target]);
+    Ok(Inputs { a, b, mask })
+}
+
 impl FunctionalMap {
     /// Coupled functional maps (module docs) from corresponding descriptors
     /// (|V| × q, |Ṽ| × q): `C` source → target (k_target × k_source), `D`
@@ -437,11 +462,8 @@ impl FunctionalMap {
         target_desc: MatRef<'_, f64>,
         options: &CoupledOptions,
     ) -> Result<(Self, Self, CoupledReport), FmapError> {
-        check_mask(options.mask)?;
-        check_sizes(options.k_source, options.k_target)?;
-        let (c, r) = (options.k_source, options.k_target);
-        let Projected { a, b, .. } = project_descriptors(source, target, c, r, source_desc, target_desc)?;
-        let mask = laplacian_mask(options.mask, &source.evals[..c], &target.evals[..r]);
+        let Inputs { a, b, mask } =
+            projected(source, target, source_desc, target_desc, options.mask, options.k_source, options.k_target)?;
         let (cm, dm, report) = coupled_coefficients(a.as_ref(), b.as_ref(), mask.as_ref(), options)?;
         Ok((Self::from_matrix(cm)?, Self::from_matrix(dm)?, report))
     }
@@ -455,11 +477,8 @@ impl FunctionalMap {
         target_desc: MatRef<'_, f64>,
         options: &AdjointOptions,
     ) -> Result<Self, FmapError> {
-        check_mask(options.mask)?;
-        check_sizes(options.k_source, options.k_target)?;
-        let (c, r) = (options.k_source, options.k_target);
-        let Projected { a, b, .. } = project_descriptors(source, target, c, r, source_desc, target_desc)?;
-        let mask = laplacian_mask(options.mask, &source.evals[..c], &target.evals[..r]);
+        let Inputs { a, b, mask } =
+            projected(source, target, source_desc, target_desc, options.mask, options.k_source, options.k_target)?;
         Self::from_matrix(adjoint_coefficients(a.as_ref(), b.as_ref(), mask.as_ref(), options)?)
     }
 }
