@@ -368,7 +368,7 @@ fn plot_time(path: &Path, rows: &[Row], joint: &[joint::JointRow]) -> Result<()>
     let n = |v: usize| v as f64;
     let grey = RGBColor(150, 150, 150);
     let series: Vec<Series> = vec![
-        ("HG13 (ours, measured)".into(), joint.iter().map(|r| (n(r.n), r.hg13_total)).collect(), RED),
+        ("HG13 (modlat-sync, measured)".into(), joint.iter().map(|r| (n(r.n), r.hg13_total)).collect(), RED),
         ("latent + maps on samples".into(), joint.iter().map(|r| (n(r.n), r.ours_with_maps)).collect(), MAGENTA),
         ("latent, plain".into(), rows.iter().map(|r| (n(r.n), r.plain_total)).collect(), BLUE),
         ("latent, efficient".into(), rows.iter().map(|r| (n(r.n), r.efficient_total)).collect(), GREEN),
