@@ -95,7 +95,7 @@ impl Descriptor for PrincipalCurvatures {
 }
 
 /// Vertex areas: a third of every incident face's area.
-fn vertex_areas(mesh: &TriMesh) -> Vec<f64> {
+pub(crate) fn vertex_areas(mesh: &TriMesh) -> Vec<f64> {
     let mut a = vec![0.0; mesh.n_vertices()];
     for (f, face) in mesh.faces().iter().enumerate() {
         let third = mesh.face_area(f) / 3.0;
@@ -107,7 +107,7 @@ fn vertex_areas(mesh: &TriMesh) -> Vec<f64> {
 }
 
 /// A uniform grid of vertices with cells of side `cell`.
-struct Grid {
+pub(crate) struct Grid {
     cell: f64,
     lo: [f64; 3],
     dims: [usize; 3],
@@ -116,7 +116,7 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(points: &[[f64; 3]], cell: f64) -> Self {
+    pub(crate) fn new(points: &[[f64; 3]], cell: f64) -> Self {
         let mut lo = [f64::INFINITY; 3];
         let mut hi = [f64::NEG_INFINITY; 3];
         for p in points {
@@ -150,7 +150,7 @@ impl Grid {
     }
 
     /// Calls `visit` with every point index in the cells within `r` of `p`.
-    fn near(&self, p: &[f64; 3], r: f64, mut visit: impl FnMut(usize)) {
+    pub(crate) fn near(&self, p: &[f64; 3], r: f64, mut visit: impl FnMut(usize)) {
         let range = |d: usize| {
             let a = ((p[d] - r - self.lo[d]) / self.cell).floor().max(0.0) as usize;
             let b = (((p[d] + r - self.lo[d]) / self.cell).floor().max(0.0) as usize).min(self.dims[d] - 1);

@@ -103,4 +103,7 @@ pub enum DescriptorError {
     /// A Laplacian or mass matrix could not be built.
     #[error(transparent)]
     Laplace(#[from] LaplaceError),
+    /// Geodesic distances (the heat method) could not be computed.
+    #[error("geodesic distances: {0}")]
+    Geodesic(#[from] modlat_geodesic::GeodesicError),
 }

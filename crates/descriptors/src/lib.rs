@@ -44,12 +44,15 @@ mod contextual;
 mod curvature;
 mod diffusion;
 mod error;
+mod geodesic_features;
 mod input;
 mod regions;
 mod resolve;
 mod set;
 mod spec;
 mod spectral;
+#[cfg(test)]
+mod test_shapes;
 
 pub use contextual::{
     FaceBvh, LocalPca, PrincipalCurvatures, ShapeDiameter, principal_from_mean_gauss, shape_diameter,
@@ -59,6 +62,10 @@ pub use curvature::{
 };
 pub use diffusion::{GROUP_SPREAD, HeatSolver, SHIFTED_TOL};
 pub use error::DescriptorError;
+pub use geodesic_features::{
+    ANGLE_BINS, AverageGeodesic, DISTANCE_BINS, GEODESIC_SAMPLES, GeodesicSamples, GeodesicShapeContext,
+    farthest_point_samples,
+};
 pub use input::{Descriptor, DescriptorInput, Operators};
 pub use regions::{FaceLabels, Indicator, UserFunctions};
 pub use resolve::{ResolvedFamily, ResolvedSpec, compute_all, compute_all_observed};

@@ -10,8 +10,9 @@ use rayon::prelude::{IntoParallelRefIterator, ParallelIterator};
 use crate::curvature::default_curvature_times;
 use crate::spectral::{geomspace, linspace};
 use crate::{
-    Descriptor, DescriptorError, DescriptorInput, DescriptorSpec, Descriptors, FamilyKind, FamilySpec, GaussCurvature,
-    Hks, LocalPca, MeanCurvature, PrincipalCurvatures, SIHKS_PER_OCTAVE, ShapeDiameter, SiHks, WKS_VARIANCE, Wks,
+    ANGLE_BINS, AverageGeodesic, DISTANCE_BINS, Descriptor, DescriptorError, DescriptorInput, DescriptorSpec,
+    Descriptors, FamilyKind, FamilySpec, GEODESIC_SAMPLES, GaussCurvature, GeodesicShapeContext, Hks, LocalPca,
+    MeanCurvature, PrincipalCurvatures, SIHKS_PER_OCTAVE, ShapeDiameter, SiHks, WKS_VARIANCE, Wks,
 };
 
 /// One family with absolute scales.
@@ -34,6 +35,10 @@ pub enum ResolvedFamily {
     Pca(LocalPca),
     /// Shape diameter function.
     Sdf(ShapeDiameter),
+    /// Average geodesic distance and distance distribution.
+    Agd(AverageGeodesic),
+    /// Geodesic shape contexts.
+    Gsc(GeodesicShapeContext),
 }
 
 impl ResolvedFamily {
@@ -48,6 +53,8 @@ impl ResolvedFamily {
             ResolvedFamily::Princ(d) => d,
             ResolvedFamily::Pca(d) => d,
             ResolvedFamily::Sdf(d) => d,
+            ResolvedFamily::Agd(d) => d,
+            ResolvedFamily::Gsc(d) => d,
         }
     }
 
@@ -62,6 +69,8 @@ impl ResolvedFamily {
             ResolvedFamily::Princ(d) => 4 * d.times.len(),
             ResolvedFamily::Pca(d) => 3 * d.radii.len(),
             ResolvedFamily::Sdf(d) => d.times.len(),
+            ResolvedFamily::Agd(d) => d.n_columns(),
+            ResolvedFamily::Gsc(d) => d.n_columns(),
         }
     }
 }
@@ -165,6 +174,26 @@ impl FamilySpec {
                     }
                 };
                 ResolvedFamily::Sdf(ShapeDiameter { times })
+            }
+            // Shape-relative scales (√area, the mean geodesic distance):
+            // nothing to read from the input.
+            FamilyKind::Agd => {
+                ResolvedFamily::Agd(AverageGeodesic::with_count(n, self.samples.unwrap_or(GEODESIC_SAMPLES)))
+            }
+            FamilyKind::Gsc => {
+                // Default radii: 1/2 to 3 mean geodesic distances (3 D̄ takes
+                // in the whole of a sphere, 2 D̄, and of a long cylinder, 3 D̄).
+                let radii = match self.r {
+                    Some([a, b]) => geomspace(a, b, n),
+                    None if n == 1 => vec![3.0],
+                    None => geomspace(0.5, 3.0, n),
+                };
+                ResolvedFamily::Gsc(GeodesicShapeContext {
+                    radii,
+                    distance_bins: DISTANCE_BINS,
+                    angle_bins: ANGLE_BINS,
+                    samples: self.samples.unwrap_or(GEODESIC_SAMPLES),
+                })
             }
         })
     }

@@ -5,9 +5,11 @@
 //! ```text
 //! spec   := family ("," family)*
 //! family := kind ":" count ("@" option)*
-//! kind   := hks | wks | sihks | curv | gauss | princ | pca | sdf
+//! kind   := hks | wks | sihks | curv | gauss | princ | pca | sdf | agd | gsc
 //! option := "t=[" a "," b "]"       times (hks, sihks, curv, gauss, princ, sdf), 0 < a <= b
-//!         | "r=[" a "," b "]"       neighbourhood radii (pca), 0 < a <= b
+//!         | "r=[" a "," b "]"       radii, 0 < a <= b: absolute (pca), in units of the
+//!                                   mean geodesic distance (gsc)
+//!         | "samples=" n            geodesic sample vertices (agd, gsc), n >= 1
 //!         | "e=[" a "," b "]"       log-energies (wks), a <= b
 //!         | "sigma=" x              WKS band width (wks), x > 0
 //!         | "scaled"                divide HKS by the heat trace (hks)
@@ -41,11 +43,17 @@ pub enum FamilyKind {
     Pca,
     /// Shape diameter function at several diffusion times.
     Sdf,
+    /// Average geodesic distance, its root mean square and quantiles of the
+    /// geodesic distance distribution (one column per count).
+    Agd,
+    /// Geodesic shape contexts: a 5 distance × 6 normal-angle histogram per
+    /// radius (30 columns per radius).
+    Gsc,
 }
 
 impl FamilyKind {
     /// Every kind, in the order of the grammar.
-    pub const ALL: [FamilyKind; 8] = [
+    pub const ALL: [FamilyKind; 10] = [
         FamilyKind::Hks,
         FamilyKind::Wks,
         FamilyKind::Sihks,
@@ -54,6 +62,8 @@ impl FamilyKind {
         FamilyKind::Princ,
         FamilyKind::Pca,
         FamilyKind::Sdf,
+        FamilyKind::Agd,
+        FamilyKind::Gsc,
     ];
 
     /// The spec-language name.
@@ -67,16 +77,20 @@ impl FamilyKind {
             FamilyKind::Princ => "princ",
             FamilyKind::Pca => "pca",
             FamilyKind::Sdf => "sdf",
+            FamilyKind::Agd => "agd",
+            FamilyKind::Gsc => "gsc",
         }
     }
 
     /// Columns per unit of a family's count: 4 for `princ` (κ₁, κ₂,
     /// curvedness, shape index per scale), 3 for `pca` (three eigenvalue
-    /// ratios per radius), 1 otherwise.
+    /// ratios per radius), [`crate::DISTANCE_BINS`] × [`crate::ANGLE_BINS`]
+    /// for `gsc` (one histogram per radius), 1 otherwise.
     pub fn columns_per_count(self) -> usize {
         match self {
             FamilyKind::Princ => 4,
             FamilyKind::Pca => 3,
+            FamilyKind::Gsc => crate::DISTANCE_BINS * crate::ANGLE_BINS,
             _ => 1,
         }
     }
@@ -99,7 +113,8 @@ pub struct FamilySpec {
     /// Absolute time range `[a, b]`, log-spaced (hks, sihks, curv, gauss).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t: Option<[f64; 2]>,
-    /// Absolute neighbourhood radii `[a, b]`, log-spaced (pca).
+    /// Radii `[a, b]`, log-spaced: absolute neighbourhood radii (pca), in
+    /// units of the mean geodesic distance (gsc).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub r: Option<[f64; 2]>,
     /// Absolute log-energy range `[a, b]`, evenly spaced (wks).
@@ -114,12 +129,15 @@ pub struct FamilySpec {
     /// SI-HKS samples per doubling of time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub per_octave: Option<usize>,
+    /// Geodesic sample vertices (agd, gsc).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples: Option<usize>,
 }
 
 impl FamilySpec {
     /// `count` columns of `kind` with automatic scales.
     pub fn new(kind: FamilyKind, count: usize) -> Self {
-        Self { kind, count, t: None, r: None, e: None, sigma: None, scaled: false, per_octave: None }
+        Self { kind, count, t: None, r: None, e: None, sigma: None, scaled: false, per_octave: None, samples: None }
     }
 
     /// Checks option applicability and domains; on failure returns the
@@ -134,16 +152,16 @@ impl FamilySpec {
             if k == FamilyKind::Wks {
                 return Err(("t", "wks takes log-energies e=[a,b], not times".into()));
             }
-            if k == FamilyKind::Pca {
-                return Err(("t", "pca takes radii r=[a,b], not times".into()));
+            if matches!(k, FamilyKind::Pca | FamilyKind::Agd | FamilyKind::Gsc) {
+                return Err(("t", format!("{kind} takes no times")));
             }
             if !(a > 0.0 && a <= b && b.is_finite()) {
                 return Err(("t", format!("time range must satisfy 0 < a <= b < inf, got [{a}, {b}]")));
             }
         }
         if let Some([a, b]) = self.r {
-            if k != FamilyKind::Pca {
-                return Err(("r", format!("{kind} takes no radii (only pca does)")));
+            if !matches!(k, FamilyKind::Pca | FamilyKind::Gsc) {
+                return Err(("r", format!("{kind} takes no radii (only pca and gsc do)")));
             }
             if !(a > 0.0 && a <= b && b.is_finite()) {
                 return Err(("r", format!("radius range must satisfy 0 < a <= b < inf, got [{a}, {b}]")));
@@ -182,6 +200,14 @@ impl FamilySpec {
                 return Err(("per_octave", "per_octave must be at least 1".into()));
             }
         }
+        if let Some(n) = self.samples {
+            if !matches!(k, FamilyKind::Agd | FamilyKind::Gsc) {
+                return Err(("samples", format!("{kind} takes no samples (only agd and gsc do)")));
+            }
+            if n == 0 {
+                return Err(("samples", "samples must be at least 1".into()));
+            }
+        }
         Ok(())
     }
 }
@@ -206,6 +232,9 @@ impl fmt::Display for FamilySpec {
         }
         if let Some(p) = self.per_octave {
             write!(f, "@per_octave={p}")?;
+        }
+        if let Some(n) = self.samples {
+            write!(f, "@samples={n}")?;
         }
         Ok(())
     }
@@ -375,18 +404,23 @@ impl<'a> Parser<'a> {
                     fam.per_octave = Some(v.text.parse().map_err(|_| self.error(v, "expected a whole number"))?);
                     "per_octave"
                 }
+                ("samples", Some(v)) => {
+                    let v = v.trim();
+                    fam.samples = Some(v.text.parse().map_err(|_| self.error(v, "expected a whole number"))?);
+                    "samples"
+                }
                 ("scaled", None) => {
                     fam.scaled = true;
                     "scaled"
                 }
                 ("scaled", Some(_)) => return Err(self.error(opt, "scaled is a flag: write @scaled")),
-                ("t" | "r" | "e" | "sigma" | "per_octave", None) => {
+                ("t" | "r" | "e" | "sigma" | "per_octave" | "samples", None) => {
                     return Err(self.error(opt, format!("{} needs a value, e.g. {}=…", key.text, key.text)));
                 }
                 _ => {
                     return Err(self.error(
                         key,
-                        "unknown option (expected t=[a,b], r=[a,b], e=[a,b], sigma=x, scaled, per_octave=n)",
+                        "unknown option (expected t=[a,b], r=[a,b], e=[a,b], sigma=x, scaled, per_octave=n, samples=n)",
                     ));
                 }
             };

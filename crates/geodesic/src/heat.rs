@@ -18,6 +18,7 @@
 use faer::Mat;
 use modlat_laplace::{Cholesky, LaplaceError, MassKind, SparseMat, cotan_laplacian, mass_matrix};
 use modlat_mesh::{TriMesh, connected_components, cross, dot, norm, sub};
+use rayon::prelude::*;
 
 use crate::GeodesicError;
 
@@ -145,13 +146,26 @@ impl HeatSolver {
     }
 
     /// Distances from each of `sources` separately: |V| × s, column `l` from
-    /// `sources[l]`. The heat and Poisson solves take all columns at once.
+    /// `sources[l]`. The sources are solved in blocks of
+    /// [`HeatSolver::BLOCK`] right-hand sides (one multi-column triangular
+    /// solve per block, sequential kernels), the blocks in parallel (rayon):
+    /// the factorisations are shared, so many sources cost one
+    /// factorisation and |S| / BLOCK block solves.
     pub fn distances_from_each(&self, sources: &[usize]) -> Result<Mat<f64>, GeodesicError> {
         self.check(sources)?;
-        let sets: Vec<&[usize]> = sources.iter().map(std::slice::from_ref).collect();
-        let columns = self.solve_sets(&sets)?;
+        let blocks = sources
+            .par_chunks(Self::BLOCK)
+            .map(|block| {
+                let sets: Vec<&[usize]> = block.iter().map(std::slice::from_ref).collect();
+                self.solve_sets(&sets)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let columns: Vec<Vec<f64>> = blocks.into_iter().flatten().collect();
         Ok(Mat::from_fn(self.n_vertices(), sources.len(), |i, l| columns[l][i]))
     }
+
+    /// Right-hand sides per block in [`HeatSolver::distances_from_each`].
+    pub const BLOCK: usize = 16;
 
     /// The three steps for several source sets at once (one column each).
     fn solve_sets(&self, sets: &[&[usize]]) -> Result<Vec<Vec<f64>>, GeodesicError> {

@@ -167,3 +167,21 @@ fn bad_input_is_named() {
     let bad = HeatOptions { time_factor: -1.0, ..HeatOptions::default() };
     assert!(matches!(HeatSolver::new(&mesh, &bad), Err(GeodesicError::BadParameter { .. })));
 }
+
+#[test]
+fn many_sources_in_parallel_blocks_equal_one_at_a_time() {
+    // More sources than one block: every column equals the one-source solve.
+    let mesh = icosphere(2);
+    let heat = HeatSolver::new(&mesh, &HeatOptions::default()).unwrap();
+    let sources: Vec<usize> = (0..2 * HeatSolver::BLOCK + 3).map(|i| (i * 37) % mesh.n_vertices()).collect();
+    let each = heat.distances_from_each(&sources).unwrap();
+    assert_eq!((each.nrows(), each.ncols()), (mesh.n_vertices(), sources.len()));
+    for (a, &s) in sources.iter().enumerate() {
+        let single = heat.distances(&[s]).unwrap();
+        for v in 0..mesh.n_vertices() {
+            assert!((single[v] - each[(v, a)]).abs() < 1e-9, "source {s}, vertex {v}");
+        }
+    }
+    assert!(heat.distances_from_each(&[]).is_err());
+    assert!(heat.distances_from_each(&[mesh.n_vertices()]).is_err());
+}

@@ -109,6 +109,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 ResolvedFamily::Princ(_) => FamilyKind::Princ,
                 ResolvedFamily::Pca(_) => FamilyKind::Pca,
                 ResolvedFamily::Sdf(_) => FamilyKind::Sdf,
+                ResolvedFamily::Agd(_) => FamilyKind::Agd,
+                ResolvedFamily::Gsc(_) => FamilyKind::Gsc,
             })
             .collect(),
         _ => Vec::new(),
