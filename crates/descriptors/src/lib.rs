@@ -51,6 +51,7 @@ mod resolve;
 mod set;
 mod spec;
 mod spectral;
+mod spin;
 #[cfg(test)]
 mod test_shapes;
 
@@ -72,3 +73,4 @@ pub use resolve::{ResolvedFamily, ResolvedSpec, compute_all, compute_all_observe
 pub use set::{CONSTANT_RELATIVE_RANGE, Column, Descriptors, Split, holdout_every};
 pub use spec::{DescriptorSpec, FamilyKind, FamilySpec};
 pub use spectral::{Hks, SIHKS_PER_OCTAVE, SiHks, WKS_VARIANCE, Wks, ZERO_EIGENVALUE_RELATIVE};
+pub use spin::{SPIN_ALPHA_BINS, SPIN_BETA_BINS, SpinImages};

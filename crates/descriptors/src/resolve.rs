@@ -12,7 +12,7 @@ use crate::spectral::{geomspace, linspace};
 use crate::{
     ANGLE_BINS, AverageGeodesic, DISTANCE_BINS, Descriptor, DescriptorError, DescriptorInput, DescriptorSpec,
     Descriptors, FamilyKind, FamilySpec, GEODESIC_SAMPLES, GaussCurvature, GeodesicShapeContext, Hks, LocalPca,
-    MeanCurvature, PrincipalCurvatures, SIHKS_PER_OCTAVE, ShapeDiameter, SiHks, WKS_VARIANCE, Wks,
+    MeanCurvature, PrincipalCurvatures, SIHKS_PER_OCTAVE, ShapeDiameter, SiHks, SpinImages, WKS_VARIANCE, Wks,
 };
 
 /// One family with absolute scales.
@@ -39,6 +39,8 @@ pub enum ResolvedFamily {
     Agd(AverageGeodesic),
     /// Geodesic shape contexts.
     Gsc(GeodesicShapeContext),
+    /// Spin images.
+    Spin(SpinImages),
 }
 
 impl ResolvedFamily {
@@ -55,6 +57,7 @@ impl ResolvedFamily {
             ResolvedFamily::Sdf(d) => d,
             ResolvedFamily::Agd(d) => d,
             ResolvedFamily::Gsc(d) => d,
+            ResolvedFamily::Spin(d) => d,
         }
     }
 
@@ -71,6 +74,7 @@ impl ResolvedFamily {
             ResolvedFamily::Sdf(d) => d.times.len(),
             ResolvedFamily::Agd(d) => d.n_columns(),
             ResolvedFamily::Gsc(d) => d.n_columns(),
+            ResolvedFamily::Spin(d) => d.n_columns(),
         }
     }
 }
@@ -194,6 +198,14 @@ impl FamilySpec {
                     angle_bins: ANGLE_BINS,
                     samples: self.samples.unwrap_or(GEODESIC_SAMPLES),
                 })
+            }
+            FamilyKind::Spin => {
+                // Default support radii: 5 % to 20 % of √area, log-spaced.
+                let radii = match self.r {
+                    Some([a, b]) => geomspace(a, b, n),
+                    None => geomspace(0.05, 0.2, n),
+                };
+                ResolvedFamily::Spin(SpinImages::new(radii))
             }
         })
     }

@@ -5,10 +5,10 @@
 //! ```text
 //! spec   := family ("," family)*
 //! family := kind ":" count ("@" option)*
-//! kind   := hks | wks | sihks | curv | gauss | princ | pca | sdf | agd | gsc
+//! kind   := hks | wks | sihks | curv | gauss | princ | pca | sdf | agd | gsc | spin
 //! option := "t=[" a "," b "]"       times (hks, sihks, curv, gauss, princ, sdf), 0 < a <= b
 //!         | "r=[" a "," b "]"       radii, 0 < a <= b: absolute (pca), in units of the
-//!                                   mean geodesic distance (gsc)
+//!                                   mean geodesic distance (gsc), fractions of √area (spin)
 //!         | "samples=" n            geodesic sample vertices (agd, gsc), n >= 1
 //!         | "e=[" a "," b "]"       log-energies (wks), a <= b
 //!         | "sigma=" x              WKS band width (wks), x > 0
@@ -49,11 +49,14 @@ pub enum FamilyKind {
     /// Geodesic shape contexts: a 5 distance × 6 normal-angle histogram per
     /// radius (30 columns per radius).
     Gsc,
+    /// Spin images: a 10 × 10 image per support radius (100 columns per
+    /// radius).
+    Spin,
 }
 
 impl FamilyKind {
     /// Every kind, in the order of the grammar.
-    pub const ALL: [FamilyKind; 10] = [
+    pub const ALL: [FamilyKind; 11] = [
         FamilyKind::Hks,
         FamilyKind::Wks,
         FamilyKind::Sihks,
@@ -64,6 +67,7 @@ impl FamilyKind {
         FamilyKind::Sdf,
         FamilyKind::Agd,
         FamilyKind::Gsc,
+        FamilyKind::Spin,
     ];
 
     /// The spec-language name.
@@ -79,18 +83,22 @@ impl FamilyKind {
             FamilyKind::Sdf => "sdf",
             FamilyKind::Agd => "agd",
             FamilyKind::Gsc => "gsc",
+            FamilyKind::Spin => "spin",
         }
     }
 
     /// Columns per unit of a family's count: 4 for `princ` (κ₁, κ₂,
     /// curvedness, shape index per scale), 3 for `pca` (three eigenvalue
     /// ratios per radius), [`crate::DISTANCE_BINS`] × [`crate::ANGLE_BINS`]
-    /// for `gsc` (one histogram per radius), 1 otherwise.
+    /// for `gsc` (one histogram per radius), [`crate::SPIN_ALPHA_BINS`] ×
+    /// [`crate::SPIN_BETA_BINS`] for `spin` (one image per radius), 1
+    /// otherwise.
     pub fn columns_per_count(self) -> usize {
         match self {
             FamilyKind::Princ => 4,
             FamilyKind::Pca => 3,
             FamilyKind::Gsc => crate::DISTANCE_BINS * crate::ANGLE_BINS,
+            FamilyKind::Spin => crate::SPIN_ALPHA_BINS * crate::SPIN_BETA_BINS,
             _ => 1,
         }
     }
@@ -114,7 +122,8 @@ pub struct FamilySpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t: Option<[f64; 2]>,
     /// Radii `[a, b]`, log-spaced: absolute neighbourhood radii (pca), in
-    /// units of the mean geodesic distance (gsc).
+    /// units of the mean geodesic distance (gsc), fractions of `√area`
+    /// (spin).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub r: Option<[f64; 2]>,
     /// Absolute log-energy range `[a, b]`, evenly spaced (wks).
@@ -152,7 +161,7 @@ impl FamilySpec {
             if k == FamilyKind::Wks {
                 return Err(("t", "wks takes log-energies e=[a,b], not times".into()));
             }
-            if matches!(k, FamilyKind::Pca | FamilyKind::Agd | FamilyKind::Gsc) {
+            if matches!(k, FamilyKind::Pca | FamilyKind::Agd | FamilyKind::Gsc | FamilyKind::Spin) {
                 return Err(("t", format!("{kind} takes no times")));
             }
             if !(a > 0.0 && a <= b && b.is_finite()) {
@@ -160,8 +169,8 @@ impl FamilySpec {
             }
         }
         if let Some([a, b]) = self.r {
-            if !matches!(k, FamilyKind::Pca | FamilyKind::Gsc) {
-                return Err(("r", format!("{kind} takes no radii (only pca and gsc do)")));
+            if !matches!(k, FamilyKind::Pca | FamilyKind::Gsc | FamilyKind::Spin) {
+                return Err(("r", format!("{kind} takes no radii (only pca, gsc and spin do)")));
             }
             if !(a > 0.0 && a <= b && b.is_finite()) {
                 return Err(("r", format!("radius range must satisfy 0 < a <= b < inf, got [{a}, {b}]")));

@@ -111,6 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 ResolvedFamily::Sdf(_) => FamilyKind::Sdf,
                 ResolvedFamily::Agd(_) => FamilyKind::Agd,
                 ResolvedFamily::Gsc(_) => FamilyKind::Gsc,
+                ResolvedFamily::Spin(_) => FamilyKind::Spin,
             })
             .collect(),
         _ => Vec::new(),
