@@ -27,8 +27,10 @@
 //!   distance `d(v, s)` on `[0, ρ D̄]` and by the angle `acos(n_v · n_s)`
 //!   between the unit vertex normals on `[0, π]`. The binning is soft: a
 //!   Gaussian of one bin's width around every bin centre, normalised over
-//!   the angle bins (each sample spreads all its weight over them) and not
-//!   over the distance bins (a sample far beyond `ρ D̄` fades out instead of
+//!   the angle bins (each sample spreads all its weight over them) and over
+//!   the distance axis as a density (divided by `√(2π)`, so a sample well
+//!   inside `[0, ρ D̄]` adds its weight to the distance bins' sum), not over
+//!   the distance bins (a sample far beyond `ρ D̄` fades out instead of
 //!   piling up in the last bin). Every bin is then a smooth, strictly
 //!   positive function on the surface, so no column is constant on a shape
 //!   that has no symmetry carrying every vertex to every other (on a sphere

@@ -1,7 +1,9 @@
 //! Descriptor functions on a shape: HKS, WKS, SI-HKS, multi-scale mean and
 //! Gaussian curvature, contextual features (principal curvatures, local PCA,
-//! shape diameter function), indicator / soft-region functions and user functions,
-//! behind one [`Descriptor`] trait, composed by a short spec language.
+//! shape diameter function, average geodesic distance and geodesic distance
+//! quantiles, geodesic shape contexts, spin images), indicator / soft-region
+//! functions and user functions, behind one [`Descriptor`] trait, composed by
+//! a short spec language.
 //!
 //! Every result is a [`Descriptors`]: a |V| × n `f64` matrix (rows are
 //! vertices) with one named [`Column`] per descriptor, e.g. `hks[t=154.5]`.

@@ -15,7 +15,11 @@
 //! Binning is soft: each point spreads its weight over the bins with a
 //! Gaussian of one bin's width around each bin centre, normalised over the
 //! bins of each axis (Johnson & Hebert spread by bilinear weights over the
-//! four nearest bins). The Gaussian never vanishes, so every bin is strictly
+//! four nearest bins). For speed the points are binned bilinearly on a grid
+//! four times finer and the fine histogram is spread by the kernel at the
+//! fine bins' centres (two small matrix products per vertex): the kernel is
+//! then exact at the fine centres and linearly interpolated between them,
+//! within a few 1e-3 of a point's exact weights. The Gaussian never vanishes, so every bin is strictly
 //! positive on every vertex: a bin no point reaches on any vertex of the
 //! shape (e.g. straight above a vertex of a convex shape) is not an
 //! exact-zero constant column, which min-max normalisation would refuse,
@@ -30,6 +34,30 @@ use rayon::prelude::*;
 use crate::contextual::{Grid, vertex_areas};
 use crate::geodesic_features::{gaussian_row, unit_normals};
 use crate::{Column, Descriptor, DescriptorError, DescriptorInput, Descriptors};
+
+/// Fine bins per bin: points are first binned bilinearly on a grid
+/// `SUB` times finer, then spread by the soft-binning kernel evaluated at the
+/// fine bins' centres.
+const SUB: usize = 4;
+
+/// The soft-binning kernel from fine bins to `bins` bins, `bins × (SUB·bins
+/// + 2)` row-major: entry `(k, j)` is the weight bin `k` takes from a point
+/// at the centre of fine bin `j` (fine bins padded by one on each side),
+/// `exp(−(u − k)²/2)` normalised over `k`, `u` the centre in bin units.
+fn sub_bin_kernel(bins: usize) -> Vec<f64> {
+    let fine = SUB * bins + 2;
+    let mut out = vec![0.0; bins * fine];
+    let mut g = vec![0.0; bins];
+    for j in 0..fine {
+        let u = (j as f64 - 0.5) / SUB as f64 - 0.5;
+        gaussian_row(u, &mut g);
+        let z: f64 = g.iter().sum();
+        for k in 0..bins {
+            out[k * fine + j] = g[k] / z;
+        }
+    }
+    out
+}
 
 /// Radial (α) bins of a spin image.
 pub const SPIN_ALPHA_BINS: usize = 10;
@@ -87,17 +115,22 @@ impl Descriptor for SpinImages {
         let r_max = radii.iter().copied().fold(0.0, f64::max);
         // The cylinder's corners lie √2 r from p.
         let reach = r_max * std::f64::consts::SQRT_2;
-        let grid = Grid::new(points, reach);
+        // Cells of a quarter of the reach scan about 2.25³ reach³ instead of
+        // 3³ with cells of the reach; at least 1 % of the diagonal, so that
+        // a tiny radius cannot ask for millions of cells.
+        let grid = Grid::new(points, (0.25 * reach).max(0.01 * mesh.bounding_box_diagonal()));
         let (na, nb) = (self.alpha_bins, self.beta_bins);
+        let (ka, kb) = (sub_bin_kernel(na), sub_bin_kernel(nb));
+        let (ha, hb) = (SUB * na + 2, SUB * nb + 2);
         let per = na * nb;
         let m = self.n_columns();
         let rows: Vec<Vec<f64>> = (0..points.len())
             .into_par_iter()
             .map(|v| {
                 let (p, n) = (points[v], normals[v]);
-                let mut acc = vec![0.0; m];
+                // Per radius the fine histogram (ha × hb, bilinear weights).
+                let mut fine = vec![0.0; radii.len() * ha * hb];
                 let mut support = vec![0.0; radii.len()];
-                let (mut ga, mut gb) = (vec![0.0; na], vec![0.0; nb]);
                 grid.near(&p, reach, |u| {
                     let d = sub(points[u], p);
                     let beta = dot(d, n);
@@ -108,22 +141,46 @@ impl Descriptor for SpinImages {
                             continue;
                         }
                         support[s] += w;
-                        gaussian_row(alpha / (r / na as f64) - 0.5, &mut ga);
-                        gaussian_row((beta + r) / (2.0 * r / nb as f64) - 0.5, &mut gb);
-                        let f = w / (ga.iter().sum::<f64>() * gb.iter().sum::<f64>());
-                        let image = &mut acc[s * per..(s + 1) * per];
-                        for (k, &x) in ga.iter().enumerate() {
-                            let fx = f * x;
-                            for (a, &y) in image[k * nb..(k + 1) * nb].iter_mut().zip(&gb) {
-                                *a += fx * y;
+                        // Fine coordinates: fine bin j (padded by one on each
+                        // side) is centred at j + ½ − 1 in units of a fine bin.
+                        let ca = alpha / r * (SUB * na) as f64 + 0.5;
+                        let cb = (beta + r) / (2.0 * r) * (SUB * nb) as f64 + 0.5;
+                        let (ia, ib) = (ca.floor(), cb.floor());
+                        let (fa, fb) = (ca - ia, cb - ib);
+                        let (ia, ib) = ((ia as usize).min(ha - 2), (ib as usize).min(hb - 2));
+                        let h = &mut fine[s * ha * hb..];
+                        h[ia * hb + ib] += w * (1.0 - fa) * (1.0 - fb);
+                        h[ia * hb + ib + 1] += w * (1.0 - fa) * fb;
+                        h[(ia + 1) * hb + ib] += w * fa * (1.0 - fb);
+                        h[(ia + 1) * hb + ib + 1] += w * fa * fb;
+                    }
+                });
+                let mut acc = vec![0.0; m];
+                let mut half = vec![0.0; ha * nb];
+                for (s, &total) in support.iter().enumerate() {
+                    // The vertex itself is always in its support.
+                    let inv = 1.0 / total.max(1e-300);
+                    let h = &fine[s * ha * hb..(s + 1) * ha * hb];
+                    // half = h Kbᵀ (ha × nb), image = Ka half (na × nb).
+                    half.iter_mut().for_each(|x| *x = 0.0);
+                    for i in 0..ha {
+                        let row = &h[i * hb..(i + 1) * hb];
+                        for l in 0..nb {
+                            half[i * nb + l] = row.iter().zip(&kb[l * hb..(l + 1) * hb]).map(|(a, b)| a * b).sum();
+                        }
+                    }
+                    let image = &mut acc[s * per..(s + 1) * per];
+                    for k in 0..na {
+                        for i in 0..ha {
+                            let c = ka[k * ha + i] * inv;
+                            if c == 0.0 {
+                                continue;
+                            }
+                            for (x, y) in image[k * nb..(k + 1) * nb].iter_mut().zip(&half[i * nb..(i + 1) * nb]) {
+                                *x += c * y;
                             }
                         }
                     }
-                });
-                for (s, &total) in support.iter().enumerate() {
-                    // The vertex itself is always in its support.
-                    let total = total.max(1e-300);
-                    acc[s * per..(s + 1) * per].iter_mut().for_each(|a| *a /= total);
                 }
                 acc
             })
@@ -185,7 +242,11 @@ mod tests {
             // The β marginal is exactly the kernel at β = 0, everywhere.
             for (l, b) in kb.iter().enumerate() {
                 let marginal: f64 = (0..10).map(|k| image(k, l)).sum();
-                assert!((marginal - b).abs() < 1e-12, "vertex {v}, β bin {l}: {marginal} vs {b}");
+                // (The fine bins interpolate the kernel: within 4e-3.)
+                assert!((marginal - b).abs() < 4e-3, "vertex {v}, β bin {l}: {marginal} vs {b}");
+                // The same at every vertex, to rounding: all mass at β = 0.
+                let first: f64 = (0..10).map(|k| d.values[(0, k * 10 + l)]).sum();
+                assert!((marginal - first).abs() < 1e-12, "vertex {v}, β bin {l}");
             }
             // Away from the border the support is a whole disk: α follows 2α/r².
             if (0.25..=0.75).contains(&p[0]) && (0.25..=0.75).contains(&p[1]) {
