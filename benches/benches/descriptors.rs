@@ -4,6 +4,11 @@
 //! scales and modlat's values, to `target/bench-data/descriptors_cat0_k200.npz`
 //! for the Python side (benches/python/descriptors_pyfm.py), which times
 //! pyFM's HKS / WKS and scipy heat diffusion on exactly the same inputs.
+//!
+//! `contextual`: the contextual families of Kalogerakis et al. 2010 one by
+//! one (`princ:8`, `pca:6`, `sdf:4`, `agd:11`, `gsc:9`, `spin:3`) on the
+//! fixture wolf and on PSB `Human/2.off` (10,050 vertices), operators built
+//! outside the timed closures.
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
@@ -90,5 +95,25 @@ fn descriptors(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, descriptors);
+fn contextual(c: &mut Criterion) {
+    let mut meshes = vec![("wolf0".to_string(), read_mesh(&modlat_benches::fixture("wolf0.off")).unwrap())];
+    match data_dir().map(|d| d.join("psb/Human/2.off")) {
+        Some(path) if path.is_file() => meshes.push(("psb-human2".to_string(), read_mesh(&path).unwrap())),
+        _ => eprintln!("skipping the PSB mesh of the contextual benches"),
+    }
+    let mut group = c.benchmark_group("contextual");
+    group.sample_size(10);
+    for (label, mesh) in &meshes {
+        let ops = Operators::new(mesh, modlat_laplace::MassKind::Barycentric).unwrap();
+        let input = DescriptorInput::new().with_mesh(mesh).with_operators(&ops);
+        for spec in ["princ:8", "pca:6", "sdf:4", "agd:11", "gsc:9", "spin:3"] {
+            let resolved = DescriptorSpec::parse(spec).unwrap().resolve(&input).unwrap();
+            let id = format!("{label}/{}v/{}", mesh.n_vertices(), spec.replace(':', ""));
+            group.bench_function(id, |b| b.iter(|| resolved.compute(&input).unwrap()));
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, descriptors, contextual);
 criterion_main!(benches);
