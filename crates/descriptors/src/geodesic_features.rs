@@ -599,16 +599,19 @@ mod tests {
     }
 
     #[test]
-    fn geodesic_shape_contexts_vary_everywhere_and_are_rigid_invariant() {
+    fn geodesic_shape_contexts_vary_everywhere_and_ignore_rigid_motions_and_vertex_order() {
         let mesh = bumpy_sphere(3);
         let gsc = GeodesicShapeContext { radii: vec![0.5, 3.0], distance_bins: 5, angle_bins: 6, samples: 128 };
         let a = compute(&gsc, &mesh);
         a.normalized_min_max().unwrap();
         let b = compute(&gsc, &moved(&mesh));
-        for v in 0..mesh.n_vertices() {
+        let (p, order) = permuted(&mesh);
+        let c = compute(&gsc, &p);
+        for (i, &v) in order.iter().enumerate() {
             for j in 0..a.len() {
                 let x = a.values[(v, j)];
-                assert!((x - b.values[(v, j)]).abs() < 1e-6 * x.max(1e-3), "vertex {v}, column {j}");
+                assert!((x - b.values[(v, j)]).abs() < 1e-6 * x.max(1e-3), "moved: vertex {v}, column {j}");
+                assert!((x - c.values[(i, j)]).abs() < 1e-6 * x.max(1e-3), "permuted: vertex {v}, column {j}");
             }
         }
         // The histograms at the whole-shape radius sum to about 1 (each
