@@ -37,7 +37,7 @@ use std::collections::BTreeMap;
 use anyhow::{Context, Result};
 use faer::{Mat, MatRef};
 use modlat::{MethodConfig, Transfer};
-use modlat_descriptors::DescriptorSpec;
+use modlat_descriptors::{DescriptorSpec, ResolvedSpec};
 use modlat_eval::column_errors_percent;
 use modlat_fmap::{FmapOptions, FmapTransfer, FunctionalMap};
 use modlat_latent::ShapeModule;
@@ -47,7 +47,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::ExperimentArgs;
-use crate::common::{Experiment, mean};
+use crate::common::{Experiment, mean, workspace_root};
 use crate::fig8::{Member, categories_of, load_member, mesh_ids};
 use crate::method::{build_module, check};
 use crate::render;
@@ -70,6 +70,104 @@ struct Config {
     fmap: FmapOptions,
     /// Pixel size of one picture panel (0 = no pictures).
     picture_size: usize,
+    /// Clip every training column to its `[q, 1 − q]` quantiles before the
+    /// module's min-max normalisation (0 = off): curvature-type features have
+    /// a few extreme vertices that otherwise squeeze the rest of the column
+    /// into a narrow band.
+    #[serde(default)]
+    clip_quantile: f64,
+    /// Also score the rigid point map (principal axes + ICP) as a reference.
+    #[serde(default)]
+    rigid_reference: bool,
+    /// Variants of the training set and method, each run on a few
+    /// categories and summarised in the note (what the error depends on).
+    #[serde(default)]
+    sweep: Option<Sweep>,
+}
+
+/// The variants of [`Config::sweep`].
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct Sweep {
+    /// Categories every variant runs on.
+    categories: Vec<String>,
+    /// The variants.
+    variants: Vec<Variant>,
+}
+
+/// One variant: a training set and method options (defaults: the main run's).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct Variant {
+    /// What it changes, in words.
+    name: String,
+    /// Training set (default: the main run's).
+    #[serde(default)]
+    train: Option<String>,
+    /// Method options (default: the main run's).
+    #[serde(default)]
+    method: Option<MethodConfig>,
+    /// Quantile clipping of the training columns (default: the main run's).
+    #[serde(default)]
+    clip_quantile: Option<f64>,
+}
+
+/// Means of one variant over the sweep's categories.
+#[derive(Debug, Clone, Serialize)]
+struct VariantResult {
+    name: String,
+    train: String,
+    method: MethodConfig,
+    n_train: usize,
+    se: f64,
+    ce: f64,
+    dictionary_loss: f64,
+    nearest_atom: f64,
+    per_category: Vec<(String, f64, f64)>,
+    failures: Vec<String>,
+    seconds: f64,
+}
+
+fn run_sweep(exp: &Experiment, config: &Config, sweep: &Sweep) -> Vec<VariantResult> {
+    sweep
+        .variants
+        .iter()
+        .map(|v| {
+            let t0 = std::time::Instant::now();
+            let c = Config {
+                train: v.train.clone().unwrap_or_else(|| config.train.clone()),
+                method: v.method.clone().unwrap_or_else(|| config.method.clone()),
+                clip_quantile: v.clip_quantile.unwrap_or(config.clip_quantile),
+                picture_size: 0,
+                rigid_reference: false,
+                sweep: None,
+                ..config.clone()
+            };
+            let (mut ok, mut failures) = (Vec::new(), Vec::new());
+            for category in &sweep.categories {
+                match run_category(exp, &c, category) {
+                    Ok(r) => ok.push(r),
+                    Err(e) => failures.push(format!("{category}: {e:#}")),
+                }
+            }
+            let m = |f: fn(&CategoryResult) -> f64| mean(&ok.iter().map(f).collect::<Vec<_>>());
+            let r = VariantResult {
+                name: v.name.clone(),
+                train: c.train.clone(),
+                method: c.method.clone(),
+                n_train: ok.first().map_or(0, |r| r.n_train),
+                se: m(|r| r.se),
+                ce: m(|r| r.ce),
+                dictionary_loss: m(|r| r.dictionary_loss),
+                nearest_atom: m(|r| r.nearest_atom),
+                per_category: ok.iter().map(|r| (r.category.clone(), r.se, r.ce)).collect(),
+                failures,
+                seconds: t0.elapsed().as_secs_f64(),
+            };
+            exp.progress(&format!("sweep '{}': SE {:.2}% CE {:.2}%", r.name, r.se, r.ce));
+            r
+        })
+        .collect()
 }
 
 /// The paper's Table 2 (CE, SE in %), by our category names.
@@ -113,6 +211,23 @@ struct CategoryResult {
     se: f64,
     /// Mean dictionary loss `‖f − U Uᵀ f‖ / ‖f‖` of the test functions (a floor of SE).
     dictionary_loss: f64,
+    /// Mean `min_j ‖f − g_j‖ / ‖f‖` over the test functions, `g_j` the
+    /// min-max normalised training columns: the error of answering with the
+    /// nearest single atom.
+    nearest_atom: f64,
+    /// CE of pulling `f` back through the rigid point map `S̃ → S`
+    /// (principal axes + ICP, `modlat::segmentation::rigid_point_map`): how
+    /// far apart the category's test functions are under a geometric
+    /// correspondence that never looks at them.
+    rigid_ce: f64,
+    /// CE of the linear feature transfer: `f ≈ G a` by least squares on the
+    /// source (`G` the normalised training columns and a constant), then
+    /// `G̃ a` on the target; what the training features determine of the
+    /// test functions, linearly.
+    linear_ce: f64,
+    /// CE with the paper's normaliser: `‖T(f) − f̃‖_M / ‖f‖_M`, area-weighted
+    /// norms (so that meshes with different vertex counts compare).
+    ce_source_norm: f64,
     /// Mean CE over the ordered pairs.
     ce: f64,
     /// CE of the HKS and WKS halves.
@@ -180,17 +295,165 @@ fn cycle_scores(member: &Member, start: MatRef<'_, f64>, back: MatRef<'_, f64>, 
     Ok((dev, same as f64 / faces.len().max(1) as f64))
 }
 
+/// Barycentric vertex areas (a third of every incident face).
+fn vertex_areas(member: &Member) -> Vec<f64> {
+    let mut w = vec![0.0; member.shape.mesh.n_vertices()];
+    for (tri, a) in member.shape.mesh.faces().iter().zip(&member.areas) {
+        for &v in tri {
+            w[v] += a / 3.0;
+        }
+    }
+    w
+}
+
+/// Min-max normalised copy of every column (constant columns become 0).
+fn min_max(m: MatRef<'_, f64>) -> Mat<f64> {
+    let mut out = m.to_owned();
+    for j in 0..m.ncols() {
+        let (lo, hi) = m.col(j).iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let span = hi - lo;
+        for v in out.col_mut(j).iter_mut() {
+            *v = if span > 0.0 { (*v - lo) / span } else { 0.0 };
+        }
+    }
+    out
+}
+
+/// Clips every column to its `[q, 1 − q]` quantiles (q = 0: unchanged).
+fn clip_quantiles(m: &mut Mat<f64>, q: f64) {
+    if q <= 0.0 || m.nrows() == 0 {
+        return;
+    }
+    for j in 0..m.ncols() {
+        let mut v: Vec<f64> = m.col(j).iter().copied().collect();
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+        let (lo, hi) = (at(q), at(1.0 - q));
+        for x in m.col_mut(j).iter_mut() {
+            *x = x.clamp(lo, hi);
+        }
+    }
+}
+
+/// Mean over the columns of `test` of `min_j ‖f − g_j‖ / ‖f‖` (%), `g_j`
+/// the min-max normalised columns of `train`.
+fn nearest_atom_error(test: MatRef<'_, f64>, train: MatRef<'_, f64>) -> f64 {
+    let g = min_max(train);
+    let errs: Vec<f64> = (0..test.ncols())
+        .map(|c| {
+            let f = test.col(c);
+            let nf = f.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
+            (0..g.ncols())
+                .map(|j| f.iter().zip(g.col(j).iter()).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt())
+                .fold(f64::INFINITY, f64::min)
+                * 100.0
+                / nf
+        })
+        .collect();
+    mean(&errs)
+}
+
+/// FNV-1a, 64 bits: a stable file name for a cache key.
+fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// A cache file: the key's length and bytes, then the values column by
+/// column (f64, little-endian).
+fn encode_block(key: &str, block: MatRef<'_, f64>) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(8 + key.len() + 8 * block.nrows() * block.ncols());
+    bytes.extend_from_slice(&(key.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(key.as_bytes());
+    for j in 0..block.ncols() {
+        for v in block.col(j).iter() {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    bytes
+}
+
+/// The block of an [`encode_block`] file, if it holds `key` with `n × cols` values.
+fn decode_block(key: &str, bytes: &[u8], n: usize, cols: usize) -> Option<Mat<f64>> {
+    let head = 8 + key.len();
+    let stored = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?) as usize;
+    if stored != key.len() || bytes.get(8..head)? != key.as_bytes() || bytes.len() != head + 8 * n * cols {
+        return None;
+    }
+    let v: Vec<f64> =
+        bytes[head..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or_default())).collect();
+    Some(Mat::from_fn(n, cols, |i, j| v[j * n + i]))
+}
+
+/// The training descriptors of one mesh, family by family through a cache
+/// under `target/table2-cache/` (key: category, mesh, eigenpairs and the
+/// resolved family; the key is stored in the file and checked on reading),
+/// so that runs which change the method or add families recompute only
+/// what is new.
+fn cached_descriptors(
+    config: &Config,
+    category: &str,
+    id: &str,
+    member: &Member,
+    spec: &ResolvedSpec,
+) -> Result<Mat<f64>> {
+    let dir = workspace_root().join("target").join("table2-cache");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let n = member.shape.mesh.n_vertices();
+    let keys: Vec<String> = spec
+        .families
+        .iter()
+        .map(|f| Ok(format!("{category}/{id}/k={}/{}", config.k_spectrum, serde_json::to_string(f)?)))
+        .collect::<Result<_>>()?;
+    let path = |key: &str| dir.join(format!("{:016x}.bin", fnv1a(key)));
+    let read = |key: &str, cols: usize| decode_block(key, &std::fs::read(path(key)).ok()?, n, cols);
+    let mut parts: Vec<Option<Mat<f64>>> =
+        spec.families.iter().zip(&keys).map(|(f, k)| read(k, f.n_columns())).collect();
+    let missing: Vec<usize> = (0..parts.len()).filter(|&i| parts[i].is_none()).collect();
+    if !missing.is_empty() {
+        let todo = ResolvedSpec { families: missing.iter().map(|&i| spec.families[i].clone()).collect() };
+        let values = member.shape.descriptors(&todo)?.values;
+        let mut c0 = 0;
+        for &i in &missing {
+            let cols = spec.families[i].n_columns();
+            let block = values.subcols(c0, cols).to_owned();
+            c0 += cols;
+            let p = path(&keys[i]);
+            std::fs::write(&p, encode_block(&keys[i], block.as_ref()))
+                .with_context(|| format!("writing {}", p.display()))?;
+            parts[i] = Some(block);
+        }
+    }
+    let blocks: Vec<Mat<f64>> = parts.into_iter().flatten().collect();
+    let total: usize = blocks.iter().map(|b| b.ncols()).sum();
+    let mut out = Mat::zeros(n, total);
+    let mut c0 = 0;
+    for b in &blocks {
+        out.subcols_mut(c0, b.ncols()).copy_from(b);
+        c0 += b.ncols();
+    }
+    Ok(out)
+}
+
 fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<CategoryResult> {
     let t0 = std::time::Instant::now();
     let dir = exp.data.join("psb").join(category);
     let ids = mesh_ids(&dir)?;
     let members: Vec<Member> =
         ids.par_iter().map(|id| load_member(&dir, id, config.k_spectrum)).collect::<Result<_>>()?;
+    let t_load = t0.elapsed().as_secs_f64();
     let input = members[0].shape.input();
     let train_spec = DescriptorSpec::parse(&config.train)?.resolve(&input).context("resolving the training set")?;
     let test_spec = DescriptorSpec::parse(&config.test)?.resolve(&input).context("resolving the test set")?;
-    let train: Vec<Mat<f64>> =
-        members.par_iter().map(|m| Ok(m.shape.descriptors(&train_spec)?.values)).collect::<Result<_>>()?;
+    let train: Vec<Mat<f64>> = members
+        .par_iter()
+        .zip(&ids)
+        .map(|(m, id)| {
+            let mut d = cached_descriptors(config, category, id, m, &train_spec)?;
+            clip_quantiles(&mut d, config.clip_quantile);
+            Ok(d)
+        })
+        .collect::<Result<_>>()?;
+    let t_train = t0.elapsed().as_secs_f64();
     let test = members.iter().map(|m| m.shape.descriptors(&test_spec)).collect::<Result<Vec<_>>>()?;
     let families: Vec<String> = test[0].columns.iter().map(|c| c.family.clone()).collect();
     exp.progress(&format!(
@@ -199,12 +462,14 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         train[0].ncols(),
         test[0].len()
     ));
+    let t_desc = t0.elapsed().as_secs_f64();
     let method = check(&config.method)?;
     let modules: Vec<ShapeModule> = members
         .par_iter()
         .zip(&train)
         .map(|(m, d)| Ok(build_module(&method, &m.shape.name, &config.train, d.as_ref())?.0))
         .collect::<Result<_>>()?;
+    let t_modules = t0.elapsed().as_secs_f64();
     let mut r = CategoryResult {
         category: category.into(),
         meshes: ids.clone(),
@@ -238,9 +503,26 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         exp.progress(&format!("{category}: SE on {} {se:.2}%", ids[m]));
     }
     r.se = mean(&r.se_per_mesh);
+    let t_se = t0.elapsed().as_secs_f64();
+    let (mut t_latent, mut t_fmap, mut t_rigid) = (0.0, 0.0, 0.0);
+    // Normalised training columns with a constant, and their pseudo-inverses (linear reference).
+    let with_one = |g: &Mat<f64>| {
+        let g = min_max(g.as_ref());
+        Mat::from_fn(g.nrows(), g.ncols() + 1, |i, j| if j < g.ncols() { g[(i, j)] } else { 1.0 })
+    };
+    let features: Vec<Mat<f64>> = train.iter().map(with_one).collect();
+    let pinvs: Vec<Mat<f64>> = features
+        .par_iter()
+        .map(|g| Ok(modlat_latent::pseudo_inverse(g.as_ref(), 1e-2, "training features")?.0))
+        .collect::<Result<_>>()?;
+    let mut linear_all = Vec::new();
+    let mut rigid_all = Vec::new();
     r.dictionary_loss = mean(&losses);
+    r.nearest_atom = mean(
+        &test.iter().zip(&train).map(|(t, g)| nearest_atom_error(t.values.as_ref(), g.as_ref())).collect::<Vec<_>>(),
+    );
     // Cross-errors, functional-map reference, constant baseline.
-    let (mut ce_all, mut fmap_all, mut const_all) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut ce_all, mut fmap_all, mut const_all, mut ce_src) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut by_family: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     let mut picture: Vec<Vec<[u8; 3]>> = Vec::new();
     for i in 0..members.len() {
@@ -249,13 +531,26 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
                 continue;
             }
             let (f, want) = (&test[i].values, &test[j].values);
+            let tl = std::time::Instant::now();
             let latent = modlat::transfer(&modules[i], &modules[j], &method)?;
             let moved = latent.transfer(f.as_ref())?.values;
+            t_latent += tl.elapsed().as_secs_f64();
+            let tl = std::time::Instant::now();
             let cols = column_errors_percent(moved.as_ref(), want.as_ref(), want.as_ref())?;
             for (c, fam) in cols.iter().zip(&families) {
                 by_family.entry(fam.clone()).or_default().push(*c);
             }
             let ce = mean(&cols);
+            let (wi, wj) = (vertex_areas(&members[i]), vertex_areas(&members[j]));
+            let norm = |w: &[f64], m: MatRef<'_, f64>, c: usize| {
+                m.col(c).iter().zip(w).map(|(v, a)| a * v * v).sum::<f64>().sqrt()
+            };
+            let diff = &moved - want;
+            ce_src.push(mean(
+                &(0..f.ncols())
+                    .map(|c| 100.0 * norm(&wj, diff.as_ref(), c) / norm(&wi, f.as_ref(), c).max(1e-300))
+                    .collect::<Vec<_>>(),
+            ));
             r.ce_per_pair.push((i, j, ce));
             ce_all.push(ce);
             let (src, tgt) = (&members[i].shape.spectrum, &members[j].shape.spectrum);
@@ -266,8 +561,23 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
                 }
                 Err(e) => r.failures.push(format!("fmap {} -> {}: {e}", ids[i], ids[j])),
             }
-            let constant =
-                Mat::from_fn(want.nrows(), f.ncols(), |_, c| f.col(c).iter().sum::<f64>() / f.nrows() as f64);
+            t_fmap += tl.elapsed().as_secs_f64();
+            let linear = &features[j] * (&pinvs[i] * f);
+            linear_all.push(mean(&column_errors_percent(linear.as_ref(), want.as_ref(), want.as_ref())?));
+            if config.rigid_reference {
+                let tl = std::time::Instant::now();
+                match modlat::segmentation::rigid_point_map(&members[i].shape.mesh, &members[j].shape.mesh) {
+                    Ok(map) => {
+                        let pulled = map.pull_back(f.as_ref())?;
+                        rigid_all.push(mean(&column_errors_percent(pulled.as_ref(), want.as_ref(), want.as_ref())?));
+                    }
+                    Err(e) => r.failures.push(format!("rigid {} -> {}: {e}", ids[i], ids[j])),
+                }
+                t_rigid += tl.elapsed().as_secs_f64();
+            }
+            // The mean of every column once (not once per entry: that was quadratic in |V|).
+            let means: Vec<f64> = (0..f.ncols()).map(|c| f.col(c).iter().sum::<f64>() / f.nrows() as f64).collect();
+            let constant = Mat::from_fn(want.nrows(), f.ncols(), |_, c| means[c]);
             const_all.push(mean(&column_errors_percent(constant.as_ref(), want.as_ref(), want.as_ref())?));
             exp.progress(&format!("{category}: CE {} -> {} {ce:.2}%", ids[i], ids[j]));
             if i == 0 && j == 1 && config.picture_size > 0 {
@@ -296,6 +606,9 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         }
     }
     r.ce = mean(&ce_all);
+    r.ce_source_norm = mean(&ce_src);
+    r.linear_ce = mean(&linear_all);
+    r.rigid_ce = if rigid_all.is_empty() { f64::NAN } else { mean(&rigid_all) };
     r.fmap_ce = mean(&fmap_all);
     r.constant_ce = mean(&const_all);
     r.ce_by_family = by_family.into_iter().map(|(k, v)| (k, mean(&v))).collect();
@@ -303,6 +616,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         let p = exp.out.join(format!("table2_{}.png", category.to_lowercase()));
         render::write_panels(&p, &picture, config.picture_size)?;
     }
+    let t_ce = t0.elapsed().as_secs_f64();
     // Fig 6: the part indicators of mesh 0 around 0 → 1 → 2 → 0.
     if members.len() >= 3 {
         let seg = &members[0].segs[0];
@@ -340,6 +654,16 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         r.cycle.insert("fmap".into(), cycle_scores(&members[0], start.as_ref(), back.as_ref(), seg)?);
     }
     r.seconds = t0.elapsed().as_secs_f64();
+    exp.progress(&format!(
+        "{category}: seconds: load+spectrum {t_load:.1}, training descriptors {:.1}, test descriptors {:.1}, \
+         modules {:.1}, SE {:.1}, CE {:.1} (latent {t_latent:.1}, fmap {t_fmap:.1}, rigid {t_rigid:.1}), cycle {:.1}",
+        t_train - t_load,
+        t_desc - t_train,
+        t_modules - t_desc,
+        t_se - t_modules,
+        t_ce - t_se,
+        r.seconds - t_ce
+    ));
     Ok(r)
 }
 
@@ -368,12 +692,14 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             }
         }
     }
-    let markdown = markdown(&config, &results, exp.elapsed());
-    let json = json!({ "config": config, "categories": results, "paper": PAPER, "seconds": exp.elapsed() });
+    let sweep = config.sweep.as_ref().map(|s| run_sweep(&exp, &config, s)).unwrap_or_default();
+    let markdown = markdown(&config, &results, &sweep, exp.elapsed());
+    let json =
+        json!({ "config": config, "categories": results, "sweep": sweep, "paper": PAPER, "seconds": exp.elapsed() });
     exp.write(&markdown, &json)
 }
 
-fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String {
+fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult], seconds: f64) -> String {
     let ok: Vec<&CategoryResult> = results.iter().filter(|r| r.failures.is_empty() || r.n_test > 0).collect();
     let mut s = String::new();
     s.push_str("# Table 2: HKS / WKS transported on latent spaces of contextual features (PSB)\n\n");
@@ -394,10 +720,12 @@ fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String
         config.fmap.k_source
     ));
     s.push_str(
-        "| category | SE | CE | CE hks | CE wks | paper SE | paper CE | dictionary loss | fmap CE | constant CE | ranks |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| category | SE | CE | CE hks | CE wks | paper SE | paper CE | dictionary loss | nearest atom | CE ÷ ‖f‖_M | \
+         linear CE | fmap CE | rigid CE | constant CE | ranks |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let (mut below, mut total) = (0, 0);
+    let num = |v: f64| if v.is_finite() { format!("{v:.2}") } else { "–".into() };
     for r in &ok {
         let p = paper(&r.category);
         if let Some((pce, _)) = p {
@@ -408,7 +736,7 @@ fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String
         }
         let fam = |k: &str| r.ce_by_family.get(k).map_or("–".to_string(), |v| format!("{v:.2}"));
         s.push_str(&format!(
-            "| {} | {:.2} | {:.2} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} |\n",
+            "| {} | {:.2} | {:.2} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} | {} |\n",
             r.category,
             r.se,
             r.ce,
@@ -417,7 +745,11 @@ fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String
             p.map_or("–".into(), |x| format!("{:.2}", x.1)),
             p.map_or("–".into(), |x| format!("{:.2}", x.0)),
             r.dictionary_loss,
+            r.nearest_atom,
+            r.ce_source_norm,
+            r.linear_ce,
             r.fmap_ce,
+            num(r.rigid_ce),
             r.constant_ce,
             r.ranks.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("/")
         ));
@@ -425,17 +757,57 @@ fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String
     let m = |f: &dyn Fn(&CategoryResult) -> f64| mean(&ok.iter().map(|r| f(r)).collect::<Vec<_>>());
     let pm =
         |f: &dyn Fn((f64, f64)) -> f64| mean(&ok.iter().filter_map(|r| paper(&r.category)).map(f).collect::<Vec<_>>());
+    let rigid: Vec<f64> = ok.iter().map(|r| r.rigid_ce).filter(|v| v.is_finite()).collect();
+    let rigid_mean = if rigid.is_empty() { f64::NAN } else { mean(&rigid) };
     s.push_str(&format!(
-        "| **mean** | {:.2} | {:.2} | | | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | |\n\nCE at or below the paper's in {below} of \
-         {total} categories.\n",
+        "| **mean** | {:.2} | {:.2} | | | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} | |\n\n\
+         CE at or below the paper's in {below} of {total} categories.\n",
         m(&|r| r.se),
         m(&|r| r.ce),
         pm(&|x| x.1),
         pm(&|x| x.0),
         m(&|r| r.dictionary_loss),
+        m(&|r| r.nearest_atom),
+        m(&|r| r.ce_source_norm),
+        m(&|r| r.linear_ce),
         m(&|r| r.fmap_ce),
+        num(rigid_mean),
         m(&|r| r.constant_ce)
     ));
+    s.push_str(
+        "\nColumns besides SE and CE: *nearest atom* `min_j ‖f − g_j‖ / ‖f‖`, the error of answering a test \
+         function with the single nearest normalised training column on its own mesh; *CE ÷ ‖f‖_M* the CE \
+         with the paper's normaliser (the source function, §4.1), in area-weighted norms so that meshes with \
+         different vertex counts compare; *linear CE* `f ≈ G a` by least squares on the source (`G` the \
+         normalised training columns and a constant, singular values below 1 % of the largest cut), `G̃ a` on \
+         the target: what the training features determine of the test functions; *rigid CE* the test \
+         function pulled back through the rigid point map of `modlat::segmentation::rigid_point_map` \
+         (principal axes + ICP, never looks at HKS/WKS): how far apart a category's HKS/WKS are under a \
+         plain geometric correspondence.\n",
+    );
+    if !sweep.is_empty() {
+        s.push_str(
+            "\n## What the error depends on\n\nVariants of the training set and of the method (config \
+             `[full.sweep]`), each on the same few categories; means over them (%). Method options not \
+             named are the main run's.\n\n| variant | training | columns | SE | CE | dictionary loss | \
+             nearest atom | per category SE / CE |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for v in sweep {
+            let per: Vec<String> = v.per_category.iter().map(|(c, se, ce)| format!("{c} {se:.1} / {ce:.1}")).collect();
+            s.push_str(&format!(
+                "| {} | `{}` | {} | {:.2} | {:.2} | {:.2} | {:.2} | {}{} |\n",
+                v.name,
+                v.train,
+                v.n_train,
+                v.se,
+                v.ce,
+                v.dictionary_loss,
+                v.nearest_atom,
+                per.join(", "),
+                if v.failures.is_empty() { String::new() } else { format!(" (failed: {})", v.failures.join("; ")) }
+            ));
+        }
+    }
     s.push_str(
         "\n## Fig 6: a part-label function around a cycle of three shapes\n\nThe first human segmentation of each \
          category's first mesh as part indicators (area shares), carried 0 → 1 → 2 → 0; deviation \
@@ -467,8 +839,64 @@ fn markdown(config: &Config, results: &[CategoryResult], seconds: f64) -> String
 
 #[cfg(test)]
 mod tests {
+    use faer::Mat;
+
+    use super::{clip_quantiles, decode_block, encode_block, fnv1a, min_max, nearest_atom_error};
+
     #[test]
     fn both_config_tables_parse() {
         crate::common::assert_config_tables_parse::<super::Config>("table2");
+    }
+
+    #[test]
+    fn fnv1a_matches_the_published_test_vectors() {
+        // FNV-1a 64 of "" and "a" (Fowler, Noll, Vo reference values).
+        assert_eq!(fnv1a(""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a("a"), 0xaf63_dc4c_8601_ec8c);
+    }
+
+    #[test]
+    fn a_cache_block_comes_back_bit_for_bit_and_only_under_its_key() {
+        let m = Mat::from_fn(3, 2, |i, j| (i as f64 + 0.1) * (j as f64 - 0.7) / 3.0);
+        let bytes = encode_block("Cup/21/k=60/{}", m.as_ref());
+        let back = decode_block("Cup/21/k=60/{}", &bytes, 3, 2).expect("same key and size");
+        assert!((0..3).all(|i| (0..2).all(|j| back[(i, j)].to_bits() == m[(i, j)].to_bits())));
+        assert!(decode_block("Cup/22/k=60/{}", &bytes, 3, 2).is_none());
+        assert!(decode_block("Cup/21/k=60/{}", &bytes, 4, 2).is_none());
+        assert!(decode_block("Cup/21/k=60/{}", &bytes[..bytes.len() - 1], 3, 2).is_none());
+    }
+
+    #[test]
+    fn min_max_maps_every_column_onto_the_unit_interval() {
+        let m = Mat::from_fn(4, 2, |i, j| if j == 0 { [2.0, 4.0, 3.0, 6.0][i] } else { 5.0 });
+        let n = min_max(m.as_ref());
+        assert_eq!((0..4).map(|i| n[(i, 0)]).collect::<Vec<_>>(), vec![0.0, 0.5, 0.25, 1.0]);
+        // A constant column has no normalised form: zeros.
+        assert!((0..4).all(|i| n[(i, 1)] == 0.0));
+    }
+
+    #[test]
+    fn clipping_at_a_quantile_caps_only_the_extremes() {
+        // 0, 1, ..., 100: the 2 % and 98 % quantiles are 2 and 98.
+        let mut m = Mat::from_fn(101, 1, |i, _| i as f64);
+        clip_quantiles(&mut m, 0.02);
+        assert_eq!(m[(0, 0)], 2.0);
+        assert_eq!(m[(1, 0)], 2.0);
+        assert_eq!(m[(50, 0)], 50.0);
+        assert_eq!(m[(100, 0)], 98.0);
+        let mut same = Mat::from_fn(5, 1, |i, _| i as f64);
+        clip_quantiles(&mut same, 0.0);
+        assert_eq!(same[(4, 0)], 4.0);
+    }
+
+    #[test]
+    fn nearest_atom_error_is_the_distance_to_the_closest_normalised_column() {
+        // Training columns normalise to (0, 1, 0, 1) and (0, 0, 1, 1); the test
+        // function (0, 1, 0, 0.5) is 0.5 from the first and √1.5 from the second,
+        // with ‖f‖ = √1.25.
+        let train = Mat::from_fn(4, 2, |i, j| 3.0 + 2.0 * [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]][i][j]);
+        let f = Mat::from_fn(4, 1, |i, _| [0.0, 1.0, 0.0, 0.5][i]);
+        let want = 100.0 * 0.5 / 1.25f64.sqrt();
+        assert!((nearest_atom_error(f.as_ref(), train.as_ref()) - want).abs() < 1e-12);
     }
 }
