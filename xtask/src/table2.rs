@@ -9,7 +9,8 @@
 //! (`train`, optionally clipped at quantiles, min-max normalised per mesh by
 //! the module, paper §4; cached per mesh and family under
 //! `target/table2-cache/`); the test functions (`test`, 10 HKS + 10 WKS,
-//! min-max normalised by their families) are not in the training set. Per test function `f` on mesh `S` and its counterpart `f̃`
+//! min-max normalised by their families) are not in the training set.
+//! Per test function `f` on mesh `S` and its counterpart `f̃`
 //! on mesh `S̃` (the same descriptor computed there):
 //! * SE (paper §4.1): `‖d(e(f)) − f‖ / ‖f‖` on `S`, averaged over the three
 //!   meshes;
@@ -676,6 +677,13 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     let Some(exp) = Experiment::start("table2", args)? else { return Ok(()) };
     let config: Config = exp.config(args)?;
+    let quantiles = std::iter::once(config.clip_quantile)
+        .chain(config.sweep.iter().flat_map(|s| s.variants.iter().filter_map(|v| v.clip_quantile)));
+    for q in quantiles {
+        if !(0.0..0.5).contains(&q) {
+            anyhow::bail!("clip_quantile must lie in [0, 0.5), got {q}");
+        }
+    }
     let categories = categories_of(&exp.data.join("psb"), &config.categories)?;
     let mut results = Vec::new();
     for category in &categories {
