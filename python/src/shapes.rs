@@ -276,13 +276,16 @@ pub fn transfer_segmentation<'py>(
         Some("consensus") => SegmentationRoute::Consensus,
         Some("rigid") => SegmentationRoute::Rigid,
         Some("rigid-zoomout") => SegmentationRoute::RigidZoomout,
+        Some("deform") => SegmentationRoute::Deform,
+        Some("deform-zoomout") => SegmentationRoute::DeformZoomout,
         Some("orient") => SegmentationRoute::Orient,
         Some("zoomout") => SegmentationRoute::Zoomout,
         Some("pointmap") => SegmentationRoute::Pointmap,
         Some("latent") => SegmentationRoute::Latent,
         Some(other) => {
             return Err(bad(format!(
-                "method must be consensus, rigid, rigid-zoomout, orient, zoomout, pointmap or latent, got '{other}'"
+                "method must be consensus, deform, deform-zoomout, rigid, rigid-zoomout, orient, zoomout, pointmap or latent, \
+                 got '{other}'"
             )));
         }
     };

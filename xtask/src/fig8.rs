@@ -127,6 +127,70 @@ struct Config {
     /// processes, `--config` with a subset, and one last run assembles them).
     #[serde(default)]
     reuse: bool,
+    /// The non-rigid extrinsic routes (`modlat::segmentation::deform_point_map`:
+    /// rigid, affine, then a smooth spectral displacement of the target),
+    /// one route per entry named by its key, and with `zoomout` also
+    /// `<key>-zoomout` (that map refined by ZoomOut).
+    #[serde(default)]
+    deform: BTreeMap<String, modlat::segmentation::DeformOptions>,
+    /// The routes computed in this run (names of the route column without the
+    /// variant, e.g. `deform-zoomout`); empty = every configured route. The
+    /// members of `consensus` are computed when it is. Routes not computed
+    /// are taken from `routes_from`.
+    #[serde(default)]
+    compute: Vec<String>,
+    /// A directory of per-category results (`target/fig8-cache/...`, relative
+    /// to the workspace) from a run with the same spectrum and descriptors,
+    /// whose routes not computed in this run (see `compute`) are merged in.
+    #[serde(default)]
+    routes_from: Option<PathBuf>,
+    /// More consensus routes, each named by its key, over its own members
+    /// (as `consensus`).
+    #[serde(default)]
+    consensus_more: BTreeMap<String, Vec<String>>,
+    /// With every consensus route `<c>`, also `<c>-oracle`: the member that
+    /// agrees best with the target's human segmentations (uses the ground
+    /// truth; an upper bound on what a selector among the members can reach).
+    #[serde(default)]
+    oracle: bool,
+    /// A directory (relative to the workspace) where every pair's point maps
+    /// are kept, keyed by route and options, and taken from on a rerun (not
+    /// part of the cache key).
+    #[serde(default, skip_serializing)]
+    maps_cache: Option<PathBuf>,
+}
+
+impl Config {
+    /// Whether route `base` (without variant) is computed in this run.
+    fn computes(&self, base: &str) -> bool {
+        self.compute.is_empty()
+            || self.compute.iter().any(|c| c == base)
+            || self
+                .consensus_sets()
+                .iter()
+                .any(|(name, members)| self.compute.iter().any(|c| c == name) && members.iter().any(|c| c == base))
+    }
+
+    /// Every consensus route (`consensus`, then `consensus_more`) with its members.
+    fn consensus_sets(&self) -> Vec<(String, Vec<String>)> {
+        std::iter::once(("consensus".to_string(), self.consensus.clone()))
+            .chain(self.consensus_more.clone())
+            .filter(|(_, m)| !m.is_empty())
+            .collect()
+    }
+
+    /// The deform routes' names: each key, then `<key>-zoomout` with ZoomOut.
+    fn deform_bases(&self) -> Vec<String> {
+        self.deform
+            .keys()
+            .flat_map(|k| std::iter::once(k.clone()).chain(self.zoomout.is_some().then(|| format!("{k}-zoomout"))))
+            .collect()
+    }
+}
+
+/// The route (without variant) of a route × variant name.
+fn base_of(route: &str) -> &str {
+    route.split('+').next().unwrap_or(route)
 }
 
 fn default_route() -> String {
@@ -158,7 +222,16 @@ const VARIANTS: [&str; 4] = ["", "+post", "+keep", "+clean"];
 fn routes(config: &Config) -> Vec<String> {
     let variants: Vec<String> =
         VARIANTS.iter().map(|v| v.to_string()).chain(config.refine.keys().map(|k| format!("+{k}"))).collect();
-    let mut out: Vec<String> = BASES.iter().flat_map(|b| variants.iter().map(move |v| format!("{b}{v}"))).collect();
+    let (before, after) = BASES.split_at(BASES.len() - 1);
+    let bases: Vec<String> = before
+        .iter()
+        .map(|b| b.to_string())
+        .chain(config.deform_bases())
+        .chain(after.iter().map(|b| b.to_string()))
+        .chain(config.consensus_more.keys().cloned())
+        .chain(config.consensus_sets().into_iter().filter(|_| config.oracle).map(|(name, _)| format!("{name}-oracle")))
+        .collect();
+    let mut out: Vec<String> = bases.iter().flat_map(|b| variants.iter().map(move |v| format!("{b}{v}"))).collect();
     out.push("human".into());
     out
 }
@@ -186,7 +259,13 @@ struct CategoryResult {
     /// Problems met (a route that failed on a pair).
     failures: Vec<String>,
     seconds: f64,
+    /// Mean seconds of one `deform_point_map` (pair), when computed.
+    #[serde(default)]
+    deform_seconds: Option<f64>,
 }
+
+/// A point map computed on demand.
+type MapFn<'a> = Box<dyn Fn() -> Result<PointMap> + 'a>;
 
 /// The mean of two pull-backs' results (the `vote` route).
 struct Vote([PullBack; 2]);
@@ -311,7 +390,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         members.par_iter().map(|m| Ok(m.shape.descriptors(&resolved)?.values)).collect::<Result<_>>()?;
     let method = check(&config.method)?;
     let reused = reused_latent(config, category)?;
-    let compute_latent = config.latent && reused.is_none();
+    let compute_latent = config.latent && reused.is_none() && config.computes("latent");
     let latent_spec = config.latent_descriptors.clone().unwrap_or_else(|| config.descriptors.clone());
     let latent_train: Vec<Mat<f64>> = if config.latent_descriptors.is_some() && compute_latent {
         let resolved = DescriptorSpec::parse(&latent_spec)?
@@ -354,7 +433,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 .collect::<Result<_>>()
         })
         .collect::<Result<_>>()?;
-    let facade: Vec<modlat::Shape> = if config.orient.is_some() {
+    let facade: Vec<modlat::Shape> = if config.orient.is_some() && config.computes("orient") {
         members
             .iter()
             .map(|m| Ok(modlat::Shape::from_parts(&m.shape.name, m.shape.mesh.clone(), m.shape.spectrum.clone())?))
@@ -363,74 +442,151 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         Vec::new()
     };
     let mut picture: Option<Vec<Vec<[u8; 3]>>> = None;
+    let mut deform_seconds: Vec<f64> = Vec::new();
     for i in 0..members.len() {
         for j in 0..members.len() {
             if i == j {
                 continue;
             }
             let (src, tgt) = (&members[i], &members[j]);
-            let mut routes: Vec<(&str, Box<dyn Transfer + '_>)> = Vec::new();
+            let mut routes: Vec<(String, Box<dyn Transfer + '_>)> = Vec::new();
             if let (Some(a), Some(b)) = (&modules[i], &modules[j]) {
                 match modlat::transfer(a, b, &method) {
-                    Ok(t) => routes.push(("latent", Box::new(t))),
+                    Ok(t) => routes.push(("latent".into(), Box::new(t))),
                     Err(e) => result.failures.push(format!("latent {} -> {}: {e}", ids[i], ids[j])),
                 }
             }
             let mut orient_map = None;
             let mut zoomout_map = None;
-            if let Some(o) = &config.orient {
+            let n_src = src.shape.mesh.n_vertices();
+            // A point map of this pair, from the map cache when it holds one computed with the same options.
+            let cached =
+                |name: &str, options: String, compute: &mut dyn FnMut() -> Result<PointMap>| -> Result<PointMap> {
+                    let file = config.maps_cache.as_ref().map(|d| {
+                        let hash = options
+                            .bytes()
+                            .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
+                        workspace_root()
+                            .join(d)
+                            .join(category)
+                            .join(format!("{name}_{}_{}_{hash:016x}.json", ids[i], ids[j]))
+                    });
+                    if let Some(f) = &file
+                        && let Some(images) =
+                            std::fs::read_to_string(f).ok().and_then(|t| serde_json::from_str::<Vec<usize>>(&t).ok())
+                    {
+                        return Ok(PointMap::new(images, n_src)?);
+                    }
+                    let map = compute()?;
+                    if let Some(f) = &file {
+                        if let Some(parent) = f.parent() {
+                            std::fs::create_dir_all(parent)
+                                .with_context(|| format!("creating {}", parent.display()))?;
+                        }
+                        std::fs::write(f, serde_json::to_string(map.images())?)
+                            .with_context(|| format!("writing {}", f.display()))?;
+                    }
+                    Ok(map)
+                };
+            let base_key = serde_json::to_string(&(config.k_spectrum, &config.descriptors))?;
+            if let Some(o) = config.orient.as_ref().filter(|_| config.computes("orient")) {
                 let options =
                     modlat::pointmap::PointMapOptions { k: o.k, k_max: o.k_max, step: o.step, ..Default::default() };
                 // From the target to the source: its pull-back carries source functions to the target.
-                match modlat::pointmap::point_map(&facade[j], &facade[i], &options) {
-                    Ok(r) => orient_map = Some(r.map),
+                let key = format!("{base_key}{}", serde_json::to_string(o)?);
+                match cached("orient", key, &mut || {
+                    Ok(modlat::pointmap::point_map(&facade[j], &facade[i], &options)?.map)
+                }) {
+                    Ok(map) => orient_map = Some(map),
                     Err(e) => result.failures.push(format!("orient {} -> {}: {e}", ids[i], ids[j])),
                 }
             }
-            let fmap = FunctionalMap::fit(
-                &src.shape.spectrum,
-                &tgt.shape.spectrum,
-                descriptors[i].as_ref(),
-                descriptors[j].as_ref(),
-                &config.fmap,
-            )
-            .and_then(|(c, _)| point_map(&src.shape.spectrum, &tgt.shape.spectrum, &c));
-            match fmap
-                .map_err(anyhow::Error::from)
-                .and_then(|images| PointMap::new(images, src.shape.mesh.n_vertices()).map_err(anyhow::Error::from))
-            {
-                Ok(map) => {
-                    if let Some(z) = &config.zoomout {
-                        match zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z) {
-                            Ok(refined) => {
-                                zoomout_map = Some(refined.map.clone());
-                                routes.push(("zoomout", Box::new(PullBack::new(refined.map))));
-                            }
-                            Err(e) => result.failures.push(format!("zoomout {} -> {}: {e}", ids[i], ids[j])),
-                        }
-                    }
-                    routes.push(("pointmap", Box::new(PullBack::new(map))));
-                }
-                Err(e) => result.failures.push(format!("pointmap {} -> {}: {e:#}", ids[i], ids[j])),
-            }
-            if config.rigid {
-                match modlat::segmentation::rigid_point_map(&src.shape.mesh, &tgt.shape.mesh) {
+            if config.computes("pointmap") || config.computes("zoomout") {
+                let key = format!("{base_key}{}", serde_json::to_string(&config.fmap)?);
+                let fmap = cached("pointmap", key.clone(), &mut || {
+                    let (c, _) = FunctionalMap::fit(
+                        &src.shape.spectrum,
+                        &tgt.shape.spectrum,
+                        descriptors[i].as_ref(),
+                        descriptors[j].as_ref(),
+                        &config.fmap,
+                    )?;
+                    Ok(PointMap::new(point_map(&src.shape.spectrum, &tgt.shape.spectrum, &c)?, n_src)?)
+                });
+                match fmap {
                     Ok(map) => {
                         if let Some(z) = &config.zoomout {
-                            match zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z) {
-                                Ok(r) => routes.push(("rigid-zoomout", Box::new(PullBack::new(r.map)))),
-                                Err(e) => result.failures.push(format!("rigid-zoomout {} -> {}: {e}", ids[i], ids[j])),
+                            let zkey = format!("{key}{}", serde_json::to_string(z)?);
+                            match cached("zoomout", zkey, &mut || {
+                                Ok(zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z)?.map)
+                            }) {
+                                Ok(refined) => {
+                                    zoomout_map = Some(refined.clone());
+                                    routes.push(("zoomout".into(), Box::new(PullBack::new(refined))));
+                                }
+                                Err(e) => result.failures.push(format!("zoomout {} -> {}: {e}", ids[i], ids[j])),
                             }
                         }
-                        routes.push(("rigid", Box::new(PullBack::new(map))));
+                        routes.push(("pointmap".into(), Box::new(PullBack::new(map))));
                     }
-                    Err(e) => result.failures.push(format!("rigid {} -> {}: {e}", ids[i], ids[j])),
+                    Err(e) => result.failures.push(format!("pointmap {} -> {}: {e:#}", ids[i], ids[j])),
+                }
+            }
+            let mut extrinsic: Vec<(String, String, MapFn<'_>)> = Vec::new();
+            if config.rigid {
+                extrinsic.push((
+                    "rigid".into(),
+                    "rigid".into(),
+                    Box::new(|| Ok(modlat::segmentation::rigid_point_map(&src.shape.mesh, &tgt.shape.mesh)?)),
+                ));
+            }
+            for (name, options) in &config.deform {
+                extrinsic.push((
+                    name.clone(),
+                    serde_json::to_string(options)?,
+                    Box::new(move || {
+                        Ok(modlat::segmentation::deform_point_map(
+                            &src.shape.mesh,
+                            &tgt.shape.mesh,
+                            &tgt.shape.spectrum,
+                            options,
+                        )?)
+                    }),
+                ));
+            }
+            for (name, key, compute) in &extrinsic {
+                let zoomed = format!("{name}-zoomout");
+                let (plain, refined) = (config.computes(name), config.zoomout.is_some() && config.computes(&zoomed));
+                if !plain && !refined {
+                    continue;
+                }
+                let t = std::time::Instant::now();
+                match cached(name, format!("{base_key}{key}"), &mut || compute()) {
+                    Ok(map) => {
+                        if name != "rigid" {
+                            deform_seconds.push(t.elapsed().as_secs_f64());
+                        }
+                        if let (true, Some(z)) = (refined, &config.zoomout) {
+                            let zkey = format!("{base_key}{key}{}", serde_json::to_string(z)?);
+                            match cached(&zoomed, zkey, &mut || {
+                                Ok(zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z)?.map)
+                            }) {
+                                Ok(r) => routes.push((zoomed.clone(), Box::new(PullBack::new(r)))),
+                                Err(e) => result.failures.push(format!("{zoomed} {} -> {}: {e}", ids[i], ids[j])),
+                            }
+                        }
+                        if plain {
+                            routes.push((name.clone(), Box::new(PullBack::new(map))));
+                        }
+                    }
+                    Err(e) => result.failures.push(format!("{name} {} -> {}: {e}", ids[i], ids[j])),
                 }
             }
             if let Some(map) = &orient_map {
-                routes.push(("orient", Box::new(PullBack::new(map.clone()))));
+                routes.push(("orient".into(), Box::new(PullBack::new(map.clone()))));
                 if let (true, Some(z)) = (config.vote, &zoomout_map) {
-                    routes.push(("vote", Box::new(Vote([PullBack::new(z.clone()), PullBack::new(map.clone())]))));
+                    routes
+                        .push(("vote".into(), Box::new(Vote([PullBack::new(z.clone()), PullBack::new(map.clone())]))));
                 }
             }
             let mut pair_panels: Vec<Vec<[u8; 3]>> = Vec::new();
@@ -467,30 +623,51 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                         labellings.insert(format!("{name}{variant}"), (vertex_labels, faces));
                     }
                 }
-                for variant in ["+clean".to_string()].into_iter().chain(config.refine.keys().map(|k| format!("+{k}"))) {
-                    let candidates: Vec<&Vec<usize>> = config
-                        .consensus
-                        .iter()
-                        .filter_map(|b| labellings.get(&format!("{b}{variant}")).map(|(_, f)| f))
-                        .collect();
-                    if candidates.len() < 2 {
+                let variants: Vec<String> =
+                    ["+clean".to_string()].into_iter().chain(config.refine.keys().map(|k| format!("+{k}"))).collect();
+                for (set, members) in config.consensus_sets() {
+                    if !config.computes(&set) {
                         continue;
                     }
-                    let mut best = (f64::INFINITY, 0);
-                    for (a, fa) in candidates.iter().enumerate() {
-                        let mut sum = 0.0;
-                        for (b, fb) in candidates.iter().enumerate() {
-                            if a != b {
-                                sum += segmentation_scores(fa, fb, None)?.rand_index_error;
+                    for variant in &variants {
+                        let candidates: Vec<&Vec<usize>> = members
+                            .iter()
+                            .filter_map(|b| labellings.get(&format!("{b}{variant}")).map(|(_, f)| f))
+                            .collect();
+                        if candidates.len() < 2 {
+                            continue;
+                        }
+                        let mut best = (f64::INFINITY, 0);
+                        let mut oracle = (f64::INFINITY, 0);
+                        for (a, fa) in candidates.iter().enumerate() {
+                            let mut sum = 0.0;
+                            for (b, fb) in candidates.iter().enumerate() {
+                                if a != b {
+                                    sum += segmentation_scores(fa, fb, None)?.rand_index_error;
+                                }
+                            }
+                            if sum < best.0 {
+                                best = (sum, a);
+                            }
+                            if config.oracle {
+                                let mut truth = 0.0;
+                                for t in &truths {
+                                    truth += segmentation_scores(fa, t, None)?.rand_index_error;
+                                }
+                                if truth < oracle.0 {
+                                    oracle = (truth, a);
+                                }
                             }
                         }
-                        if sum < best.0 {
-                            best = (sum, a);
+                        let mut picks = vec![(set.clone(), candidates[best.1].clone())];
+                        if config.oracle {
+                            picks.push((format!("{set}-oracle"), candidates[oracle.1].clone()));
+                        }
+                        for (name, faces) in picks {
+                            let vertices = face_to_vertex_labels(&tgt.shape.mesh, &faces)?;
+                            labellings.insert(format!("{name}{variant}"), (vertices, faces));
                         }
                     }
-                    let faces = candidates[best.1].clone();
-                    let vertices = face_to_vertex_labels(&tgt.shape.mesh, &faces)?;
-                    labellings.insert(format!("consensus{variant}"), (vertices, faces));
                 }
                 for (name, (_, faces)) in &labellings {
                     tally.score(name, faces, &truths, &tgt.areas, n_labels)?;
@@ -573,6 +750,28 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         }
         result.failures.extend(old.failures.into_iter().filter(|f| f.starts_with("latent")));
     }
+    if let Some(old) = routes_from(config, category)? {
+        for (route, scores) in old.routes {
+            if !result.routes.contains_key(&route) && !config.computes(base_of(&route)) {
+                result.routes.insert(route.clone(), scores);
+                if let Some(a) = old.routes_area.get(&route) {
+                    result.routes_area.insert(route.clone(), *a);
+                }
+                if let Some(n) = old.comparisons.get(&route) {
+                    result.comparisons.insert(route.clone(), *n);
+                }
+                if let Some(n) = old.missing_labels.get(&route) {
+                    result.missing_labels.insert(route.clone(), *n);
+                }
+            }
+        }
+        result
+            .failures
+            .extend(old.failures.into_iter().filter(|f| !config.computes(base_of(f.split(' ').next().unwrap_or("")))));
+    }
+    if !deform_seconds.is_empty() {
+        result.deform_seconds = Some(crate::common::mean(&deform_seconds));
+    }
     result.seconds = t0.elapsed().as_secs_f64();
     Ok(result)
 }
@@ -591,6 +790,25 @@ fn reused_latent(config: &Config, category: &str) -> Result<Option<CategoryResul
         old_config.get(f).unwrap_or(&serde_json::Value::Null) == now.get(f).unwrap_or(&serde_json::Value::Null)
     });
     Ok((same && old.routes.keys().any(|r| r.starts_with("latent"))).then_some(old))
+}
+
+/// The result of `category` in `config.routes_from`, when that run had the
+/// same spectrum size and descriptors (its routes not computed now are merged).
+fn routes_from(config: &Config, category: &str) -> Result<Option<CategoryResult>> {
+    let Some(dir) = &config.routes_from else { return Ok(None) };
+    let path = workspace_root().join(dir).join(format!("{category}.json"));
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
+    let (key, old): (String, CategoryResult) =
+        serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+    let old_config: serde_json::Value = serde_json::from_str(&key)?;
+    let now = serde_json::to_value(config)?;
+    let same = ["k_spectrum", "descriptors", "fmap", "zoomout", "orient", "refine", "rigid"].iter().all(|f| {
+        old_config.get(f).unwrap_or(&serde_json::Value::Null) == now.get(f).unwrap_or(&serde_json::Value::Null)
+    });
+    if !same {
+        bail!("{}: a run with another spectrum, descriptors or point-map options", path.display());
+    }
+    Ok(Some(old))
 }
 
 /// The categories (sub-directories) of `root`, sorted, or `wanted` when not empty.
@@ -657,20 +875,17 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
             Ok(r) => {
                 std::fs::write(&cached, serde_json::to_string(&(&key, &r))?)
                     .with_context(|| format!("writing {}", cached.display()))?;
-                let ri = |k: &str| r.routes.get(k).map_or(f64::NAN, |s| s.rand_index_error);
-                exp.progress(&format!(
-                    "{category}: RI error latent {:.3} latent+post {:.3} pointmap {:.3} pointmap+post {:.3} \
-                     zoomout {:.3} zoomout+post {:.3} zoomout+clean {:.3} human {:.3} ({:.0} s)",
-                    ri("latent"),
-                    ri("latent+post"),
-                    ri("pointmap"),
-                    ri("pointmap+post"),
-                    ri("zoomout"),
-                    ri("zoomout+post"),
-                    ri("zoomout+clean"),
-                    ri("human"),
-                    r.seconds
-                ));
+                let shown: Vec<String> = [config.default_route.clone(), "rigid-zoomout+refine".into()]
+                    .into_iter()
+                    .chain(config.deform_bases().into_iter().map(|b| format!("{b}+refine")))
+                    .chain(config.consensus_sets().into_iter().map(|(c, _)| format!("{c}+refine")))
+                    .chain(["human".to_string()])
+                    .collect();
+                let line: Vec<String> = shown
+                    .iter()
+                    .filter_map(|k| r.routes.get(k).map(|s| format!("{k} {:.3}", s.rand_index_error)))
+                    .collect();
+                exp.progress(&format!("{category}: RI error {} ({:.0} s)", line.join(", "), r.seconds));
                 results.push(r);
             }
             Err(e) => {
@@ -759,11 +974,45 @@ fn markdown(
     if config.vote {
         s.push_str("- `vote`: the mean of the `zoomout` and `orient` indicators;\n");
     }
-    if !config.consensus.is_empty() {
+    for (name, o) in &config.deform {
         s.push_str(&format!(
-            "- `consensus`: per pair and source segmentation, the labelling of {} (same variant) that agrees best \
-             with the others (smallest summed Rand index error between them; no ground truth involved).\n",
-            config.consensus.join(", ")
+            "- `{name}`: the target rigidly aligned onto the source as in `rigid`, then {} round(s) of affine ICP \
+             (symmetric nearest-neighbour matches, ridge {} towards the identity){}, nearest neighbours \
+             (`modlat::segmentation::deform_point_map`);\n",
+            o.affine,
+            o.affine_ridge,
+            if o.k_end > 0 {
+                format!(
+                    ", then a smooth displacement in the target's first K eigenfunctions, K = {} → {} by {}, {} \
+                     round(s) per K of symmetric matches and a least-squares fit with Dirichlet penalty μ = {}",
+                    o.k_start, o.k_end, o.step, o.iterations, o.smoothness
+                )
+            } else {
+                String::new()
+            }
+        ));
+    }
+    for (name, members) in config.consensus_sets() {
+        s.push_str(&format!(
+            "- `{name}`: per pair and source segmentation, the labelling of {} (same variant) that agrees best \
+             with the others (smallest summed Rand index error between them; no ground truth involved){};\n",
+            members.join(", "),
+            if config.oracle {
+                format!(
+                    "; `{name}-oracle` the one of them that agrees best with the target's human segmentations \
+                     (uses the ground truth: the best a selector among them can do)"
+                )
+            } else {
+                String::new()
+            }
+        ));
+    }
+    if let Some(dir) = &config.routes_from {
+        s.push_str(&format!(
+            "\nComputed in this run: {}; the other routes come from the run before it with the same spectrum, \
+             descriptors and point-map options (`routes_from = \"{}\"`; the same code computes them).\n",
+            if config.compute.is_empty() { "every route".to_string() } else { config.compute.join(", ") },
+            dir.display()
         ));
     }
     s.push_str(
@@ -827,7 +1076,9 @@ fn markdown(
                 || matches!(r.as_str(), "latent" | "latent+post" | "latent+clean" | "pointmap" | "pointmap+clean")
                 || (!r.starts_with("latent")
                     && !r.starts_with("pointmap")
-                    && (r.ends_with("+clean") || refine_names.iter().any(|n| r.ends_with(n.as_str()))))
+                    && (refine_names.iter().any(|n| r.ends_with(n.as_str()))
+                        || (refine_names.is_empty() && r.ends_with("+clean"))
+                        || r.as_str() == "zoomout+clean"))
         })
         .cloned()
         .collect();
@@ -879,17 +1130,26 @@ fn markdown(
     };
     let d = config.default_route.as_str();
     s.push_str(&format!(
-        "\n## Failure cases (paper Fig. 11: hand, bust)\n\nRand index error, default route `{d}` / paper route \
-         `latent+post` / human: Hand {} / {} / {}, Bust {} / {} / {}. Hand: the descriptors barely tell the fingers apart; the latent transfer is one palm label, and the \
+        "\n## Failure cases (paper Fig. 11: hand, bust)\n\nRand index error, default route `{d}` / `rigid+refine` / \
+         `deform+refine` / paper route `latent+post` / human: Hand {} / {} / {} / {} / {}, Bust {} / {} / {} / {} / {}. \
+         Hand: the descriptors barely tell the fingers apart; the latent transfer is one palm label, and the \
          point maps keep the thumb, wrist and palm but swap or merge neighbouring fingers — a swap costs little \
-         in the Rand index (it compares partitions, not label names), a merge does. Bust: the facial parts are \
-         small islands inside the face, the three busts differ in shape (the second one a curly head of hair), \
-         the spectral descriptors do not locate eyes or mouth; \
-         the rigid alignment (the busts share their pose) helps but does not close the gap.\n",
+         in the Rand index (it compares partitions, not label names), a merge does; the hands are posed \
+         differently (spread and closed fingers), so an extrinsic alignment matches neighbouring fingers, and the \
+         smooth deformation cannot pull one finger onto another across the gap. Bust: the facial parts are small \
+         islands inside the face, the three busts differ in shape (the second one a curly head of hair), the \
+         spectral descriptors do not locate eyes or mouth, and the busts' humans cut the head differently (5 to 11 \
+         labels per segmentation); rigid, affine and non-rigid alignment all land within 0.01 of each other, so \
+         what is left there is not the alignment but how the people cut. (Vase is the same story more strongly: \
+         the humans give the first vase 10–12 parts and the third 1–3, so no map reproduces both.)\n",
         ri("Hand", d),
+        ri("Hand", "rigid+refine"),
+        ri("Hand", "deform+refine"),
         ri("Hand", "latent+post"),
         ri("Hand", "human"),
         ri("Bust", d),
+        ri("Bust", "rigid+refine"),
+        ri("Bust", "deform+refine"),
         ri("Bust", "latent+post"),
         ri("Bust", "human")
     ));

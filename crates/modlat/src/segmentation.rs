@@ -23,6 +23,9 @@ use modlat_transfer::{PointMap, PullBack};
 use crate::pointmap::{PointMapOptions, point_map};
 use crate::{Error, Method, Shape};
 
+mod align;
+pub use align::{DeformOptions, deform_point_map, rigid_point_map};
+
 /// How the part indicators travel from the source to the target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
@@ -40,6 +43,13 @@ pub enum SegmentationRoute {
     /// The [`SegmentationRoute::Rigid`] map refined by ZoomOut (from
     /// `fmap_k` to `zoomout_to` by 10).
     RigidZoomout,
+    /// Pull-back along a non-rigid extrinsic map: `dst` rigidly, then
+    /// affinely aligned onto `src` and deformed by a smooth displacement in
+    /// its own eigenfunctions ([`deform_point_map`]), nearest neighbours.
+    Deform,
+    /// The [`SegmentationRoute::Deform`] map refined by ZoomOut (from
+    /// `fmap_k` to `zoomout_to` by 10).
+    DeformZoomout,
     /// Pull-back along the point map of the classical functional map
     /// (descriptor preservation + Laplacian commutativity, nearest neighbours
     /// in the spectral embedding).
@@ -102,6 +112,9 @@ pub struct SegmentationOptions {
     pub pointmap: PointMapOptions,
     /// The boundary refinement of [`Cleanup::Refine`].
     pub refine: RefineOptions,
+    /// The non-rigid alignment of [`SegmentationRoute::Deform`] and
+    /// [`SegmentationRoute::DeformZoomout`].
+    pub deform: DeformOptions,
 }
 
 impl Default for SegmentationOptions {
@@ -121,6 +134,7 @@ impl Default for SegmentationOptions {
             zoomout_to: 60,
             pointmap: PointMapOptions { k: 30, k_max: 60, step: 10, ..PointMapOptions::default() },
             refine: RefineOptions::default(),
+            deform: DeformOptions::default(),
         }
     }
 }
@@ -208,9 +222,15 @@ pub fn transfer_labels(
             }
             transfer_segmentation(&PullBack::new(map), src.mesh(), face_labels, dst.mesh(), &seg)?
         }
-        SegmentationRoute::Rigid | SegmentationRoute::RigidZoomout => {
-            let mut map = rigid_point_map(src.mesh(), dst.mesh())?;
-            if options.route == SegmentationRoute::RigidZoomout {
+        SegmentationRoute::Rigid
+        | SegmentationRoute::RigidZoomout
+        | SegmentationRoute::Deform
+        | SegmentationRoute::DeformZoomout => {
+            let mut map = match options.route {
+                SegmentationRoute::Rigid | SegmentationRoute::RigidZoomout => rigid_point_map(src.mesh(), dst.mesh())?,
+                _ => deform_point_map(src.mesh(), dst.mesh(), dst.spectrum(), &options.deform)?,
+            };
+            if matches!(options.route, SegmentationRoute::RigidZoomout | SegmentationRoute::DeformZoomout) {
                 let k_max = src.spectrum().evals.len().min(dst.spectrum().evals.len());
                 let k_start = options.fmap_k.min(k_max);
                 let schedule = ZoomOutOptions { k_start, k_end: options.zoomout_to.min(k_max).max(k_start), step: 10 };
@@ -245,155 +265,61 @@ pub fn transfer_labels(
     Ok(TransferredSegmentation { vertex_labels, face_labels, ..out })
 }
 
-/// Area-weighted vertex positions of `mesh`, centred on their centroid and
-/// scaled to unit total area, with the weights (a third of the incident face
-/// areas per vertex, summing to 1).
-fn normalised_points(mesh: &modlat_mesh::TriMesh) -> Result<(Vec<[f64; 3]>, Vec<f64>), Error> {
-    let area = mesh.total_area();
-    if !(area > 0.0 && area.is_finite()) {
-        return Err(Error::Config { field: "mesh".into(), why: format!("total area {area} is not positive") });
-    }
-    let mut w = vec![0.0; mesh.n_vertices()];
-    for (f, face) in mesh.faces().iter().enumerate() {
-        for &v in face {
-            w[v] += mesh.face_area(f) / (3.0 * area);
-        }
-    }
-    let p = mesh.positions();
-    let c = [0, 1, 2].map(|k| p.iter().zip(&w).map(|(x, w)| w * x[k]).sum::<f64>());
-    let s = 1.0 / area.sqrt();
-    Ok((p.iter().map(|x| [0, 1, 2].map(|k| (x[k] - c[k]) * s)).collect(), w))
-}
-
-/// The principal axes of weighted points (rows of the result, by decreasing variance).
-fn principal_axes(points: &[[f64; 3]], w: &[f64]) -> Result<[[f64; 3]; 3], Error> {
-    let cov = faer::Mat::from_fn(3, 3, |a, b| points.iter().zip(w).map(|(x, w)| w * x[a] * x[b]).sum::<f64>());
-    let eig = cov
-        .self_adjoint_eigen(faer::Side::Lower)
-        .map_err(|_| Error::Config { field: "mesh".into(), why: "principal axes did not converge".into() })?;
-    let u = eig.U();
-    Ok([2, 1, 0].map(|j| [u[(0, j)], u[(1, j)], u[(2, j)]]))
-}
-
-/// A rotation (or reflection) `R`, a translation `t` and the residual of a fit.
-type Fit = ([[f64; 3]; 3], [f64; 3], f64);
-
-fn apply(r: &[[f64; 3]; 3], t: [f64; 3], x: [f64; 3]) -> [f64; 3] {
-    [0, 1, 2].map(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2] + t[i])
-}
-
-fn rows(points: &[[f64; 3]]) -> faer::Mat<f64> {
-    faer::Mat::from_fn(points.len(), 3, |i, k| points[i][k])
-}
-
-/// Rigid ICP of `moving` (weights `w`) onto `fixed` from `(r, t)`:
-/// `iterations` rounds of nearest neighbours and weighted Kabsch (rotations
-/// keep the determinant of the start). Returns the transform and the mean
-/// symmetric nearest-neighbour distance at the end.
-fn icp(
-    fixed: &[[f64; 3]],
-    fixed_w: &[f64],
-    moving: &[[f64; 3]],
-    w: &[f64],
-    mut r: [[f64; 3]; 3],
-    mut t: [f64; 3],
-    iterations: usize,
-) -> Result<Fit, Error> {
-    let fixed_rows = rows(fixed);
-    let distance =
-        |a: [f64; 3], b: [f64; 3]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-    for _ in 0..iterations {
-        let moved: Vec<[f64; 3]> = moving.iter().map(|&x| apply(&r, t, x)).collect();
-        let nn = modlat_fmap::nearest_rows(rows(&moved).as_ref(), fixed_rows.as_ref())?;
-        // Weighted Kabsch between moving (x) and its matches (y): y ≈ R x + t.
-        let wsum: f64 = w.iter().sum();
-        let mx = [0, 1, 2].map(|k| moving.iter().zip(w).map(|(x, w)| w * x[k]).sum::<f64>() / wsum);
-        let my = [0, 1, 2].map(|k| nn.iter().zip(w).map(|(&j, w)| w * fixed[j][k]).sum::<f64>() / wsum);
-        let h = faer::Mat::from_fn(3, 3, |a, b| {
-            moving.iter().zip(&nn).zip(w).map(|((x, &j), w)| w * (fixed[j][a] - my[a]) * (x[b] - mx[b])).sum::<f64>()
-        });
-        let svd =
-            h.svd().map_err(|_| Error::Config { field: "mesh".into(), why: "ICP SVD did not converge".into() })?;
-        let (u, v) = (svd.U(), svd.V());
-        let det = |m: &[[f64; 3]; 3]| {
-            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-        };
-        let target_sign = det(&r).signum();
-        let mut d = [1.0, 1.0, 1.0];
-        let uv: [[f64; 3]; 3] =
-            [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| u[(i, k)] * v[(j, k)]).sum::<f64>()));
-        if det(&uv).signum() != target_sign {
-            d[2] = -1.0;
-        }
-        r = [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| u[(i, k)] * d[k] * v[(j, k)]).sum::<f64>()));
-        t = [0, 1, 2].map(|i| my[i] - (r[i][0] * mx[0] + r[i][1] * mx[1] + r[i][2] * mx[2]));
-    }
-    let moved: Vec<[f64; 3]> = moving.iter().map(|&x| apply(&r, t, x)).collect();
-    let there = modlat_fmap::nearest_rows(rows(&moved).as_ref(), fixed_rows.as_ref())?;
-    let back = modlat_fmap::nearest_rows(fixed_rows.as_ref(), rows(&moved).as_ref())?;
-    let a: f64 = moved.iter().zip(&there).zip(w).map(|((x, &j), w)| w * distance(*x, fixed[j])).sum();
-    let b: f64 = fixed.iter().zip(&back).zip(fixed_w).map(|((y, &i), w)| w * distance(*y, moved[i])).sum();
-    Ok((r, t, 0.5 * (a + b)))
-}
-
-/// An extrinsic point map from `dst` to `src` (for every vertex of `dst`, a
-/// vertex of `src`): both meshes centred and scaled to unit area, `dst`
-/// rigidly aligned onto `src` — the best by mean symmetric nearest-neighbour
-/// distance of nine starts (the identity, and the principal axes of `dst`
-/// onto those of `src` with every sign pattern), each refined by a few
-/// rounds of ICP, then more rounds on the best — and every vertex sent to
-/// its nearest neighbour. For shapes of a category that share their pose
-/// and build up to a rotation (furniture, vases, busts), not for articulated ones.
-pub fn rigid_point_map(src: &modlat_mesh::TriMesh, dst: &modlat_mesh::TriMesh) -> Result<PointMap, Error> {
-    let (p, pw) = normalised_points(src)?;
-    let (q, qw) = normalised_points(dst)?;
-    let (ap, aq) = (principal_axes(&p, &pw)?, principal_axes(&q, &qw)?);
-    let identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let mut starts = vec![identity];
-    for signs in 0..8 {
-        let s = [0, 1, 2].map(|k| if signs >> k & 1 == 1 { -1.0 } else { 1.0 });
-        // x ↦ A_pᵀ diag(s) A_q x.
-        starts.push([0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| ap[k][i] * s[k] * aq[k][j]).sum::<f64>())));
-    }
-    let mut best: Option<Fit> = None;
-    for r in starts {
-        let fit = icp(&p, &pw, &q, &qw, r, [0.0; 3], 5)?;
-        if best.as_ref().is_none_or(|b| fit.2 < b.2) {
-            best = Some(fit);
-        }
-    }
-    let (r, t, _) = best.ok_or_else(|| Error::Config { field: "mesh".into(), why: "no alignment".into() })?;
-    let (r, t, _) = icp(&p, &pw, &q, &qw, r, t, 15)?;
-    let moved: Vec<[f64; 3]> = q.iter().map(|&x| apply(&r, t, x)).collect();
-    let images = modlat_fmap::nearest_rows(rows(&moved).as_ref(), rows(&p).as_ref())?;
-    Ok(PointMap::new(images, src.n_vertices())?)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_rigidly_moved_copy_is_mapped_onto_itself() {
-        // An asymmetric curved sheet, rotated, translated and scaled.
-        let sheet = modlat_mesh::primitives::grid(24, 12, 2.0, 1.0)
-            .map_positions(|p| [p[0], p[1], 0.3 * p[0] * p[0] + 0.2 * p[1].powi(3) + 0.1 * p[0] * p[1]])
-            .unwrap();
-        let (c, s) = (0.6f64.cos(), 0.6f64.sin());
-        let moved = sheet
+    /// Three bands along the long axis of an asymmetric blob, and the blob
+    /// bent, stretched and moved (its faces are the same faces).
+    fn blob_and_bent_copy() -> (TriMesh, TriMesh, Vec<usize>) {
+        let blob = modlat_mesh::primitives::icosphere(3)
             .map_positions(|p| {
-                let q = [c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]];
-                [3.0 * q[0] + 1.0, 3.0 * (c * q[1] - s * q[2]) - 2.0, 3.0 * (s * q[1] + c * q[2]) + 0.5]
+                [1.6 * p[0] + 0.3 * p[1] * p[1], p[1] + 0.25 * p[2] * p[0], 0.7 * p[2] + 0.2 * p[0] * p[0]]
             })
             .unwrap();
-        let map = rigid_point_map(&sheet, &moved).unwrap();
-        let right = map.images().iter().enumerate().filter(|&(i, &j)| i == j).count();
-        assert_eq!(right, sheet.n_vertices());
-        // A mesh without area is refused.
-        let flat = modlat_mesh::TriMesh::new(vec![[0.0; 3]; 3], vec![[0, 1, 2]]);
-        if let Ok(flat) = flat {
-            assert!(rigid_point_map(&flat, &sheet).is_err());
+        let (c, s) = (0.6f64.cos(), 0.6f64.sin());
+        let copy = blob
+            .map_positions(|p| {
+                let b = [p[0], p[1] * (1.0 + 0.15 * p[0]), p[2] + 0.2 * (p[0] * p[0] - 0.5) + 0.05 * p[1] * p[0]];
+                [2.0 * (c * b[0] - s * b[1]) + 2.0, 2.0 * (s * b[0] + c * b[1]), 2.0 * b[2] - 1.0]
+            })
+            .unwrap();
+        let labels = blob
+            .faces()
+            .iter()
+            .map(|f| {
+                let x = f.iter().map(|&v| blob.positions()[v][0]).sum::<f64>() / 3.0;
+                if x < -0.5 {
+                    3
+                } else if x < 0.6 {
+                    7
+                } else {
+                    1
+                }
+            })
+            .collect();
+        (blob, copy, labels)
+    }
+
+    use modlat_mesh::TriMesh;
+
+    #[test]
+    fn the_deform_route_carries_bands_to_a_bent_copy() {
+        let (blob, copy, labels) = blob_and_bent_copy();
+        let src = Shape::from_mesh("blob", blob, 30).unwrap();
+        let dst = Shape::from_mesh("bent", copy, 30).unwrap();
+        let method = crate::MethodConfig::default().check().unwrap();
+        for (route, cleanup) in
+            [(SegmentationRoute::Deform, Cleanup::None), (SegmentationRoute::Deform, Cleanup::Refine)]
+        {
+            let options = SegmentationOptions { route, cleanup, ..SegmentationOptions::default() };
+            let out = transfer_labels(&src, &dst, &labels, &options, &method).unwrap();
+            // The same faces: the transferred labels are the source's, face for face, but for a few at the cuts.
+            let same = out.face_labels.iter().zip(&labels).filter(|(a, b)| a == b).count();
+            assert!(same as f64 > 0.97 * labels.len() as f64, "{route:?} {cleanup:?}: {same} of {}", labels.len());
         }
+        // Labels of the wrong length are refused.
+        let options = SegmentationOptions { route: SegmentationRoute::Deform, ..SegmentationOptions::default() };
+        assert!(transfer_labels(&src, &dst, &labels[1..], &options, &method).is_err());
     }
 }
