@@ -380,14 +380,17 @@ def transfer_segmentation(
     """Carry a per-face segmentation of shape 1 to shape 2 (paper section
     4.2), as ``modlat transfer-seg`` (``None`` takes its defaults).
 
-    The part indicators (area shares) travel by ``method``: ``consensus``
-    (default: of the ``zoomout``, ``orient`` and ``rigid-zoomout`` labellings,
-    the one that agrees best with the other two), ``zoomout`` (the point map
+    The part indicators (area shares) travel by ``method``: ``deform``
+    (default; see below), ``consensus`` (of the ``zoomout``, ``orient`` and
+    ``rigid-zoomout`` labellings, the one that agrees best with the other
+    two), ``zoomout`` (the point map
     of a classical functional map of size ``fmap_k`` on the ``train``
     descriptors, refined by ZoomOut to ``zoomout_to``), ``orient`` (the
     default point map of :func:`point_map`), ``rigid`` / ``rigid-zoomout``
     (a rigid alignment of shape 2 onto shape 1, nearest neighbours, then
-    ZoomOut), ``pointmap`` (the functional map's point map without ZoomOut)
+    ZoomOut), ``deform`` / ``deform-zoomout`` (the rigid alignment, an
+    affine one, then a smooth deformation of shape 2 onto shape 1 in its
+    eigenfunctions, nearest neighbours, then ZoomOut), ``pointmap`` (the functional map's point map without ZoomOut)
     or ``latent`` (transport through both shapes' latent spaces trained on
     ``train``). The argmax is then cleaned by ``post``: ``refine`` (default:
     the boundary refinement on the target's creases, then ``clean``),

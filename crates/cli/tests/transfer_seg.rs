@@ -109,7 +109,7 @@ fn a_segmentation_reaches_the_other_wolf_with_the_source_ids() {
 }
 
 /// PSB Plier 201 → 202 (about 4.5k vertices each) with the default route
-/// (the consensus of three point-map routes, boundary refinement): the
+/// (the non-rigid extrinsic map of `deform`, boundary refinement): the
 /// transferred labels are scored against the three human segmentations of
 /// 202. The bound sits between what the route reaches and chance: the
 /// humans among themselves are near 0.05 on pliers, a labelling of a single

@@ -8,9 +8,11 @@
 //! two shapes' latent spaces; the argmax gives the initial labelling and a
 //! [`Cleanup`] repairs it (a boundary refinement on the target's creases,
 //! one connected region per label, or the paper's post-processing). The
-//! default route, [`SegmentationRoute::Consensus`], runs three point-map
-//! routes and keeps the labelling that agrees best with the other two. Label
-//! ids of the result are those of the source. The routes are measured in
+//! default route, [`SegmentationRoute::Deform`], aligns the target onto the
+//! source rigidly, affinely and then by a smooth deformation
+//! ([`deform_point_map`]); [`SegmentationRoute::Consensus`] runs three
+//! point-map routes and keeps the labelling that agrees best with the other
+//! two. Label ids of the result are those of the source. The routes are measured in
 //! `docs/experiments.md` (Figure 8).
 
 use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, zoomout};
@@ -45,7 +47,9 @@ pub enum SegmentationRoute {
     RigidZoomout,
     /// Pull-back along a non-rigid extrinsic map: `dst` rigidly, then
     /// affinely aligned onto `src` and deformed by a smooth displacement in
-    /// its own eigenfunctions ([`deform_point_map`]), nearest neighbours.
+    /// its own eigenfunctions ([`deform_point_map`]), nearest neighbours
+    /// (the best route on PSB).
+    #[default]
     Deform,
     /// The [`SegmentationRoute::Deform`] map refined by ZoomOut (from
     /// `fmap_k` to `zoomout_to` by 10).
@@ -58,8 +62,7 @@ pub enum SegmentationRoute {
     Latent,
     /// The labelling (after the cleanup) of `zoomout`, `orient` and
     /// `rigid-zoomout` that agrees best with the other two (the smallest
-    /// summed Rand index error between them; the best route on PSB).
-    #[default]
+    /// summed Rand index error between them).
     Consensus,
 }
 
@@ -118,9 +121,9 @@ pub struct SegmentationOptions {
 }
 
 impl Default for SegmentationOptions {
-    /// The defaults of `modlat transfer-seg`: the consensus of the ZoomOut,
-    /// orient and rigid-ZoomOut routes, boundary refinement then one region
-    /// per label, area-share indicators, the `hks:50,wks:50,curv:50` pool,
+    /// The defaults of `modlat transfer-seg`: the non-rigid extrinsic
+    /// route ([`SegmentationRoute::Deform`], [`DeformOptions::default`]),
+    /// boundary refinement then one region per label, area-share indicators, the `hks:50,wks:50,curv:50` pool,
     /// functional maps of size 20 refined to 60, the orient point map of
     /// size 30 refined to 60 by 10.
     fn default() -> Self {
