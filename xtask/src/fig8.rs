@@ -829,7 +829,19 @@ pub(crate) fn categories_of(root: &Path, wanted: &[String]) -> Result<Vec<String
 /// Runs the experiment.
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     let Some(exp) = Experiment::start("fig8", args)? else { return Ok(()) };
-    let config: Config = exp.config(args)?;
+    let mut config: Config = exp.config(args)?;
+    // The earlier runs' routes live under target/ and are not committed: on a
+    // clean checkout every route is computed, so the page stays complete.
+    for (name, dir) in [("routes_from", &mut config.routes_from), ("latent_from", &mut config.latent_from)] {
+        if let Some(d) = dir.take() {
+            if workspace_root().join(&d).is_dir() {
+                *dir = Some(d);
+            } else {
+                exp.progress(&format!("{name} {} is missing: its routes are computed in this run", d.display()));
+                config.compute.clear();
+            }
+        }
+    }
     let categories = categories_of(&exp.data.join("psb"), &config.categories)?;
     let ply_dir: PathBuf = workspace_root().join("target").join("fig8-ply");
     std::fs::create_dir_all(&ply_dir).with_context(|| format!("creating {}", ply_dir.display()))?;
