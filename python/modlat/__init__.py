@@ -381,9 +381,8 @@ def transfer_segmentation(
     4.2), as ``modlat transfer-seg`` (``None`` takes its defaults).
 
     The part indicators (area shares) travel by ``method``: ``deform``
-    (default; see below), ``consensus`` (of the ``zoomout``, ``orient`` and
-    ``rigid-zoomout`` labellings, the one that agrees best with the other
-    two), ``zoomout`` (the point map
+    (default; see below), ``consensus`` (of the ``deform``, ``orient`` and
+    ``rigid`` labellings, the one that agrees best with the other two), ``zoomout`` (the point map
     of a classical functional map of size ``fmap_k`` on the ``train``
     descriptors, refined by ZoomOut to ``zoomout_to``), ``orient`` (the
     default point map of :func:`point_map`), ``rigid`` / ``rigid-zoomout``

@@ -60,15 +60,16 @@ pub enum SegmentationRoute {
     Pointmap,
     /// Transport through the two shapes' latent spaces (paper Eq. 8).
     Latent,
-    /// The labelling (after the cleanup) of `zoomout`, `orient` and
-    /// `rigid-zoomout` that agrees best with the other two (the smallest
-    /// summed Rand index error between them).
+    /// The labelling (after the cleanup) of `deform`, `orient` and `rigid`
+    /// that agrees best with the other two (the smallest summed Rand index
+    /// error between them; `consensus-deform` in Figure 8).
     Consensus,
 }
 
-/// The routes of [`SegmentationRoute::Consensus`].
+/// The routes of [`SegmentationRoute::Consensus`]: the two best extrinsic
+/// maps and the best intrinsic one.
 pub const CONSENSUS: [SegmentationRoute; 3] =
-    [SegmentationRoute::Zoomout, SegmentationRoute::Orient, SegmentationRoute::RigidZoomout];
+    [SegmentationRoute::Deform, SegmentationRoute::Orient, SegmentationRoute::Rigid];
 
 /// The cleanup of the argmax labelling on the target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
