@@ -776,39 +776,44 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     Ok(result)
 }
 
-/// The latent routes of `category` from `config.latent_from`, when that run
-/// had the same spectrum size, descriptors and method.
-fn reused_latent(config: &Config, category: &str) -> Result<Option<CategoryResult>> {
-    let (Some(dir), true) = (&config.latent_from, config.latent) else { return Ok(None) };
+/// The result of `category` in the earlier run under `dir`, if there is one,
+/// and whether that run's config agrees with `config` on `fields`.
+fn earlier_run(config: &Config, dir: &Path, category: &str, fields: &[&str]) -> Result<Option<(CategoryResult, bool)>> {
     let path = workspace_root().join(dir).join(format!("{category}.json"));
     let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
     let (key, old): (String, CategoryResult) =
         serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
     let old_config: serde_json::Value = serde_json::from_str(&key)?;
     let now = serde_json::to_value(config)?;
-    let same = ["k_spectrum", "descriptors", "latent_descriptors", "method", "latent"].iter().all(|f| {
+    let same = fields.iter().all(|f| {
         old_config.get(f).unwrap_or(&serde_json::Value::Null) == now.get(f).unwrap_or(&serde_json::Value::Null)
     });
-    Ok((same && old.routes.keys().any(|r| r.starts_with("latent"))).then_some(old))
+    Ok(Some((old, same)))
+}
+
+/// The latent routes of `category` from `config.latent_from`, when that run
+/// had the same spectrum size, descriptors and method.
+fn reused_latent(config: &Config, category: &str) -> Result<Option<CategoryResult>> {
+    let (Some(dir), true) = (&config.latent_from, config.latent) else { return Ok(None) };
+    let fields = ["k_spectrum", "descriptors", "latent_descriptors", "method", "latent"];
+    Ok(earlier_run(config, dir, category, &fields)?
+        .and_then(|(old, same)| (same && old.routes.keys().any(|r| r.starts_with("latent"))).then_some(old)))
 }
 
 /// The result of `category` in `config.routes_from`, when that run had the
 /// same spectrum size and descriptors (its routes not computed now are merged).
 fn routes_from(config: &Config, category: &str) -> Result<Option<CategoryResult>> {
     let Some(dir) = &config.routes_from else { return Ok(None) };
-    let path = workspace_root().join(dir).join(format!("{category}.json"));
-    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(None) };
-    let (key, old): (String, CategoryResult) =
-        serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
-    let old_config: serde_json::Value = serde_json::from_str(&key)?;
-    let now = serde_json::to_value(config)?;
-    let same = ["k_spectrum", "descriptors", "fmap", "zoomout", "orient", "refine", "rigid"].iter().all(|f| {
-        old_config.get(f).unwrap_or(&serde_json::Value::Null) == now.get(f).unwrap_or(&serde_json::Value::Null)
-    });
-    if !same {
-        bail!("{}: a run with another spectrum, descriptors or point-map options", path.display());
+    let fields = ["k_spectrum", "descriptors", "fmap", "zoomout", "orient", "refine", "rigid"];
+    match earlier_run(config, dir, category, &fields)? {
+        Some((_, false)) => {
+            bail!(
+                "{}: a run with another spectrum, descriptors or point-map options",
+                dir.join(format!("{category}.json")).display()
+            )
+        }
+        found => Ok(found.map(|(old, _)| old)),
     }
-    Ok(Some(old))
 }
 
 /// The categories (sub-directories) of `root`, sorted, or `wanted` when not empty.
