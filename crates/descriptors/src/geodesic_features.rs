@@ -431,16 +431,22 @@ impl Descriptor for GeodesicShapeContext {
             })
             .collect();
         let values = Mat::from_fn(mesh.n_vertices(), m, |i, j| rows[i][j]);
-        let mut columns = Vec::with_capacity(m);
-        for &r in &self.radii {
-            for k in 0..nd {
-                for l in 0..na {
-                    columns.push(Column::new("gsc", &[("r", r), ("d", k as f64), ("a", l as f64)]));
-                }
+        Descriptors::new(values, histogram_columns("gsc", &self.radii, ("d", nd), ("a", na)))
+    }
+}
+
+/// The columns of one 2D histogram per radius, radius-major, then the first
+/// bin index, then the second: `family` with parameters `r`, `a.0`, `b.0`.
+pub(crate) fn histogram_columns(family: &str, radii: &[f64], a: (&str, usize), b: (&str, usize)) -> Vec<Column> {
+    let mut columns = Vec::with_capacity(radii.len() * a.1 * b.1);
+    for &r in radii {
+        for k in 0..a.1 {
+            for l in 0..b.1 {
+                columns.push(Column::new(family, &[("r", r), (a.0, k as f64), (b.0, l as f64)]));
             }
         }
-        Descriptors::new(values, columns)
     }
+    columns
 }
 
 #[cfg(test)]

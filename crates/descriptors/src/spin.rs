@@ -32,8 +32,8 @@ use modlat_mesh::{dot, sub};
 use rayon::prelude::*;
 
 use crate::contextual::{Grid, vertex_areas};
-use crate::geodesic_features::{gaussian_row, unit_normals};
-use crate::{Column, Descriptor, DescriptorError, DescriptorInput, Descriptors};
+use crate::geodesic_features::{gaussian_row, histogram_columns, unit_normals};
+use crate::{Descriptor, DescriptorError, DescriptorInput, Descriptors};
 
 /// Fine bins per bin: points are first binned bilinearly on a grid
 /// `SUB` times finer, then spread by the soft-binning kernel evaluated at the
@@ -186,15 +186,7 @@ impl Descriptor for SpinImages {
             })
             .collect();
         let values = Mat::from_fn(points.len(), m, |i, j| rows[i][j]);
-        let mut columns = Vec::with_capacity(m);
-        for &r in &self.radii {
-            for k in 0..na {
-                for l in 0..nb {
-                    columns.push(Column::new("spin", &[("r", r), ("a", k as f64), ("b", l as f64)]));
-                }
-            }
-        }
-        Descriptors::new(values, columns)
+        Descriptors::new(values, histogram_columns("spin", &self.radii, ("a", na), ("b", nb)))
     }
 }
 
