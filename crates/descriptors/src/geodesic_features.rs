@@ -452,7 +452,7 @@ pub(crate) fn histogram_columns(family: &str, radii: &[f64], a: (&str, usize), b
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_shapes::{bumpy_sphere, moved, permuted};
+    use crate::test_shapes::{assert_rigid_and_order_invariant, bumpy_sphere};
     use modlat_mesh::primitives::{grid, icosphere};
 
     fn compute(d: &dyn Descriptor, mesh: &TriMesh) -> Descriptors {
@@ -521,21 +521,7 @@ mod tests {
         }
         // Every column varies over the shape.
         a.normalized_min_max().unwrap();
-        let b = compute(&agd, &moved(&mesh));
-        let (p, order) = permuted(&mesh);
-        let c = compute(&agd, &p);
-        for v in 0..mesh.n_vertices() {
-            for j in 0..a.len() {
-                let x = a.values[(v, j)];
-                assert!((x - b.values[(v, j)]).abs() < 1e-6 * x.max(1.0), "moved: vertex {v}, column {j}");
-            }
-        }
-        for (i, &o) in order.iter().enumerate() {
-            for j in 0..a.len() {
-                let x = a.values[(o, j)];
-                assert!((x - c.values[(i, j)]).abs() < 1e-6 * x.max(1.0), "permuted: vertex {o}, column {j}");
-            }
-        }
+        assert_rigid_and_order_invariant(&mesh, |m| compute(&agd, m), 1e-6, 1.0);
     }
 
     #[test]
@@ -610,16 +596,7 @@ mod tests {
         let gsc = GeodesicShapeContext { radii: vec![0.5, 3.0], distance_bins: 5, angle_bins: 6, samples: 128 };
         let a = compute(&gsc, &mesh);
         a.normalized_min_max().unwrap();
-        let b = compute(&gsc, &moved(&mesh));
-        let (p, order) = permuted(&mesh);
-        let c = compute(&gsc, &p);
-        for (i, &v) in order.iter().enumerate() {
-            for j in 0..a.len() {
-                let x = a.values[(v, j)];
-                assert!((x - b.values[(v, j)]).abs() < 1e-6 * x.max(1e-3), "moved: vertex {v}, column {j}");
-                assert!((x - c.values[(i, j)]).abs() < 1e-6 * x.max(1e-3), "permuted: vertex {v}, column {j}");
-            }
-        }
+        assert_rigid_and_order_invariant(&mesh, |m| compute(&gsc, m), 1e-6, 1e-3);
         // The histograms at the whole-shape radius sum to about 1 (each
         // sample spreads its weight over the angle bins and, well inside
         // the range, over the distance bins).

@@ -193,7 +193,7 @@ impl Descriptor for SpinImages {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_shapes::{bumpy_sphere, moved, permuted};
+    use crate::test_shapes::{assert_rigid_and_order_invariant, bumpy_sphere};
     use modlat_mesh::TriMesh;
     use modlat_mesh::primitives::{grid, icosphere};
 
@@ -269,16 +269,7 @@ mod tests {
             }
         }
         a.normalized_min_max().unwrap();
-        let b = compute(&spin, &moved(&mesh));
-        let (p, order) = permuted(&mesh);
-        let c = compute(&spin, &p);
-        for (i, &o) in order.iter().enumerate() {
-            for j in 0..a.len() {
-                let x = a.values[(o, j)];
-                assert!((x - b.values[(o, j)]).abs() < 1e-9 * x.max(1e-6), "moved: vertex {o}, column {j}");
-                assert!((x - c.values[(i, j)]).abs() < 1e-9 * x.max(1e-6), "permuted: vertex {o}, column {j}");
-            }
-        }
+        assert_rigid_and_order_invariant(&mesh, |m| compute(&spin, m), 1e-9, 1e-6);
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! Shapes and rigid motions shared by the unit tests of the contextual
 //! families: an asymmetric bumpy sphere, a rotation with a translation, and
-//! a vertex permutation.
+//! a vertex permutation, and the invariance check built on them.
 
+use crate::Descriptors;
 use modlat_mesh::TriMesh;
 use modlat_mesh::primitives::icosphere;
 
@@ -39,4 +40,26 @@ pub(crate) fn permuted(mesh: &TriMesh) -> (TriMesh, Vec<usize>) {
     let positions = order.iter().map(|&o| mesh.positions()[o]).collect();
     let faces = mesh.faces().iter().rev().map(|f| [inverse[f[1]], inverse[f[2]], inverse[f[0]]]).collect();
     (TriMesh::new(positions, faces).unwrap_or_else(|_| mesh.clone()), order)
+}
+
+/// Asserts that `compute` gives the values it gives on `mesh` on the mesh
+/// [`moved`] and, vertex for vertex, on the mesh [`permuted`]: every value
+/// `x` within `tol · max(x, floor)`.
+pub(crate) fn assert_rigid_and_order_invariant(
+    mesh: &TriMesh,
+    compute: impl Fn(&TriMesh) -> Descriptors,
+    tol: f64,
+    floor: f64,
+) {
+    let a = compute(mesh);
+    let b = compute(&moved(mesh));
+    let (p, order) = permuted(mesh);
+    let c = compute(&p);
+    for (i, &v) in order.iter().enumerate() {
+        for j in 0..a.len() {
+            let x = a.values[(v, j)];
+            assert!((x - b.values[(v, j)]).abs() < tol * x.max(floor), "moved: vertex {v}, column {j}");
+            assert!((x - c.values[(i, j)]).abs() < tol * x.max(floor), "permuted: vertex {v}, column {j}");
+        }
+    }
 }
