@@ -1,0 +1,285 @@
+//! Pairwise shape matching that survives symmetry: several initial hypotheses, each
+//! refined by a smooth-shells alignment (Eisenberger, Lähner & Cremers, "Smooth Shells:
+//! Multi-Scale Shape Registration with Functional Maps", CVPR 2020) in the product space
+//! of extrinsic coordinates, normals and spectral coordinates, the winner chosen by how
+//! well the deformed source fits the target, and a confidence for the map.
+//!
+//! [`match_pair`] runs, for a source and a target (meshes with spectra of at least
+//! [`MatchOptions::k_max`] eigenpairs):
+//!
+//! 1. the hypotheses of [`hypotheses`](crate::Hypothesis): intrinsic functional maps at a
+//!    few settings (orientation-aware, so a mirror image loses) and rigid starts (the input
+//!    pose and the principal axes);
+//! 2. the coarse layers (shells 6 … 20, one per size) of every hypothesis on
+//!    [`MatchOptions::coarse_samples`] farthest-point samples of each shape;
+//! 3. the [`MatchOptions::refine`] hypotheses with the lowest coarse objective through the
+//!    fine layers (shell sizes growing from 20 to `k_max` on a quartic schedule, as in the
+//!    paper) on [`MatchOptions::fine_samples`] samples;
+//! 4. the lowest final objective wins; its point map is every source vertex's nearest target
+//!    vertex in the last layer's product embedding.
+//!
+//! The refinement is written from the paper (its §4–5: shells, product space, the
+//! deformation in the source's eigenfunctions, the orthogonal functional map); what
+//! differs is stated in `docs/method.md`: a deterministic set of hypotheses instead of the
+//! MCMC search, intrinsic starts from orientation-aware functional maps, a spectral
+//! smoothness penalty on the deformation instead of ARAP, and shells up to `k_max = 100`
+//! instead of 500.
+//!
+//! The [`MatchReport`] lists every hypothesis with its objectives and gives the
+//! [`Confidence`] of the result.
+
+mod confidence;
+mod error;
+mod hypotheses;
+mod linalg;
+mod refine;
+mod shell;
+
+pub use confidence::{CONFIDENCE_WARNING, Confidence, reversed_fraction};
+pub use error::MatchError;
+pub use hypotheses::{Hypothesis, IntrinsicVariant};
+pub use linalg::{IDENTITY, Rotation};
+pub use shell::{farthest_points, shell_weights};
+
+use modlat_laplace::Spectrum;
+use modlat_mesh::TriMesh;
+use modlat_transfer::PointMap;
+use rayon::prelude::*;
+
+use refine::{Alignment, align, final_map};
+use shell::Side;
+
+/// Options of [`match_pair`] (module docs; defaults measured in `docs/experiments/fig7.md`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MatchOptions {
+    /// The last shell size; both spectra need this many eigenpairs (more are used, up to
+    /// `k_max + 9`, when present).
+    pub k_max: usize,
+    /// Fine layers from shell 20 to `k_max`.
+    pub fine_layers: usize,
+    /// Farthest-point samples per shape on the coarse layers (0: every vertex).
+    pub coarse_samples: usize,
+    /// Farthest-point samples per shape on the fine layers (0: every vertex).
+    pub fine_samples: usize,
+    /// Hypotheses carried through the fine layers.
+    pub refine: usize,
+    /// Weight of the spectral coordinates on the fine layers (relative to the coordinates).
+    pub feature_weight: f64,
+    /// Weight of the spectral coordinates on the coarse layers.
+    pub coarse_feature_weight: f64,
+    /// Weight of the normals (relative to the coordinates), from shell 11 on.
+    pub normal_weight: f64,
+    /// μ, the smoothness penalty of the deformation.
+    pub smoothness: f64,
+    /// Intrinsic hypotheses: one functional-map fit per variant.
+    pub intrinsic: Vec<IntrinsicVariant>,
+    /// Also start from the input pose and the principal axes.
+    pub extrinsic: bool,
+    /// WKS descriptors of the intrinsic fits.
+    pub descriptors: usize,
+    /// Every `orientation_every`-th descriptor gets an orientation operator.
+    pub orientation_every: usize,
+}
+
+impl Default for MatchOptions {
+    fn default() -> Self {
+        MatchOptions {
+            k_max: 100,
+            fine_layers: 20,
+            coarse_samples: 1000,
+            fine_samples: 3000,
+            refine: 4,
+            feature_weight: 0.25,
+            coarse_feature_weight: 1.5,
+            normal_weight: 0.04,
+            smoothness: 0.0,
+            intrinsic: vec![
+                IntrinsicVariant { k: 30, orientation: 0.1 },
+                IntrinsicVariant { k: 50, orientation: 0.1 },
+                IntrinsicVariant { k: 30, orientation: 0.5 },
+                IntrinsicVariant { k: 50, orientation: 0.5 },
+                IntrinsicVariant { k: 20, orientation: 0.1 },
+            ],
+            extrinsic: true,
+            descriptors: 100,
+            orientation_every: 4,
+        }
+    }
+}
+
+impl MatchOptions {
+    /// Checks the options against themselves.
+    pub fn check(&self) -> Result<(), MatchError> {
+        let bad = |name: &'static str, why: String| Err(MatchError::BadOption { name, why });
+        if self.k_max < 21 {
+            return bad("k_max", format!("{} is below 21 (the fine layers start above shell 20)", self.k_max));
+        }
+        if self.fine_layers == 0 {
+            return bad("fine_layers", "must be at least 1".into());
+        }
+        if self.refine == 0 {
+            return bad("refine", "at least one hypothesis must be refined".into());
+        }
+        for (name, v) in [
+            ("feature_weight", self.feature_weight),
+            ("coarse_feature_weight", self.coarse_feature_weight),
+            ("normal_weight", self.normal_weight),
+            ("smoothness", self.smoothness),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, format!("{v} is not finite and non-negative"));
+            }
+        }
+        if self.intrinsic.is_empty() && !self.extrinsic {
+            return bad("intrinsic", "no hypotheses: give intrinsic variants or allow the extrinsic starts".into());
+        }
+        for v in &self.intrinsic {
+            if v.k < 2 || !(v.orientation.is_finite() && v.orientation >= 0.0) {
+                return bad("intrinsic", format!("variant k = {}, orientation = {} (need k ≥ 2, orientation ≥ 0)", v.k, v.orientation));
+            }
+        }
+        if !self.intrinsic.is_empty() && (self.descriptors == 0 || self.orientation_every == 0) {
+            return bad("descriptors", "the intrinsic fits need descriptors and orientation_every > 0".into());
+        }
+        Ok(())
+    }
+
+    /// Eigenpairs each shape needs.
+    pub fn eigenpairs_needed(&self) -> usize {
+        self.k_max.max(self.intrinsic.iter().map(|v| v.k).max().unwrap_or(0))
+    }
+
+    /// The shell sizes: 6 … 20, then `fine_layers` sizes up to `k_max` spaced as
+    /// `20 + s⁴` for `s` evenly spaced in `[1, (k_max − 20)^¼]`.
+    pub fn schedule(&self) -> (Vec<usize>, Vec<usize>) {
+        let coarse: Vec<usize> = (6..=refine::FIXED_UNTIL).collect();
+        let mut fine: Vec<usize> = Vec::new();
+        let hi = ((self.k_max - refine::FIXED_UNTIL) as f64).powf(0.25);
+        for i in 1..=self.fine_layers {
+            let s = 1.0 + (hi - 1.0) * i as f64 / self.fine_layers as f64;
+            let k = (refine::FIXED_UNTIL + s.powi(4).round() as usize).min(self.k_max);
+            if k > *fine.last().unwrap_or(&refine::FIXED_UNTIL) {
+                fine.push(k);
+            }
+        }
+        (coarse, fine)
+    }
+}
+
+/// One hypothesis as it fared.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct HypothesisReport {
+    /// Its name.
+    pub name: String,
+    /// The objective after the coarse layers.
+    pub coarse: f64,
+    /// The objective after the fine layers (`None`: not refined).
+    pub fine: Option<f64>,
+}
+
+/// What [`match_pair`] did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MatchReport {
+    /// Every hypothesis, in the order they were made.
+    pub hypotheses: Vec<HypothesisReport>,
+    /// Index of the winner in `hypotheses`.
+    pub chosen: usize,
+    /// How far the map can be trusted.
+    pub confidence: Confidence,
+    /// Seconds: hypotheses, coarse layers, fine layers, final map.
+    pub seconds: [f64; 4],
+}
+
+/// The point map from `src` to `dst` (every source vertex to a target vertex) by the
+/// method of the module docs, with its report.
+pub fn match_pair(
+    src: (&TriMesh, &Spectrum),
+    dst: (&TriMesh, &Spectrum),
+    options: &MatchOptions,
+) -> Result<(PointMap, MatchReport), MatchError> {
+    options.check()?;
+    let needed = options.eigenpairs_needed();
+    for (which, s) in [("source", src.1), ("target", dst.1)] {
+        if s.len() < needed {
+            return Err(MatchError::BadInput {
+                which,
+                why: format!("its spectrum has {} eigenpairs, the match needs {needed}", s.len()),
+            });
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let side_s = Side::new(src.0, src.1, "source")?;
+    let side_d = Side::new(dst.0, dst.1, "target")?;
+    let mut hyps = hypotheses::intrinsic(src, dst, (&side_s, &side_d), options)?;
+    if options.extrinsic {
+        hyps.extend(hypotheses::extrinsic(&side_s, &side_d)?);
+    }
+    let t1 = std::time::Instant::now();
+    let (coarse, fine) = options.schedule();
+    let (ss, sd) =
+        (farthest_points(side_s.x.as_ref(), options.coarse_samples), farthest_points(side_d.x.as_ref(), options.coarse_samples));
+    let coarse_runs: Vec<Alignment> = hyps
+        .par_iter()
+        .map(|h| {
+            let mut a = Alignment::start(h);
+            align(&side_s, &side_d, h, &mut a, &coarse, &ss, &sd, options).map(|()| a)
+        })
+        .collect::<Result<_, _>>()?;
+    let t2 = std::time::Instant::now();
+    let mut order: Vec<usize> = (0..hyps.len()).collect();
+    order.sort_by(|&a, &b| coarse_runs[a].objective.total_cmp(&coarse_runs[b].objective).then(a.cmp(&b)));
+    order.truncate(options.refine);
+    let (fs, fd) =
+        (farthest_points(side_s.x.as_ref(), options.fine_samples), farthest_points(side_d.x.as_ref(), options.fine_samples));
+    let fine_runs: Vec<(usize, Alignment)> = order
+        .par_iter()
+        .map(|&i| {
+            let mut a = coarse_runs[i].clone();
+            a.fixed_c = false;
+            align(&side_s, &side_d, &hyps[i], &mut a, &fine, &fs, &fd, options).map(|()| (i, a))
+        })
+        .collect::<Result<_, _>>()?;
+    let t3 = std::time::Instant::now();
+    let best = fine_runs
+        .iter()
+        .min_by(|a, b| a.1.objective.total_cmp(&b.1.objective).then(a.0.cmp(&b.0)))
+        .ok_or(MatchError::BadOption { name: "refine", why: "no hypothesis was refined".into() })?;
+    let last = *fine.last().unwrap_or(&options.k_max);
+    // The runner-up's map too: the confidence compares them.
+    let mut ranked: Vec<&(usize, Alignment)> = fine_runs.iter().collect();
+    ranked.sort_by(|a, b| a.1.objective.total_cmp(&b.1.objective).then(a.0.cmp(&b.0)));
+    let maps: Vec<Vec<usize>> = ranked
+        .iter()
+        .take(2)
+        .collect::<Vec<_>>()
+        .par_iter()
+        .map(|(i, a)| final_map(&side_s, &side_d, &hyps[*i], a, last, options))
+        .collect::<Result<_, _>>()?;
+    let images = maps[0].clone();
+    let confidence = Confidence::of(
+        (&side_s, &side_d),
+        &images,
+        maps.get(1).map(|m| m.as_slice()),
+        best.1.objective,
+        ranked.get(1).map(|r| r.1.objective),
+    );
+    let t4 = std::time::Instant::now();
+    let hypotheses = hyps
+        .iter()
+        .enumerate()
+        .map(|(i, h)| HypothesisReport {
+            name: h.name.clone(),
+            coarse: coarse_runs[i].objective,
+            fine: fine_runs.iter().find(|(j, _)| *j == i).map(|(_, a)| a.objective),
+        })
+        .collect();
+    let secs = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64();
+    let report = MatchReport {
+        hypotheses,
+        chosen: best.0,
+        confidence,
+        seconds: [secs(t0, t1), secs(t1, t2), secs(t2, t3), secs(t3, t4)],
+    };
+    Ok((PointMap::new(images, dst.0.n_vertices())?, report))
+}
