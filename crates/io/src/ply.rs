@@ -31,6 +31,9 @@ pub struct PlyOptions<'a> {
     /// Scalar values mapped to the two ends of the colormap; default min..max of the scalar.
     /// Values outside are clamped; a constant scalar maps to the middle colour.
     pub range: Option<(f64, f64)>,
+    /// One colour per vertex, written as `uchar red green blue` (without a `quality`);
+    /// exclusive with [`PlyOptions::scalar`].
+    pub rgb: Option<&'a [[u8; 3]]>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -266,6 +269,9 @@ fn scalar_colours(path: &Path, mesh: &TriMesh, options: &PlyOptions) -> Result<O
     let Some(scalar) = options.scalar else {
         return Ok(None);
     };
+    if options.rgb.is_some() {
+        return Err(IoError::mismatch(path, "give per-vertex colours or a scalar, not both"));
+    }
     if scalar.len() != mesh.n_vertices() {
         return Err(IoError::mismatch(
             path,
@@ -298,12 +304,21 @@ fn scalar_colours(path: &Path, mesh: &TriMesh, options: &PlyOptions) -> Result<O
 
 /// Writes `mesh` as PLY: `double x y z` per vertex (bit-exact round trip), faces as
 /// `list uchar int vertex_indices`, and with [`PlyOptions::scalar`] a `float quality` and
-/// `uchar red green blue` per vertex. The write is atomic.
+/// `uchar red green blue` per vertex, or with [`PlyOptions::rgb`] the given colours. The
+/// write is atomic.
 ///
 /// Errors: a scalar whose length differs from |V| or that holds a non-finite value (naming the
 /// vertex), a bad range, more than `i32::MAX` vertices, or a failed write.
 pub fn write_ply(path: &Path, mesh: &TriMesh, options: &PlyOptions) -> Result<(), IoError> {
     let colours = scalar_colours(path, mesh, options)?;
+    if let Some(rgb) = options.rgb
+        && rgb.len() != mesh.n_vertices()
+    {
+        return Err(IoError::mismatch(
+            path,
+            format!("{} colours given, but the mesh has {} vertices", rgb.len(), mesh.n_vertices()),
+        ));
+    }
     if i32::try_from(mesh.n_vertices()).is_err() {
         return Err(IoError::mismatch(path, "PLY `int` face indices cannot address more than 2^31 - 1 vertices"));
     }
@@ -313,6 +328,8 @@ pub fn write_ply(path: &Path, mesh: &TriMesh, options: &PlyOptions) -> Result<()
         write!(w, "element vertex {}\nproperty double x\nproperty double y\nproperty double z\n", mesh.n_vertices())?;
         if colours.is_some() {
             write!(w, "property float quality\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n")?;
+        } else if options.rgb.is_some() {
+            write!(w, "property uchar red\nproperty uchar green\nproperty uchar blue\n")?;
         }
         write!(w, "element face {}\nproperty list uchar int vertex_indices\nend_header\n", mesh.n_faces())?;
         for (v, p) in mesh.positions().iter().enumerate() {
@@ -324,11 +341,15 @@ pub fn write_ply(path: &Path, mesh: &TriMesh, options: &PlyOptions) -> Result<()
                 if let Some((q, rgb)) = extra {
                     w.write_all(&q.to_le_bytes())?;
                     w.write_all(rgb)?;
+                } else if let Some(rgb) = options.rgb {
+                    w.write_all(&rgb[v])?;
                 }
             } else {
                 write!(w, "{:?} {:?} {:?}", p[0], p[1], p[2])?;
                 if let Some((q, [r, g, b])) = extra {
                     write!(w, " {q:?} {r} {g} {b}")?;
+                } else if let Some([r, g, b]) = options.rgb.map(|c| c[v]) {
+                    write!(w, " {r} {g} {b}")?;
                 }
                 writeln!(w)?;
             }

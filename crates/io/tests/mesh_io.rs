@@ -201,7 +201,7 @@ fn ply_scalar_is_written_as_quality_and_colours() {
     let scalar = [2.0, -1.0, 0.5, 5.0];
     for binary in [false, true] {
         let path = dir.join(format!("s{binary}.ply"));
-        let options = PlyOptions { binary, scalar: Some(&scalar), colormap: Colormap::Coolwarm, range: None };
+        let options = PlyOptions { binary, scalar: Some(&scalar), colormap: Colormap::Coolwarm, range: None, rgb: None };
         write_ply(&path, &mesh, &options).unwrap();
         let props = scalar_properties(&path);
         let expected: Vec<(f32, [u8; 3])> =
@@ -222,6 +222,40 @@ fn ply_scalar_is_written_as_quality_and_colours() {
     let constant = [3.0; 4];
     write_ply(&path, &mesh, &PlyOptions { scalar: Some(&constant), ..Default::default() }).unwrap();
     assert!(scalar_properties(&path).iter().all(|p| p.1 == v.rgb(0.5)));
+}
+
+#[test]
+fn ply_rgb_colours_are_written_per_vertex_without_quality() {
+    let dir = common::scratch("ply-rgb");
+    let mesh = tetrahedron();
+    let rgb = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [10, 20, 30]];
+    for binary in [false, true] {
+        let path = dir.join(format!("c{binary}.ply"));
+        write_ply(&path, &mesh, &PlyOptions { binary, rgb: Some(&rgb), ..Default::default() }).unwrap();
+        let mut file = std::fs::File::open(&path).unwrap();
+        let ply = Parser::<DefaultElement>::new().read_ply(&mut file).unwrap();
+        let got: Vec<[u8; 3]> = ply.payload["vertex"]
+            .iter()
+            .map(|v| {
+                assert!(!v.contains_key("quality"), "no quality without a scalar");
+                let c = |k: &str| match v[k] {
+                    Property::UChar(c) => c,
+                    _ => panic!("{k} is not uchar"),
+                };
+                [c("red"), c("green"), c("blue")]
+            })
+            .collect();
+        assert_eq!(got, rgb);
+        assert_eq!(read_mesh(&path).unwrap(), mesh);
+    }
+    let path = dir.join("bad.ply");
+    let e = write_ply(&path, &mesh, &PlyOptions { rgb: Some(&rgb[..3]), ..Default::default() }).unwrap_err();
+    assert!(e.to_string().contains("3 colours") && e.to_string().contains("4 vertices"), "{e}");
+    let scalar = [0.0; 4];
+    let e = write_ply(&path, &mesh, &PlyOptions { rgb: Some(&rgb), scalar: Some(&scalar), ..Default::default() })
+        .unwrap_err();
+    assert!(e.to_string().contains("not both"), "{e}");
+    assert!(!path.exists(), "a refused write leaves no file");
 }
 
 #[test]

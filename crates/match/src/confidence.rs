@@ -15,8 +15,12 @@
 //! how well `value` ranks the true errors are measured in `docs/experiments/fig7.md`. Below
 //! [`CONFIDENCE_WARNING`] a map is likely to hold a flipped or misplaced part.
 
+use faer::Mat;
+use modlat_laplace::Spectrum;
 use modlat_mesh::TriMesh;
 
+use crate::MatchError;
+use crate::linalg::{kabsch, mul, rows, solve_spd, tmul};
 use crate::shell::{Side, vertex_normals};
 
 /// Maps with a [`Confidence::value`] below this are reported with a warning.
@@ -31,27 +35,79 @@ pub struct Confidence {
     pub fit: f64,
     /// Share of the source area mapped with reversed orientation.
     pub reversed: f64,
-    /// Share of the source area on which the winner and the runner-up agree.
-    pub agreement: f64,
-    /// The runner-up's objective over the winner's (infinite without a runner-up).
-    pub margin: f64,
+    /// Share of the target's vertices that are the image of some source vertex.
+    pub coverage: f64,
 }
 
+/// The fit at which [`Confidence::value`] has fallen to 1/e.
+const FIT_SCALE: f64 = 0.05;
+/// `value` is zero once this many times the reversed share reaches 1.
+const REVERSED_SCALE: f64 = 4.0;
+
 impl Confidence {
-    pub(crate) fn of(sides: (&Side, &Side), map: &[usize], runner_up: Option<&[usize]>, fit: f64, second: Option<f64>) -> Self {
-        let (src, dst) = sides;
-        let reversed = reversed_fraction(src.mesh, dst.mesh, map);
-        let agreement = runner_up.map_or(1.0, |other| {
-            let r2 = 0.05f64.powi(2);
-            (0..src.n())
-                .filter(|&i| (0..3).map(|k| (dst.x[(map[i], k)] - dst.x[(other[i], k)]).powi(2)).sum::<f64>() <= r2)
-                .map(|i| src.weights[i])
-                .sum()
-        });
-        let margin = second.map_or(f64::INFINITY, |s| if fit > 0.0 { s / fit } else { f64::INFINITY });
-        let value = (-fit / 0.03).exp() * (1.0 - (4.0 * reversed).min(1.0));
-        Confidence { value: if value.is_finite() { value } else { 0.0 }, fit, reversed, agreement, margin }
+    fn from_parts(src: &TriMesh, dst: &TriMesh, images: &[usize], fit: f64) -> Self {
+        let reversed = reversed_fraction(src, dst, images);
+        let mut hit = vec![false; dst.n_vertices()];
+        for &j in images {
+            hit[j] = true;
+        }
+        let coverage = hit.iter().filter(|&&h| h).count() as f64 / dst.n_vertices().max(1) as f64;
+        let value = (-fit / FIT_SCALE).exp() * (1.0 - (REVERSED_SCALE * reversed).min(1.0));
+        Confidence { value: if value.is_finite() { value } else { 0.0 }, fit, reversed, coverage }
     }
+}
+
+/// The confidence of any point map `images` (every source vertex to a target vertex)
+/// between two shapes with spectra of at least `k` eigenpairs: the source rigidly aligned
+/// onto the images (weighted Kabsch), its shell `k` deformed by the smooth displacement in its
+/// first `k` eigenfunctions that best sends every vertex to its image's place on the target's
+/// shell (least squares), and `fit` the area-weighted mean distance that remains between the
+/// deformed shell and the images, coordinates and normals (weight `normal_weight`), relative
+/// to the target shell's rms radius. A map that a smooth orientation-preserving deformation
+/// explains fits well; a flipped part, a swapped limb or a mirror image does not.
+pub fn assess(
+    src: (&TriMesh, &Spectrum),
+    dst: (&TriMesh, &Spectrum),
+    images: &[usize],
+    k: usize,
+    normal_weight: f64,
+) -> Result<Confidence, MatchError> {
+    let side_s = Side::new(src.0, src.1, "source")?;
+    let side_d = Side::new(dst.0, dst.1, "target")?;
+    if images.len() != side_s.n() || images.iter().any(|&j| j >= side_d.n()) {
+        return Err(MatchError::BadInput {
+            which: "source",
+            why: format!("the map has {} entries for {} vertices, or an image beyond {}", images.len(), side_s.n(), side_d.n()),
+        });
+    }
+    let k = k.min(side_s.phi.ncols()).min(side_d.phi.ncols());
+    if k < 2 {
+        return Err(MatchError::BadOption { name: "k", why: "the assessment needs at least 2 eigenpairs".into() });
+    }
+    let aligned = rows(side_d.x.as_ref(), images);
+    let (r, t) = kabsch(side_s.x.as_ref(), aligned.as_ref(), &side_s.weights)?;
+    let weights = crate::shell::shell_weights(k, k);
+    let sx = side_s.shell(&weights, &r, t);
+    let sy = side_d.shell(&weights, &crate::linalg::IDENTITY, [0.0; 3]);
+    let phi = side_s.phi.subcols(0, k);
+    let resid = Mat::from_fn(side_s.n(), 3, |i, c| sy[(images[i], c)] - sx[(i, c)]);
+    let wphi = Mat::from_fn(side_s.n(), k, |i, j| side_s.weights[i] * phi[(i, j)]);
+    let g = tmul(wphi.as_ref(), phi);
+    let tau = solve_spd(&g, &tmul(wphi.as_ref(), resid.as_ref()), "the assessment's deformation")?;
+    let morph = &sx + mul(phi, tau.as_ref());
+    let (nx, ny) = (vertex_normals(side_s.mesh, morph.as_ref()), vertex_normals(side_d.mesh, sy.as_ref()));
+    let scale = (sy.norm_l2() / (sy.nrows() as f64).sqrt()).max(1e-300);
+    let fit = (0..side_s.n())
+        .map(|i| {
+            let j = images[i];
+            let d: f64 = (0..3)
+                .map(|c| (morph[(i, c)] - sy[(j, c)]).powi(2) + (normal_weight * scale * (nx[(i, c)] - ny[(j, c)])).powi(2))
+                .sum();
+            side_s.weights[i] * d.sqrt()
+        })
+        .sum::<f64>()
+        / scale;
+    Ok(Confidence::from_parts(side_s.mesh, side_d.mesh, images, fit))
 }
 
 /// The share of `src`'s area (over faces whose three corners go to three distinct target

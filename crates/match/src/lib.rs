@@ -12,8 +12,8 @@
 //!    pose and the principal axes);
 //! 2. the coarse layers (shells 6 … 20, one per size) of every hypothesis on
 //!    [`MatchOptions::coarse_samples`] farthest-point samples of each shape;
-//! 3. the [`MatchOptions::refine`] hypotheses with the lowest coarse objective through the
-//!    fine layers (shell sizes growing from 20 to `k_max` on a quartic schedule, as in the
+//! 3. the [`MatchOptions::refine`] hypotheses of each family (intrinsic, rigid) with the
+//!    lowest coarse objective through the fine layers (shell sizes growing from 20 to `k_max` on a quartic schedule, as in the
 //!    paper) on [`MatchOptions::fine_samples`] samples;
 //! 4. the lowest final objective wins; its point map is every source vertex's nearest target
 //!    vertex in the last layer's product embedding.
@@ -35,7 +35,7 @@ mod linalg;
 mod refine;
 mod shell;
 
-pub use confidence::{CONFIDENCE_WARNING, Confidence, reversed_fraction};
+pub use confidence::{CONFIDENCE_WARNING, Confidence, assess, reversed_fraction};
 pub use error::MatchError;
 pub use hypotheses::{Hypothesis, IntrinsicVariant};
 pub use linalg::{IDENTITY, Rotation};
@@ -62,7 +62,7 @@ pub struct MatchOptions {
     pub coarse_samples: usize,
     /// Farthest-point samples per shape on the fine layers (0: every vertex).
     pub fine_samples: usize,
-    /// Hypotheses carried through the fine layers.
+    /// Hypotheses of each family (intrinsic, rigid) carried through the fine layers.
     pub refine: usize,
     /// Weight of the spectral coordinates on the fine layers (relative to the coordinates).
     pub feature_weight: f64,
@@ -89,18 +89,12 @@ impl Default for MatchOptions {
             fine_layers: 20,
             coarse_samples: 1000,
             fine_samples: 3000,
-            refine: 4,
+            refine: 2,
             feature_weight: 0.25,
             coarse_feature_weight: 1.5,
             normal_weight: 0.04,
             smoothness: 0.0,
-            intrinsic: vec![
-                IntrinsicVariant { k: 30, orientation: 0.1 },
-                IntrinsicVariant { k: 50, orientation: 0.1 },
-                IntrinsicVariant { k: 30, orientation: 0.5 },
-                IntrinsicVariant { k: 50, orientation: 0.5 },
-                IntrinsicVariant { k: 20, orientation: 0.1 },
-            ],
+            intrinsic: vec![IntrinsicVariant { k: 50, orientation: 0.5 }, IntrinsicVariant { k: 20, orientation: 0.1 }],
             extrinsic: true,
             descriptors: 100,
             orientation_every: 4,
@@ -150,6 +144,12 @@ impl MatchOptions {
         self.k_max.max(self.intrinsic.iter().map(|v| v.k).max().unwrap_or(0))
     }
 
+    /// Eigenpairs worth computing: the last shells use up to `k_max + 9` (their sigmoid's
+    /// tail); with fewer the tail is cut.
+    pub fn eigenpairs_wanted(&self) -> usize {
+        self.eigenpairs_needed().max(self.k_max + 9)
+    }
+
     /// The shell sizes: 6 … 20, then `fine_layers` sizes up to `k_max` spaced as
     /// `20 + s⁴` for `s` evenly spaced in `[1, (k_max − 20)^¼]`.
     pub fn schedule(&self) -> (Vec<usize>, Vec<usize>) {
@@ -166,6 +166,9 @@ impl MatchOptions {
         (coarse, fine)
     }
 }
+
+/// Weight of the normals in the confidence's fit ([`assess`]).
+pub const ASSESS_NORMAL_WEIGHT: f64 = 0.25;
 
 /// One hypothesis as it fared.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -227,9 +230,14 @@ pub fn match_pair(
         })
         .collect::<Result<_, _>>()?;
     let t2 = std::time::Instant::now();
-    let mut order: Vec<usize> = (0..hyps.len()).collect();
-    order.sort_by(|&a, &b| coarse_runs[a].objective.total_cmp(&coarse_runs[b].objective).then(a.cmp(&b)));
-    order.truncate(options.refine);
+    // The best `refine` of each family: the coarse objectives of intrinsic starts (whose map
+    // is held on the coarse layers) and of rigid ones are not comparable.
+    let mut order: Vec<usize> = Vec::new();
+    for intrinsic in [true, false] {
+        let mut family: Vec<usize> = (0..hyps.len()).filter(|&i| hyps[i].c.is_some() == intrinsic).collect();
+        family.sort_by(|&a, &b| coarse_runs[a].objective.total_cmp(&coarse_runs[b].objective).then(a.cmp(&b)));
+        order.extend(family.into_iter().take(options.refine));
+    }
     let (fs, fd) =
         (farthest_points(side_s.x.as_ref(), options.fine_samples), farthest_points(side_d.x.as_ref(), options.fine_samples));
     let fine_runs: Vec<(usize, Alignment)> = order
@@ -246,24 +254,8 @@ pub fn match_pair(
         .min_by(|a, b| a.1.objective.total_cmp(&b.1.objective).then(a.0.cmp(&b.0)))
         .ok_or(MatchError::BadOption { name: "refine", why: "no hypothesis was refined".into() })?;
     let last = *fine.last().unwrap_or(&options.k_max);
-    // The runner-up's map too: the confidence compares them.
-    let mut ranked: Vec<&(usize, Alignment)> = fine_runs.iter().collect();
-    ranked.sort_by(|a, b| a.1.objective.total_cmp(&b.1.objective).then(a.0.cmp(&b.0)));
-    let maps: Vec<Vec<usize>> = ranked
-        .iter()
-        .take(2)
-        .collect::<Vec<_>>()
-        .par_iter()
-        .map(|(i, a)| final_map(&side_s, &side_d, &hyps[*i], a, last, options))
-        .collect::<Result<_, _>>()?;
-    let images = maps[0].clone();
-    let confidence = Confidence::of(
-        (&side_s, &side_d),
-        &images,
-        maps.get(1).map(|m| m.as_slice()),
-        best.1.objective,
-        ranked.get(1).map(|r| r.1.objective),
-    );
+    let images = final_map(&side_s, &side_d, &hyps[best.0], &best.1, last, options)?;
+    let confidence = assess(src, dst, &images, options.k_max, ASSESS_NORMAL_WEIGHT)?;
     let t4 = std::time::Instant::now();
     let hypotheses = hyps
         .iter()

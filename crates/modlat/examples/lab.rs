@@ -21,7 +21,8 @@ pub fn run(method: &str, s: &Shape, t: &Shape) -> (PointMap, String, Vec<(String
     match name {
         "default" => {
             let r = point_map(s, t, &PointMapOptions::default()).unwrap();
-            (r.map, String::new(), vec![])
+            let c = modlat_match::assess((s.mesh(), s.spectrum()), (t.mesh(), t.spectrum()), r.map.images(), 100, modlat_match::ASSESS_NORMAL_WEIGHT).unwrap();
+            (r.map, format!("conf {:.3} fit {:.4} rev {:.3} cov {:.2}", c.value, c.fit, c.reversed, c.coverage), vec![])
         }
         "shells" => {
             let o = ShellOptions {
@@ -47,7 +48,7 @@ pub fn run(method: &str, s: &Shape, t: &Shape) -> (PointMap, String, Vec<(String
         "match" => {
             let mut o = modlat_match::MatchOptions::default();
             o.k_max = opt("kmax", 100.0) as usize;
-            o.refine = opt("top", 4.0) as usize;
+            o.refine = opt("top", 2.0) as usize;
             o.smoothness = opt("reg", 0.0);
             o.feature_weight = opt("feat", 0.25);
             o.normal_weight = opt("normal", 0.04);
@@ -61,8 +62,8 @@ pub fn run(method: &str, s: &Shape, t: &Shape) -> (PointMap, String, Vec<(String
             let c = r.confidence;
             let hy: String = r.hypotheses.iter().map(|h| format!(" [{} {:.4} {}]", h.name, h.coarse, h.fine.map_or(String::new(), |f| format!("{f:.4}")))).collect();
             let info = hy + &format!(
-                "conf {:.3} fit {:.4} rev {:.3} agree {:.2} margin {:.2} chosen {} secs {:.2}/{:.2}/{:.2}/{:.2}",
-                c.value, c.fit, c.reversed, c.agreement, c.margin, r.hypotheses[r.chosen].name, r.seconds[0], r.seconds[1], r.seconds[2], r.seconds[3]
+                "conf {:.3} fit {:.4} rev {:.3} cov {:.2} chosen {} secs {:.2}/{:.2}/{:.2}/{:.2}",
+                c.value, c.fit, c.reversed, c.coverage, r.hypotheses[r.chosen].name, r.seconds[0], r.seconds[1], r.seconds[2], r.seconds[3]
             );
             (m, info, vec![])
         }

@@ -28,6 +28,9 @@ pub enum Error {
     /// Functional maps.
     #[error(transparent)]
     Fmap(#[from] modlat_fmap::FmapError),
+    /// Pairwise matching (hypotheses, smooth shells, confidence).
+    #[error(transparent)]
+    Match(#[from] modlat_match::MatchError),
     /// Normalisation and the SVD dictionary.
     #[error(transparent)]
     Dictionary(#[from] modlat_dictionary::DictionaryError),

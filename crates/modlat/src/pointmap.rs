@@ -3,7 +3,10 @@
 //! the experiments call, so that a method name means the same map everywhere.
 //!
 //! Methods ([`PointMapMethod`]), measured in `docs/experiments/fig7.md`:
-//! * `fmap-orient-zoomout` (default): `modlat_fmap::point_map_between` —
+//! * `shells` (default): `modlat_match::match_pair` — intrinsic (orientation-aware
+//!   functional maps) and rigid hypotheses, each refined by a smooth-shells alignment in the
+//!   product space of coordinates, normals and spectral coordinates, the best fit kept;
+//! * `fmap-orient-zoomout`: `modlat_fmap::point_map_between` —
 //!   100 WKS of unit `L²(M)` norm, the functional-map energy (descriptor,
 //!   resolvent Laplacian mask, descriptor commutativity and the
 //!   orientation-preserving term of Ren et al. 2018, k = 50) solved exactly,
@@ -20,6 +23,12 @@
 //!
 //! Every functional map is fitted from the target to the source, so that the
 //! point map it encodes goes from the source to the target.
+//!
+//! Every result carries a [`Confidence`] (`modlat_match::assess`: how well a smooth
+//! orientation-preserving deformation explains the map, and how much of it is reversed),
+//! whatever the method, so maps of different methods can be compared and a failed one told
+//! from a good one without ground truth; below [`CONFIDENCE_WARNING`] it probably holds a
+//! flipped or misplaced part.
 
 use faer::Mat;
 use modlat_descriptors::ResolvedSpec;
@@ -27,6 +36,7 @@ use modlat_fmap::{
     FmapEnergy, FmapOptions, FunctionalMap, PipelineOptions, ZoomOutOptions, nearest_point_map, point_map_between,
     zoomout,
 };
+pub use modlat_match::{CONFIDENCE_WARNING, Confidence, MatchOptions, MatchReport};
 use modlat_transfer::PointMap;
 
 use crate::{Error, Shape};
@@ -39,8 +49,10 @@ pub const POOL_SPEC: &str = "hks:50,wks:50,curv:50";
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum PointMapMethod {
-    /// WKS functional-map energy with the orientation term, then ZoomOut (the default).
+    /// Intrinsic and rigid hypotheses refined by smooth shells, the best fit kept (the default).
     #[default]
+    Shells,
+    /// WKS functional-map energy with the orientation term, then ZoomOut.
     FmapOrientZoomout,
     /// WKS functional-map energy without the orientation term, then ZoomOut.
     FmapEnergyZoomout,
@@ -58,7 +70,8 @@ pub enum PointMapMethod {
 
 impl PointMapMethod {
     /// Every method, in the order of the module docs.
-    pub const ALL: [PointMapMethod; 7] = [
+    pub const ALL: [PointMapMethod; 8] = [
+        PointMapMethod::Shells,
         PointMapMethod::FmapOrientZoomout,
         PointMapMethod::FmapEnergyZoomout,
         PointMapMethod::PoolFmapZoomout,
@@ -71,6 +84,7 @@ impl PointMapMethod {
     /// The method's kebab-case name (`fmap-orient-zoomout`, ...).
     pub fn name(self) -> &'static str {
         match self {
+            PointMapMethod::Shells => "shells",
             PointMapMethod::FmapOrientZoomout => "fmap-orient-zoomout",
             PointMapMethod::FmapEnergyZoomout => "fmap-energy-zoomout",
             PointMapMethod::PoolFmapZoomout => "pool-fmap-zoomout",
@@ -83,7 +97,24 @@ impl PointMapMethod {
 
     /// Whether ZoomOut refines the initial map.
     pub fn refines(self) -> bool {
-        !matches!(self, PointMapMethod::Fmap | PointMapMethod::DescriptorNn)
+        !matches!(self, PointMapMethod::Shells | PointMapMethod::Fmap | PointMapMethod::DescriptorNn)
+    }
+
+    /// Eigenpairs each shape needs for this method with `options`.
+    pub fn eigenpairs_needed(self, options: &PointMapOptions) -> usize {
+        match self {
+            PointMapMethod::Shells => options.matching.eigenpairs_needed(),
+            m if m.refines() => options.k_max,
+            _ => options.k,
+        }
+    }
+
+    /// Eigenpairs worth computing for this method (at least [`Self::eigenpairs_needed`]).
+    pub fn eigenpairs_wanted(self, options: &PointMapOptions) -> usize {
+        match self {
+            PointMapMethod::Shells => options.matching.eigenpairs_wanted(),
+            m => m.eigenpairs_needed(options),
+        }
     }
 }
 
@@ -102,7 +133,7 @@ impl std::str::FromStr for PointMapMethod {
 }
 
 /// The options of [`point_map`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PointMapOptions {
     /// The method.
     pub method: PointMapMethod,
@@ -112,11 +143,13 @@ pub struct PointMapOptions {
     pub k_max: usize,
     /// ZoomOut's growth of k per iteration.
     pub step: usize,
+    /// The options of the `shells` method.
+    pub matching: MatchOptions,
 }
 
 impl Default for PointMapOptions {
     fn default() -> Self {
-        PointMapOptions { method: PointMapMethod::default(), k: 50, k_max: 100, step: 5 }
+        PointMapOptions { method: PointMapMethod::default(), k: 50, k_max: 100, step: 5, matching: MatchOptions::default() }
     }
 }
 
@@ -129,7 +162,10 @@ impl PointMapOptions {
                 self.k, self.k_max, self.step
             ));
         }
-        let needed = if self.method.refines() { self.k_max } else { self.k };
+        if self.method == PointMapMethod::Shells {
+            self.matching.check()?;
+        }
+        let needed = self.method.eigenpairs_needed(self);
         for shape in [src, dst] {
             let have = shape.spectrum().evals.len();
             if have < needed {
@@ -140,15 +176,46 @@ impl PointMapOptions {
     }
 }
 
-/// A point map with what ZoomOut did.
+/// A point map with its confidence and what the method did.
 #[derive(Debug, Clone)]
 pub struct PointMapResult {
     /// For every source vertex, its image on the target.
     pub map: PointMap,
+    /// How far the map can be trusted (module docs).
+    pub confidence: Confidence,
+    /// The `shells` method's hypotheses and timings (`None` for the other methods).
+    pub report: Option<MatchReport>,
     /// ZoomOut's basis size at every iteration (empty without ZoomOut).
     pub zoomout_sizes: Vec<usize>,
     /// Vertices whose image changed at every ZoomOut iteration.
     pub zoomout_changed: Vec<usize>,
+}
+
+/// Eigenpairs the confidence of a map uses (fewer when a shape has fewer).
+const CONFIDENCE_EIGENPAIRS: usize = 100;
+
+/// The [`Confidence`] of any point map from `src` to `dst` (module docs).
+pub fn confidence(src: &Shape, dst: &Shape, map: &PointMap) -> Result<Confidence, Error> {
+    if map.from_vertices() != src.n_vertices() || map.to_vertices() != dst.n_vertices() {
+        return Err(Error::Config {
+            field: "point map".into(),
+            why: format!(
+                "the map goes from {} to {} vertices, the shapes have {} and {}",
+                map.from_vertices(),
+                map.to_vertices(),
+                src.n_vertices(),
+                dst.n_vertices()
+            ),
+        });
+    }
+    let k = CONFIDENCE_EIGENPAIRS.min(src.spectrum().len()).min(dst.spectrum().len());
+    Ok(modlat_match::assess(
+        (src.mesh(), src.spectrum()),
+        (dst.mesh(), dst.spectrum()),
+        map.images(),
+        k,
+        modlat_match::ASSESS_NORMAL_WEIGHT,
+    )?)
 }
 
 /// The point map from `src` to `dst` by `options.method` (module docs).
@@ -184,7 +251,18 @@ pub fn point_map(src: &Shape, dst: &Shape, options: &PointMapOptions) -> Result<
         };
         Ok(point_map_between((src.mesh(), s), (dst.mesh(), d), &pipeline)?.0)
     };
+    let finish = |map: PointMap, report: Option<MatchReport>, sizes: Vec<usize>, changed: Vec<usize>| {
+        let confidence = match &report {
+            Some(r) => r.confidence,
+            None => confidence(src, dst, &map)?,
+        };
+        Ok(PointMapResult { map, confidence, report, zoomout_sizes: sizes, zoomout_changed: changed })
+    };
     let initial = match options.method {
+        PointMapMethod::Shells => {
+            let (map, report) = modlat_match::match_pair((src.mesh(), s), (dst.mesh(), d), &options.matching)?;
+            return finish(map, Some(report), Vec::new(), Vec::new());
+        }
         PointMapMethod::FmapOrientZoomout => energy(0.1)?,
         PointMapMethod::FmapEnergyZoomout => energy(0.0)?,
         PointMapMethod::PoolFmapZoomout => fitted(POOL_SPEC, true)?,
@@ -192,11 +270,11 @@ pub fn point_map(src: &Shape, dst: &Shape, options: &PointMapOptions) -> Result<
         PointMapMethod::DescriptorNn | PointMapMethod::DescriptorNnZoomout => nn()?,
     };
     if !options.method.refines() {
-        return Ok(PointMapResult { map: initial, zoomout_sizes: Vec::new(), zoomout_changed: Vec::new() });
+        return finish(initial, None, Vec::new(), Vec::new());
     }
     let schedule = ZoomOutOptions { k_start: k, k_end: k_max, step: options.step };
     let z = zoomout(s, d, &initial, &schedule)?;
-    Ok(PointMapResult { map: z.map, zoomout_sizes: z.report.sizes, zoomout_changed: z.report.changed })
+    finish(z.map, None, z.report.sizes, z.report.changed)
 }
 
 /// Descriptors of `spec` on a shape for a functional-map fit: min-max

@@ -195,10 +195,10 @@ pub fn transfer_labels(
             let eigs = src.spectrum().evals.len().min(dst.spectrum().evals.len());
             let k_max = options.pointmap.k_max.min(eigs);
             let capped = PointMapOptions {
-                method: Default::default(),
+                method: crate::pointmap::PointMapMethod::FmapOrientZoomout,
                 k: options.pointmap.k.min(k_max),
                 k_max,
-                ..options.pointmap
+                ..options.pointmap.clone()
             };
             // From the target to the source: its pull-back carries the source's indicators.
             let map = point_map(dst, src, &capped)?.map;

@@ -1,0 +1,121 @@
+//! `match_pair` and `assess` on known answers: a rigidly moved, vertex-permuted copy of a
+//! mesh, the two poses of the TOSCA wolf in `fixtures/` (same connectivity, identity ground
+//! truth), and maps damaged on purpose.
+
+use modlat_laplace::{Spectrum, SpectrumOptions};
+use modlat_match::{MatchError, MatchOptions, assess, match_pair};
+use modlat_mesh::TriMesh;
+
+fn wolf(name: &str) -> TriMesh {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name);
+    modlat_io::read_mesh(&path).expect("fixture mesh")
+}
+
+fn spectrum(mesh: &TriMesh, k: usize) -> Spectrum {
+    Spectrum::compute(mesh, k, &SpectrumOptions::default()).expect("spectrum")
+}
+
+/// A rotation about a skew axis.
+fn rotate(p: [f64; 3]) -> [f64; 3] {
+    let (s, c) = (0.9f64).sin_cos();
+    // About z, then about x.
+    let q = [c * p[0] - s * p[1], s * p[0] + c * p[1], p[2]];
+    let (s2, c2) = (-0.6f64).sin_cos();
+    [q[0] + 3.0, c2 * q[1] - s2 * q[2] - 1.0, s2 * q[1] + c2 * q[2] + 0.5]
+}
+
+fn mean_error(mesh: &TriMesh, images: &[usize], truth: impl Fn(usize) -> usize) -> f64 {
+    let p = mesh.positions();
+    let d: f64 = (0..images.len())
+        .map(|i| {
+            let (a, b) = (p[images[i]], p[truth(i)]);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        .sum();
+    d / images.len() as f64 / mesh.total_area().sqrt()
+}
+
+#[test]
+fn a_moved_and_renumbered_copy_is_matched_vertex_for_vertex() {
+    let a = wolf("wolf0.off");
+    let n = a.n_vertices();
+    // Vertex i of `a` is vertex order[i] of `b`.
+    let order: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
+    let mut inverse = vec![0; n];
+    for (i, &j) in order.iter().enumerate() {
+        inverse[j] = i;
+    }
+    let b = a.map_positions(rotate).unwrap().permute_vertices(&inverse).unwrap();
+    let o = MatchOptions::default();
+    let (sa, sb) = (spectrum(&a, o.eigenpairs_wanted()), spectrum(&b, o.eigenpairs_wanted()));
+    let (map, report) = match_pair((&a, &sa), (&b, &sb), &o).unwrap();
+    let exact = (0..n).filter(|&i| map.images()[i] == order[i]).count();
+    assert!(exact as f64 > 0.97 * n as f64, "{exact} of {n} exact ({report:?})");
+    assert!(report.confidence.value > 0.7, "{:?}", report.confidence);
+    assert!(report.confidence.reversed < 0.01);
+    assert!(report.hypotheses.iter().filter(|h| h.fine.is_some()).count() >= 2);
+}
+
+#[test]
+fn the_two_wolves_are_matched_close_to_the_truth_and_a_damaged_map_is_trusted_less() {
+    let (a, b) = (wolf("wolf0.off"), wolf("wolf1.off"));
+    let o = MatchOptions::default();
+    let (sa, sb) = (spectrum(&a, o.eigenpairs_wanted()), spectrum(&b, o.eigenpairs_wanted()));
+    let (map, report) = match_pair((&a, &sa), (&b, &sb), &o).unwrap();
+    let error = mean_error(&b, map.images(), |i| i);
+    assert!(error < 0.005, "mean error {error} / √area");
+    // The truth is trusted at least as much as the computed map; a map with the front and
+    // back thirds of the body swapped much less, and a constant map not at all.
+    let truth: Vec<usize> = (0..a.n_vertices()).collect();
+    let c_truth = assess((&a, &sa), (&b, &sb), &truth, 100, modlat_match::ASSESS_NORMAL_WEIGHT).unwrap();
+    let p = a.positions();
+    let mut by_x: Vec<usize> = (0..p.len()).collect();
+    by_x.sort_by(|&i, &j| p[i][0].total_cmp(&p[j][0]));
+    let third = p.len() / 3;
+    let mut damaged = truth.clone();
+    for r in 0..third {
+        let (lo, hi) = (by_x[r], by_x[p.len() - 1 - r]);
+        damaged[lo] = hi;
+        damaged[hi] = lo;
+    }
+    let c_damaged = assess((&a, &sa), (&b, &sb), &damaged, 100, modlat_match::ASSESS_NORMAL_WEIGHT).unwrap();
+    let c_constant = assess((&a, &sa), (&b, &sb), &vec![0; p.len()], 100, 0.25).unwrap();
+    assert!(c_truth.value > 0.5, "{c_truth:?}");
+    assert!(report.confidence.value > 0.5 * c_truth.value, "{:?} against {c_truth:?}", report.confidence);
+    assert!(c_damaged.value < 0.5 * c_truth.value, "{c_damaged:?} against {c_truth:?}");
+    assert!(c_constant.value < 0.1 && c_constant.coverage < 0.001, "{c_constant:?}");
+}
+
+#[test]
+fn bad_options_and_short_spectra_are_refused_by_name() {
+    let a = wolf("wolf0.off");
+    let s = spectrum(&a, 30);
+    let o = MatchOptions::default();
+    match match_pair((&a, &s), (&a, &s), &o) {
+        Err(MatchError::BadInput { which: "source", why }) => assert!(why.contains("30 eigenpairs"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    for (bad, name) in [
+        (MatchOptions { k_max: 10, ..MatchOptions::default() }, "k_max"),
+        (MatchOptions { refine: 0, ..MatchOptions::default() }, "refine"),
+        (MatchOptions { feature_weight: f64::NAN, ..MatchOptions::default() }, "feature_weight"),
+        (MatchOptions { intrinsic: vec![], extrinsic: false, ..MatchOptions::default() }, "intrinsic"),
+    ] {
+        match bad.check() {
+            Err(MatchError::BadOption { name: got, .. }) => assert_eq!(got, name),
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+    // A map of the wrong length is refused by the assessment.
+    assert!(matches!(assess((&a, &s), (&a, &s), &[0, 1, 2], 20, 0.25), Err(MatchError::BadInput { .. })));
+}
+
+#[test]
+fn the_schedule_climbs_from_shell_six_to_k_max() {
+    let o = MatchOptions::default();
+    let (coarse, fine) = o.schedule();
+    assert_eq!(coarse, (6..=20).collect::<Vec<_>>());
+    assert!(fine.windows(2).all(|w| w[0] < w[1]) && fine[0] > 20);
+    assert_eq!(*fine.last().unwrap(), o.k_max);
+    assert!(fine.len() <= o.fine_layers);
+}
