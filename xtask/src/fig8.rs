@@ -87,7 +87,7 @@ struct Config {
     /// to the source, pulled back; absent = no such route.
     #[serde(default)]
     orient: Option<OrientConfig>,
-    /// The `rigid` route (`modlat::segmentation::rigid_point_map`: the target
+    /// The `rigid` route (`modlat::align::rigid_point_map`: the target
     /// rigidly aligned onto the source, nearest neighbours) and, with
     /// `zoomout`, `rigid-zoomout` (that map refined by ZoomOut).
     #[serde(default)]
@@ -127,12 +127,12 @@ struct Config {
     /// processes, `--config` with a subset, and one last run assembles them).
     #[serde(default)]
     reuse: bool,
-    /// The non-rigid extrinsic routes (`modlat::segmentation::deform_point_map`:
+    /// The non-rigid extrinsic routes (`modlat::align::deform_point_map`:
     /// rigid, affine, then a smooth spectral displacement of the target),
     /// one route per entry named by its key, and with `zoomout` also
     /// `<key>-zoomout` (that map refined by ZoomOut).
     #[serde(default)]
-    deform: BTreeMap<String, modlat::segmentation::DeformOptions>,
+    deform: BTreeMap<String, modlat::align::DeformOptions>,
     /// The routes computed in this run (names of the route column without the
     /// variant, e.g. `deform-zoomout`); empty = every configured route. The
     /// members of `consensus` are computed when it is. Routes not computed
@@ -537,7 +537,9 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 extrinsic.push((
                     "rigid".into(),
                     "rigid".into(),
-                    Box::new(|| Ok(modlat::segmentation::rigid_point_map(&src.shape.mesh, &tgt.shape.mesh)?)),
+                    Box::new(|| {
+                        Ok(modlat::align::rigid_point_map(&src.shape.mesh, &tgt.shape.mesh, &Default::default())?.map)
+                    }),
                 ));
             }
             for (name, options) in &config.deform {
@@ -545,12 +547,13 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                     name.clone(),
                     serde_json::to_string(options)?,
                     Box::new(move || {
-                        Ok(modlat::segmentation::deform_point_map(
+                        Ok(modlat::align::deform_point_map(
                             &src.shape.mesh,
                             &tgt.shape.mesh,
                             &tgt.shape.spectrum,
                             options,
-                        )?)
+                        )?
+                        .map)
                     }),
                 ));
             }
@@ -1002,14 +1005,14 @@ fn markdown(
         s.push_str(&format!(
             "- `{name}`: the target rigidly aligned onto the source as in `rigid`, then {} round(s) of affine ICP \
              (symmetric nearest-neighbour matches, ridge {} towards the identity){}, nearest neighbours \
-             (`modlat::segmentation::deform_point_map`);\n",
-            o.affine,
-            o.affine_ridge,
+             (`modlat::align::deform_point_map`);\n",
+            o.affine.rounds,
+            o.affine.ridge,
             if o.k_end > 0 {
                 format!(
                     ", then a smooth displacement in the target's first K eigenfunctions, K = {} → {} by {}, {} \
                      round(s) per K of symmetric matches and a least-squares fit with Dirichlet penalty μ = {}",
-                    o.k_start, o.k_end, o.step, o.iterations, o.smoothness
+                    o.k_start, o.k_end, o.step, o.rounds, o.smoothness
                 )
             } else {
                 String::new()

@@ -222,7 +222,7 @@ struct CategoryResult {
     /// nearest single atom.
     nearest_atom: f64,
     /// CE of pulling `f` back through the rigid point map `S̃ → S`
-    /// (principal axes + ICP, `modlat::segmentation::rigid_point_map`): how
+    /// (principal axes + ICP, `modlat::align::rigid_point_map`): how
     /// far apart the category's test functions are under a geometric
     /// correspondence that never looks at them.
     rigid_ce: f64,
@@ -572,9 +572,13 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             linear_all.push(mean(&column_errors_percent(linear.as_ref(), want.as_ref(), want.as_ref())?));
             if config.rigid_reference {
                 let tl = std::time::Instant::now();
-                match modlat::segmentation::rigid_point_map(&members[i].shape.mesh, &members[j].shape.mesh) {
-                    Ok(map) => {
-                        let pulled = map.pull_back(f.as_ref())?;
+                match modlat::align::rigid_point_map(
+                    &members[i].shape.mesh,
+                    &members[j].shape.mesh,
+                    &Default::default(),
+                ) {
+                    Ok(aligned) => {
+                        let pulled = aligned.map.pull_back(f.as_ref())?;
                         rigid_all.push(mean(&column_errors_percent(pulled.as_ref(), want.as_ref(), want.as_ref())?));
                     }
                     Err(e) => r.failures.push(format!("rigid {} -> {}: {e}", ids[i], ids[j])),
@@ -799,7 +803,7 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
          different vertex counts compare; *linear CE* `f ≈ G a` by least squares on the source (`G` the \
          normalised training columns and a constant, singular values below 1 % of the largest cut), `G̃ a` on \
          the target: what the training features determine of the test functions; *rigid CE* the test \
-         function pulled back through the rigid point map of `modlat::segmentation::rigid_point_map` \
+         function pulled back through the rigid point map of `modlat::align::rigid_point_map` \
          (principal axes + ICP, never looks at HKS/WKS): how far apart a category's HKS/WKS are under a \
          plain geometric correspondence.\n",
     );

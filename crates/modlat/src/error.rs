@@ -31,6 +31,9 @@ pub enum Error {
     /// Labels, indicators and the segmentation cleanups.
     #[error(transparent)]
     Segment(#[from] modlat_segment::SegmentError),
+    /// The extrinsic alignments (options, input, or a numerical failure).
+    #[error(transparent)]
+    Align(#[from] modlat_align::AlignError),
     /// Error metrics.
     #[error(transparent)]
     Eval(#[from] modlat_eval::EvalError),

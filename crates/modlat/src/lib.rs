@@ -24,7 +24,7 @@
 //!
 //! The component crates are re-exported as modules ([`mesh`], [`io`],
 //! [`laplace`], [`descriptors`], [`dictionary`], [`embedding`], [`deembed`],
-//! [`latent`], [`fmap`], [`eval`], [`observe`], [`segment`]) for work below
+//! [`latent`], [`fmap`], [`eval`], [`observe`], [`segment`], [`align`]) for work below
 //! the façade. [`pointmap::point_map`] and [`segmentation::transfer_labels`]
 //! are the point maps and segmentation transfer of `modlat pointmap` and
 //! `modlat transfer-seg`, one implementation for every front end.
@@ -40,6 +40,7 @@ pub mod pointmap;
 pub mod segmentation;
 mod shape;
 
+pub use modlat_align as align;
 pub use modlat_deembed as deembed;
 pub use modlat_descriptors as descriptors;
 pub use modlat_dictionary as dictionary;

@@ -25,8 +25,8 @@ use modlat_transfer::{PointMap, PullBack};
 use crate::pointmap::{PointMapOptions, point_map};
 use crate::{Error, Method, Shape};
 
-mod align;
-pub use align::{DeformOptions, deform_point_map, rigid_point_map};
+pub use modlat_align::{DeformOptions, RigidOptions};
+use modlat_align::{deform_point_map, rigid_point_map};
 
 /// How the part indicators travel from the source to the target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -116,6 +116,9 @@ pub struct SegmentationOptions {
     pub pointmap: PointMapOptions,
     /// The boundary refinement of [`Cleanup::Refine`].
     pub refine: RefineOptions,
+    /// The rigid alignment of [`SegmentationRoute::Rigid`] and
+    /// [`SegmentationRoute::RigidZoomout`].
+    pub rigid: RigidOptions,
     /// The non-rigid alignment of [`SegmentationRoute::Deform`] and
     /// [`SegmentationRoute::DeformZoomout`].
     pub deform: DeformOptions,
@@ -138,6 +141,7 @@ impl Default for SegmentationOptions {
             zoomout_to: 60,
             pointmap: PointMapOptions { k: 30, k_max: 60, step: 10, ..PointMapOptions::default() },
             refine: RefineOptions::default(),
+            rigid: RigidOptions::default(),
             deform: DeformOptions::default(),
         }
     }
@@ -231,8 +235,10 @@ pub fn transfer_labels(
         | SegmentationRoute::Deform
         | SegmentationRoute::DeformZoomout => {
             let mut map = match options.route {
-                SegmentationRoute::Rigid | SegmentationRoute::RigidZoomout => rigid_point_map(src.mesh(), dst.mesh())?,
-                _ => deform_point_map(src.mesh(), dst.mesh(), dst.spectrum(), &options.deform)?,
+                SegmentationRoute::Rigid | SegmentationRoute::RigidZoomout => {
+                    rigid_point_map(src.mesh(), dst.mesh(), &options.rigid)?.map
+                }
+                _ => deform_point_map(src.mesh(), dst.mesh(), dst.spectrum(), &options.deform)?.map,
             };
             if matches!(options.route, SegmentationRoute::RigidZoomout | SegmentationRoute::DeformZoomout) {
                 let k_max = src.spectrum().evals.len().min(dst.spectrum().evals.len());
