@@ -76,12 +76,6 @@ struct Config {
     fmap: FmapOptions,
     /// Pixel size of one picture panel (0 = no pictures).
     picture_size: usize,
-    /// Clip every training column to its `[q, 1 − q]` quantiles before the
-    /// module's min-max normalisation (0 = off): curvature-type features have
-    /// a few extreme vertices that otherwise squeeze the rest of the column
-    /// into a narrow band.
-    #[serde(default)]
-    clip_quantile: f64,
     /// Also score the rigid point map (principal axes + ICP) as a reference.
     #[serde(default)]
     rigid_reference: bool,
@@ -113,7 +107,8 @@ struct Variant {
     /// Method options (default: the main run's).
     #[serde(default)]
     method: Option<MethodConfig>,
-    /// Quantile clipping of the training columns (default: the main run's).
+    /// Quantile clipping of the training columns (`method.module.clip_quantile`;
+    /// default: the main run's, also when the variant gives its own `method`).
     #[serde(default)]
     clip_quantile: Option<f64>,
 }
@@ -142,8 +137,11 @@ fn run_sweep(exp: &Experiment, config: &Config, sweep: &Sweep) -> Vec<VariantRes
             let t0 = std::time::Instant::now();
             let c = Config {
                 train: v.train.clone().unwrap_or_else(|| config.train.clone()),
-                method: v.method.clone().unwrap_or_else(|| config.method.clone()),
-                clip_quantile: v.clip_quantile.unwrap_or(config.clip_quantile),
+                method: {
+                    let mut m = v.method.clone().unwrap_or_else(|| config.method.clone());
+                    m.module.clip_quantile = v.clip_quantile.unwrap_or(config.method.module.clip_quantile);
+                    m
+                },
                 picture_size: 0,
                 rigid_reference: false,
                 sweep: None,
@@ -325,22 +323,6 @@ fn min_max(m: MatRef<'_, f64>) -> Mat<f64> {
     out
 }
 
-/// Clips every column to its `[q, 1 − q]` quantiles (q = 0: unchanged).
-fn clip_quantiles(m: &mut Mat<f64>, q: f64) {
-    if q <= 0.0 || m.nrows() == 0 {
-        return;
-    }
-    for j in 0..m.ncols() {
-        let mut v: Vec<f64> = m.col(j).iter().copied().collect();
-        v.sort_by(f64::total_cmp);
-        let at = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
-        let (lo, hi) = (at(q), at(1.0 - q));
-        for x in m.col_mut(j).iter_mut() {
-            *x = x.clamp(lo, hi);
-        }
-    }
-}
-
 /// Mean over the columns of `test` of `min_j ‖f − g_j‖ / ‖f‖` (%), `g_j`
 /// the min-max normalised columns of `train`.
 fn nearest_atom_error(test: MatRef<'_, f64>, train: MatRef<'_, f64>) -> f64 {
@@ -450,14 +432,16 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
     let input = members[0].shape.input();
     let train_spec = DescriptorSpec::parse(&config.train)?.resolve(&input).context("resolving the training set")?;
     let test_spec = DescriptorSpec::parse(&config.test)?.resolve(&input).context("resolving the test set")?;
-    let train: Vec<Mat<f64>> = members
+    let raw: Vec<Mat<f64>> = members
         .par_iter()
         .zip(&ids)
-        .map(|(m, id)| {
-            let mut d = cached_descriptors(config, category, id, m, &train_spec)?;
-            clip_quantiles(&mut d, config.clip_quantile);
-            Ok(d)
-        })
+        .map(|(m, id)| cached_descriptors(config, category, id, m, &train_spec))
+        .collect::<Result<_>>()?;
+    // The modules clip their training columns themselves (`method.module.clip_quantile`); the
+    // references below (linear, nearest atom, functional map) see the same clipped columns.
+    let train: Vec<Mat<f64>> = raw
+        .iter()
+        .map(|d| Ok(modlat::dictionary::clip_quantiles(d.as_ref(), config.method.module.clip_quantile)?))
         .collect::<Result<_>>()?;
     let t_train = t0.elapsed().as_secs_f64();
     let test = members.iter().map(|m| m.shape.descriptors(&test_spec)).collect::<Result<Vec<_>>>()?;
@@ -472,7 +456,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
     let method = check(&config.method)?;
     let modules: Vec<ShapeModule> = members
         .par_iter()
-        .zip(&train)
+        .zip(&raw)
         .map(|(m, d)| Ok(build_module(&method, &m.shape.name, &config.train, d.as_ref())?.0))
         .collect::<Result<_>>()?;
     let t_modules = t0.elapsed().as_secs_f64();
@@ -681,13 +665,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     let Some(exp) = Experiment::start("table2", args)? else { return Ok(()) };
     let config: Config = exp.config(args)?;
-    let quantiles = std::iter::once(config.clip_quantile)
-        .chain(config.sweep.iter().flat_map(|s| s.variants.iter().filter_map(|v| v.clip_quantile)));
-    for q in quantiles {
-        if !(0.0..0.5).contains(&q) {
-            anyhow::bail!("clip_quantile must lie in [0, 0.5), got {q}");
-        }
-    }
+    check(&config.method)?;
     let categories = categories_of(&exp.data.join("psb"), &config.categories)?;
     let mut results = Vec::new();
     for category in &categories {
@@ -731,8 +709,9 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
          columns are its Table 2 (628 features of Kalogerakis et al. 2010). All in %.\n\n",
         config.train,
         ok.first().map_or(0, |r| r.n_train),
-        if config.clip_quantile > 0.0 {
-            format!(", each clipped at its {} / {} quantiles", config.clip_quantile, 1.0 - config.clip_quantile)
+        if config.method.module.clip_quantile > 0.0 {
+            let q = config.method.module.clip_quantile;
+            format!(", each clipped at its {q} / {} quantiles (`modlat::dictionary::clip_quantiles`)", 1.0 - q)
         } else {
             String::new()
         },
@@ -896,7 +875,7 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
 mod tests {
     use faer::Mat;
 
-    use super::{clip_quantiles, decode_block, encode_block, fnv1a, min_max, nearest_atom_error};
+    use super::{decode_block, encode_block, fnv1a, min_max, nearest_atom_error};
 
     #[test]
     fn both_config_tables_parse() {
@@ -928,20 +907,6 @@ mod tests {
         assert_eq!((0..4).map(|i| n[(i, 0)]).collect::<Vec<_>>(), vec![0.0, 0.5, 0.25, 1.0]);
         // A constant column has no normalised form: zeros.
         assert!((0..4).all(|i| n[(i, 1)] == 0.0));
-    }
-
-    #[test]
-    fn clipping_at_a_quantile_caps_only_the_extremes() {
-        // 0, 1, ..., 100: the 2 % and 98 % quantiles are 2 and 98.
-        let mut m = Mat::from_fn(101, 1, |i, _| i as f64);
-        clip_quantiles(&mut m, 0.02);
-        assert_eq!(m[(0, 0)], 2.0);
-        assert_eq!(m[(1, 0)], 2.0);
-        assert_eq!(m[(50, 0)], 50.0);
-        assert_eq!(m[(100, 0)], 98.0);
-        let mut same = Mat::from_fn(5, 1, |i, _| i as f64);
-        clip_quantiles(&mut same, 0.0);
-        assert_eq!(same[(4, 0)], 4.0);
     }
 
     #[test]

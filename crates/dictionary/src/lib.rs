@@ -29,4 +29,4 @@ mod normalize;
 
 pub use dictionary::{Dictionary, DictionaryOptions, DictionaryReport, MIN_GRAM_CUTOFF, SvdMethod};
 pub use error::DictionaryError;
-pub use normalize::{CONSTANT_TOLERANCE, min_max_normalize};
+pub use normalize::{CONSTANT_TOLERANCE, clip_quantiles, min_max_normalize};

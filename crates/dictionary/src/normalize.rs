@@ -1,8 +1,40 @@
-//! Min-max normalisation of descriptors (docs/method.md §1).
+//! Min-max normalisation of descriptors (docs/method.md §1), and the
+//! quantile clipping that may precede it.
 
 use faer::{Mat, MatRef};
 
 use crate::DictionaryError;
+
+/// Clips every column of `descriptors` to its `[q, 1 − q]` quantiles (the
+/// values at ranks `round(q (|V| − 1))` and `round((1 − q)(|V| − 1))` of the
+/// sorted column); `q = 0` returns the columns unchanged. Curvature-type
+/// features have a few extreme vertices that would otherwise squeeze the rest
+/// of a column into a narrow band of its min-max normalised range (Table 2's
+/// preprocessing, `docs/experiments.md`). `q` must lie in `[0, 0.5)`; a
+/// non-finite value is an error naming its place.
+pub fn clip_quantiles(descriptors: MatRef<'_, f64>, q: f64) -> Result<Mat<f64>, DictionaryError> {
+    if !(0.0..0.5).contains(&q) {
+        return Err(DictionaryError::InvalidOption { what: format!("clip quantile {q} must lie in [0, 0.5)") });
+    }
+    let mut out = descriptors.to_owned();
+    let n = out.nrows();
+    if q == 0.0 || n == 0 {
+        return Ok(out);
+    }
+    for j in 0..out.ncols() {
+        let mut v: Vec<f64> = out.col(j).iter().copied().collect();
+        if let Some(row) = v.iter().position(|x| !x.is_finite()) {
+            return Err(DictionaryError::NonFinite { what: "descriptor", row, col: j });
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| v[((p * (n - 1) as f64).round() as usize).min(n - 1)];
+        let (lo, hi) = (at(q), at(1.0 - q));
+        for x in out.col_mut(j).iter_mut() {
+            *x = x.clamp(lo, hi);
+        }
+    }
+    Ok(out)
+}
 
 /// Relative span under which a descriptor counts as constant:
 /// `max - min <= CONSTANT_TOLERANCE * max(|min|, |max|)` (or exactly zero span).
@@ -68,6 +100,25 @@ pub fn min_max_normalize(descriptors: MatRef<'_, f64>) -> Result<Mat<f64>, Dicti
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clipping_at_a_quantile_caps_only_the_extremes() {
+        // 0, 1, ..., 100 (shuffled by a stride): the 2 % and 98 % quantiles are 2 and 98.
+        let m = Mat::from_fn(101, 1, |i, _| ((i * 37) % 101) as f64);
+        let c = clip_quantiles(m.as_ref(), 0.02).unwrap();
+        for i in 0..101 {
+            assert_eq!(c[(i, 0)], m[(i, 0)].clamp(2.0, 98.0), "row {i}");
+        }
+        // q = 0 leaves the column alone; a quantile outside [0, 0.5) and a NaN are errors.
+        assert_eq!(clip_quantiles(m.as_ref(), 0.0).unwrap(), m);
+        assert!(matches!(clip_quantiles(m.as_ref(), 0.5), Err(DictionaryError::InvalidOption { .. })));
+        let mut bad = m.clone();
+        bad[(7, 0)] = f64::NAN;
+        assert_eq!(
+            clip_quantiles(bad.as_ref(), 0.1),
+            Err(DictionaryError::NonFinite { what: "descriptor", row: 7, col: 0 })
+        );
+    }
 
     #[test]
     fn columns_span_zero_to_one() {

@@ -181,6 +181,11 @@ pub struct ModuleConfig {
     /// as blank video frames (configs only).
     #[cfg_attr(feature = "cli", arg(skip = true))]
     pub normalize: bool,
+    /// Clip every training descriptor to its `[q, 1 − q]` quantiles before
+    /// the normalisation (`modlat_dictionary::clip_quantiles`; Table 2 uses
+    /// 0.01); 0 = off.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.0))]
+    pub clip_quantile: f64,
     /// PCA baseline options (configs only).
     #[cfg_attr(feature = "cli", arg(skip))]
     pub pca: PcaOptions,
@@ -202,6 +207,7 @@ impl Default for ModuleConfig {
             rel_cutoff: 1e-6,
             svd: SvdKind::Gram,
             normalize: true,
+            clip_quantile: 0.0,
             pca: PcaOptions::default(),
             mds: MdsOptions::default(),
             lle: LleOptions::default(),
@@ -305,6 +311,9 @@ impl ModuleConfig {
                 ),
             ));
         }
+        if !(0.0..0.5).contains(&self.clip_quantile) {
+            return Err(invalid("clip_quantile", format!("must lie in [0, 0.5), got {}", self.clip_quantile)));
+        }
         let options = ModuleOptions {
             normalize: self.normalize,
             dictionary: DictionaryOptions {
@@ -326,7 +335,14 @@ impl ModuleConfig {
             },
             ..Default::default()
         };
-        Ok(CheckedModule { options, embedding: self.embedding, pca: self.pca, mds: self.mds, lle: self.lle })
+        Ok(CheckedModule {
+            options,
+            embedding: self.embedding,
+            clip_quantile: self.clip_quantile,
+            pca: self.pca,
+            mds: self.mds,
+            lle: self.lle,
+        })
     }
 }
 
@@ -390,6 +406,7 @@ impl MethodConfig {
 pub struct CheckedModule {
     options: ModuleOptions,
     embedding: EmbeddingKind,
+    clip_quantile: f64,
     pca: PcaOptions,
     mds: MdsOptions,
     lle: LleOptions,
@@ -399,7 +416,14 @@ impl Default for CheckedModule {
     fn default() -> Self {
         // The defaults are valid by construction.
         let c = ModuleConfig::default();
-        Self { options: ModuleOptions::default(), embedding: c.embedding, pca: c.pca, mds: c.mds, lle: c.lle }
+        Self {
+            options: ModuleOptions::default(),
+            embedding: c.embedding,
+            clip_quantile: c.clip_quantile,
+            pca: c.pca,
+            mds: c.mds,
+            lle: c.lle,
+        }
     }
 }
 
@@ -414,9 +438,15 @@ impl CheckedModule {
         self.embedding
     }
 
+    /// The quantile at which training descriptors are clipped (0: not clipped).
+    pub fn clip_quantile(&self) -> f64 {
+        self.clip_quantile
+    }
+
     /// Builds a module from training descriptors (|V| × N, raw: the module
-    /// min-max normalises them and records that it did). `spec` is the key
-    /// transport matches modules by; `columns` names the N descriptors.
+    /// clips them at the configured quantiles when asked, min-max normalises
+    /// them and records that it did). `spec` is the key transport matches
+    /// modules by; `columns` names the N descriptors.
     pub fn build(
         &self,
         name: &str,
@@ -440,6 +470,13 @@ impl CheckedModule {
             })
         };
         let options = ModuleOptions { embedding: diffusion, ..self.options };
+        let clipped;
+        let descriptors = if self.clip_quantile > 0.0 {
+            clipped = modlat_dictionary::clip_quantiles(descriptors, self.clip_quantile)?;
+            clipped.as_ref()
+        } else {
+            descriptors
+        };
         ShapeModule::build_with(name, spec, columns, descriptors, &options, &fit)
             .map_err(|source| Error::Module { shape: name.to_string(), source })
     }
@@ -523,12 +560,35 @@ mod tests {
         assert_eq!(m.solve.options().start, StartRule::MultiStart { atoms: 3 });
         assert_eq!(m.solve.options().reach, None);
         assert_eq!(m.transport.mode, TransportMode::Efficient);
-        for bad in
-            ["[module]\nneighbors = 0", "[module]\nrel_cutoff = 1e-9", "[solve]\nxtol = -1", "[solve]\nreach = -2"]
-        {
+        for bad in [
+            "[module]\nneighbors = 0",
+            "[module]\nrel_cutoff = 1e-9",
+            "[module]\nclip_quantile = 0.5",
+            "[solve]\nxtol = -1",
+            "[solve]\nreach = -2",
+        ] {
             let c: MethodConfig = toml::from_str(bad).unwrap();
             assert!(matches!(c.check(), Err(Error::Config { .. })), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_clipping_build_equals_a_build_on_clipped_columns() {
+        // Smooth columns with one extreme vertex each.
+        let d = faer::Mat::from_fn(300, 8, |i, j| {
+            (0.03 * (i as f64) * (j as f64 + 1.0)).sin() + if i == 7 * j + 3 { 40.0 } else { 0.0 }
+        });
+        let clipping: MethodConfig = toml::from_str("[module]\nclip_quantile = 0.02").unwrap();
+        let clipping = clipping.check().unwrap();
+        let plain = MethodConfig::default().check().unwrap();
+        assert_eq!(clipping.module.clip_quantile(), 0.02);
+        let (a, _) = clipping.module.build("a", "s", Vec::new(), d.as_ref()).unwrap();
+        let pre = modlat_dictionary::clip_quantiles(d.as_ref(), 0.02).unwrap();
+        let (b, _) = plain.module.build("a", "s", Vec::new(), pre.as_ref()).unwrap();
+        let (c, _) = plain.module.build("a", "s", Vec::new(), d.as_ref()).unwrap();
+        let sv = |m: &ShapeModule| m.dictionary().singular_values().to_vec();
+        assert_eq!(sv(&a), sv(&b));
+        assert_ne!(sv(&a), sv(&c), "the outliers must change the unclipped dictionary");
     }
 
     #[test]
