@@ -1,16 +1,14 @@
 //! Plumbing shared by the experiments: locating data (through
 //! [`modlat_io::require_shared_data`]) and config, progress on stderr,
-//! loading shapes with their spectra and descriptors, and writing the
-//! outputs. Errors in the paper's sense come from `modlat-eval`.
+//! loading shapes (the façade's [`Shape`]) with their spectra, and writing
+//! the outputs. Errors in the paper's sense come from `modlat-eval`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use faer::{Mat, MatRef};
-use modlat_descriptors::{DescriptorInput, Descriptors, Operators, ResolvedSpec};
-use modlat_laplace::Spectrum;
-use modlat_mesh::TriMesh;
+use modlat_laplace::SpectrumTimings;
 use serde::de::DeserializeOwned;
 
 use crate::ExperimentArgs;
@@ -119,41 +117,16 @@ impl Experiment {
     }
 }
 
-/// A loaded shape: mesh, spectrum and differential operators.
-pub struct Shape {
-    /// File stem, e.g. `wolf0`.
-    pub name: String,
-    /// The mesh.
-    pub mesh: TriMesh,
-    /// The first `k` Laplace–Beltrami eigenpairs.
-    pub spectrum: Spectrum,
-    /// `L`, `M` and the heat solver (curvature descriptors).
-    pub operators: Operators,
-    /// Seconds spent on the eigensolve.
-    pub eigensolve_seconds: f64,
-}
+pub use modlat::Shape;
 
-impl Shape {
-    /// Reads `path` and computes `k` eigenpairs (barycentric mass).
-    pub fn load(path: &Path, k: usize) -> Result<Self> {
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let mesh = modlat_io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
-        let (shape, timings) = modlat::Shape::from_mesh_observed(&name, mesh, k, &modlat::observe::Silent)
-            .with_context(|| format!("spectrum of {name}"))?;
-        let (name, mesh, spectrum, operators) = shape.into_parts();
-        Ok(Self { name, mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve })
-    }
-
-    /// The descriptor input of this shape.
-    pub fn input(&self) -> DescriptorInput<'_> {
-        DescriptorInput::new().with_mesh(&self.mesh).with_spectrum(&self.spectrum).with_operators(&self.operators)
-    }
-
-    /// Computes `spec` here and min-max normalises every column to [0, 1].
-    pub fn descriptors(&self, spec: &ResolvedSpec) -> Result<Descriptors> {
-        let d = spec.compute(&self.input()).with_context(|| format!("descriptors of {}", self.name))?;
-        d.normalized_min_max().with_context(|| format!("normalising descriptors of {}", self.name))
-    }
+/// Reads `path` and computes `k` eigenpairs (barycentric mass): the façade's
+/// [`Shape`] (whose `descriptors` are raw values; callers that want them
+/// min-max normalised say so), with the seconds of its phases.
+pub fn load_shape(path: &Path, k: usize) -> Result<(Shape, SpectrumTimings)> {
+    let name = modlat::shape_name(path);
+    let mesh = modlat_io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
+    modlat::Shape::from_mesh_observed(&name, mesh, k, &modlat::observe::Silent)
+        .with_context(|| format!("spectrum of {name}"))
 }
 
 /// Loads several shapes in parallel (rayon), in order.
@@ -163,12 +136,12 @@ pub fn load_shapes(exp: &Experiment, paths: &[PathBuf], k: usize) -> Result<Vec<
         .par_iter()
         .map(|p| {
             let t = Instant::now();
-            let s = Shape::load(p, k)?;
+            let (s, timings) = load_shape(p, k)?;
             exp.progress(&format!(
                 "loaded {} ({} vertices, eigensolve {:.1} s, total {:.1} s)",
-                s.name,
-                s.mesh.n_vertices(),
-                s.eigensolve_seconds,
+                s.name(),
+                s.n_vertices(),
+                timings.eigensolve,
                 t.elapsed().as_secs_f64()
             ));
             Ok(s)

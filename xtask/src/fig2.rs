@@ -83,11 +83,11 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let paths: Vec<PathBuf> = [&config.source, &config.target].iter().map(|n| dir.join(format!("{n}.off"))).collect();
     let shapes = load_shapes(&exp, &paths, config.k_spectrum)?;
     let (src, tgt) = (&shapes[0], &shapes[1]);
-    if src.mesh.n_vertices() != tgt.mesh.n_vertices() {
+    if src.mesh().n_vertices() != tgt.mesh().n_vertices() {
         bail!(
             "fig2 needs shapes with shared connectivity ({} vs {} vertices)",
-            src.mesh.n_vertices(),
-            tgt.mesh.n_vertices()
+            src.mesh().n_vertices(),
+            tgt.mesh().n_vertices()
         );
     }
     let spec: DescriptorSpec = "hks:2".parse().context("hks spec")?;
@@ -95,12 +95,13 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         Some(ResolvedFamily::Hks(h)) if h.times.len() == 2 => (h.times[0], h.times[1]),
         _ => bail!("could not resolve the default HKS range"),
     };
-    exp.progress(&format!("HKS time range [{:.4e}, {:.4e}] (resolved on {})", range.0, range.1, src.name));
+    exp.progress(&format!("HKS time range [{:.4e}, {:.4e}] (resolved on {})", range.0, range.1, src.name()));
     let grid = log_spaced(range.0, range.1, config.test_count + 1);
     let test_times: Vec<f64> = grid.windows(2).map(|w| (w[0] * w[1]).sqrt()).collect();
     let test_spec = hks(test_times.clone());
-    let (test_f, test_ft) = (src.descriptors(&test_spec)?, tgt.descriptors(&test_spec)?);
-    let ident = Correspondence::identity(src.mesh.n_vertices());
+    let (test_f, test_ft) =
+        (src.descriptors(&test_spec)?.normalized_min_max()?, tgt.descriptors(&test_spec)?.normalized_min_max()?);
+    let ident = Correspondence::identity(src.mesh().n_vertices());
     let identity_ce = mean(&map_baseline_errors_percent(test_f.values.as_ref(), test_ft.values.as_ref(), &ident)?);
     let methods = config
         .embeddings
@@ -112,18 +113,19 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let mut fmap_points = Vec::new();
     for &n in &config.train_counts {
         let train_spec = hks(log_spaced(range.0, range.1, n));
-        let (f, ft) = (src.descriptors(&train_spec)?, tgt.descriptors(&train_spec)?);
+        let (f, ft) =
+            (src.descriptors(&train_spec)?.normalized_min_max()?, tgt.descriptors(&train_spec)?.normalized_min_max()?);
         let all_f = concat(&f.values, &test_f.values);
         let all_ft = concat(&ft.values, &test_ft.values);
         let inputs = MethodInputs { src, tgt, f: all_f.as_ref(), ft: all_ft.as_ref(), map: &ident };
         let (fmap, _) = modlat_fmap::FunctionalMap::fit(
-            &src.spectrum,
-            &tgt.spectrum,
+            src.spectrum(),
+            tgt.spectrum(),
             f.values.as_ref(),
             ft.values.as_ref(),
             &config.fmap,
         )?;
-        let seam = FmapTransfer::new(&fmap, &src.spectrum, &tgt.spectrum);
+        let seam = FmapTransfer::new(&fmap, src.spectrum(), tgt.spectrum());
         let ce = mean(&transfer_errors(&seam, test_f.values.as_ref(), test_ft.values.as_ref(), &ident)?.errors);
         exp.progress(&format!("N = {n:3} fmaps    : CE {ce:8.3}%"));
         fmap_points.push(FmapPoint { n_train: n, ce });

@@ -213,9 +213,9 @@ impl Functions {
     fn new(shape: &Shape, landmarks: &[usize], t: &TransferConfig) -> Result<Self> {
         let l = t.landmarks.clamp(1, landmarks.len().max(1));
         let chosen: Vec<usize> = (0..l).map(|i| landmarks[i * landmarks.len() / l]).collect();
-        let d = EdgeGraph::new(&shape.mesh).distances_from_each(&chosen)?;
-        let sigma = t.sigma * shape.mesh.total_area().sqrt();
-        let n = shape.mesh.n_vertices();
+        let d = EdgeGraph::new(shape.mesh()).distances_from_each(&chosen)?;
+        let sigma = t.sigma * shape.mesh().total_area().sqrt();
+        let n = shape.mesh().n_vertices();
         let bumps = Mat::from_fn(n, l, |v, k| (-(d[(v, k)] / sigma).powi(2) / 2.0).exp());
         let cell: Vec<usize> =
             (0..n).map(|v| (0..l).min_by(|&a, &b| d[(v, a)].total_cmp(&d[(v, b)])).unwrap_or(0)).collect();
@@ -250,8 +250,8 @@ fn relative_l2(mass: &[f64], got: &Mat<f64>, want: &Mat<f64>) -> f64 {
 /// coordinates of the true images `b_k`, weighted by the source's lumped mass
 /// and relative to the spread of the true coordinates about their mean.
 fn coordinate_error(src: &Loaded, tgt: &Loaded, got: &Mat<f64>) -> f64 {
-    let pos = tgt.shape.mesh.positions();
-    let mass = &src.shape.spectrum.mass.diagonal;
+    let pos = tgt.shape.mesh().positions();
+    let mass = &src.shape.spectrum().mass.diagonal;
     let total: f64 = src.landmarks.iter().map(|&a| mass[a]).sum();
     let mut centre = [0.0; 3];
     for (&a, &b) in src.landmarks.iter().zip(&tgt.landmarks) {
@@ -272,7 +272,7 @@ fn coordinate_error(src: &Loaded, tgt: &Loaded, got: &Mat<f64>) -> f64 {
 /// The three transfer errors ([`KINDS`]) of the target's functions carried to the source.
 fn transfer_errors(src: &Loaded, tgt: &Loaded, carried: &[Mat<f64>; 3]) -> Option<[f64; 3]> {
     let (fs, _) = (src.funcs.as_ref()?, tgt.funcs.as_ref()?);
-    let mass = &src.shape.spectrum.mass.diagonal;
+    let mass = &src.shape.spectrum().mass.diagonal;
     Some([
         relative_l2(mass, &carried[0], &fs.bumps),
         relative_l2(mass, &carried[1], &fs.parts),
@@ -284,7 +284,7 @@ fn transfer_errors(src: &Loaded, tgt: &Loaded, carried: &[Mat<f64>; 3]) -> Optio
 fn map_transfer_errors(src: &Loaded, tgt: &Loaded, map: &PointMap) -> Option<[f64; 3]> {
     let ft = tgt.funcs.as_ref()?;
     let [bumps, parts] = ft.pulled(map);
-    let pos = tgt.shape.mesh.positions();
+    let pos = tgt.shape.mesh().positions();
     let coords = Mat::from_fn(map.from_vertices(), 3, |v, x| pos[map.images()[v]][x]);
     transfer_errors(src, tgt, &[bumps, parts, coords])
 }
@@ -297,7 +297,7 @@ fn latent_transfer_errors(config: &Config, src: &Loaded, tgt: &Loaded) -> Result
     };
     let method = check(&lc.method)?;
     let seam = modlat::transfer(b, a, &method)?;
-    let pos = tgt.shape.mesh.positions();
+    let pos = tgt.shape.mesh().positions();
     let coords = Mat::from_fn(pos.len(), 3, |v, x| pos[v][x]);
     let carry = |f: &Mat<f64>| -> Result<Mat<f64>> { Ok(seam.transfer(f.as_ref())?.values) };
     let carried = [carry(&ft.bumps)?, carry(&ft.parts)?, carry(&coords)?];
@@ -493,7 +493,7 @@ fn run_dataset(
     names.sort();
     names.dedup();
     exp.progress(&format!("{}: {} pairs, {} shapes", d.name, pairs.len(), names.len()));
-    let first = Shape::load(&dir.join(format!("{}.off", names[0])), config.k_spectrum)?;
+    let first = Shape::load(dir.join(format!("{}.off", names[0])), config.k_spectrum)?;
     let resolve = |spec: &str| -> Result<ResolvedSpec> {
         let s: DescriptorSpec = spec.parse().with_context(|| format!("descriptor spec {spec:?}"))?;
         Ok(s.resolve(&first.input())?)
@@ -508,15 +508,15 @@ fn run_dataset(
         .par_iter()
         .map(|name| -> Result<Loaded> {
             let t = Instant::now();
-            let shape = Shape::load(&dir.join(format!("{name}.off")), config.k_spectrum)?;
+            let shape = Shape::load(dir.join(format!("{name}.off")), config.k_spectrum)?;
             let fmap_desc = fmap_specs
                 .iter()
                 .zip(&config.fmaps)
                 .map(|(spec, v)| match v.scaling {
-                    Scaling::MinMax => Ok(shape.descriptors(spec)?.values),
+                    Scaling::MinMax => Ok(shape.descriptors(spec)?.normalized_min_max()?.values),
                     Scaling::Mass => {
                         let raw = spec.compute(&shape.input())?.values;
-                        let m = &shape.spectrum.mass.diagonal;
+                        let m = &shape.spectrum().mass.diagonal;
                         let norms: Vec<f64> = (0..raw.ncols())
                             .map(|j| raw.col(j).iter().zip(m).map(|(f, w)| w * f * f).sum::<f64>().sqrt())
                             .collect();
@@ -528,14 +528,18 @@ fn run_dataset(
                 })
                 .collect::<Result<Vec<_>>>()?;
             let paper_desc = match &paper_spec {
-                Some(spec) => shape.descriptors(spec)?.values,
+                Some(spec) => shape.descriptors(spec)?.normalized_min_max()?.values,
                 None => Mat::zeros(0, 0),
             };
-            let pool = if config.pool_nn { shape.descriptors(&pool_spec)?.values } else { Mat::zeros(0, 0) };
+            let pool = if config.pool_nn {
+                shape.descriptors(&pool_spec)?.normalized_min_max()?.values
+            } else {
+                Mat::zeros(0, 0)
+            };
             let corres = dir.join("corres");
             let landmarks = modlat_io::read_index_map(&corres.join(format!("{name}.vts")))?;
             let flipped = modlat_io::read_index_map(&corres.join(format!("{name}.sym.vts")))?;
-            let n = shape.mesh.n_vertices();
+            let n = shape.mesh().n_vertices();
             if let Some(v) = landmarks.iter().chain(&flipped).find(|&&v| v >= n) {
                 bail!("{name}: landmark {v} beyond {n} vertices");
             }
@@ -543,7 +547,7 @@ fn run_dataset(
             let funcs = config.transfer.as_ref().map(|tc| Functions::new(&shape, &landmarks, tc)).transpose()?;
             let latent = match (&config.latent, &latent_spec, &latent_method) {
                 (Some(lc), Some(spec), Some(method)) => {
-                    let train = shape.descriptors(spec)?.values;
+                    let train = shape.descriptors(spec)?.normalized_min_max()?.values;
                     Some(build_module(method, name, &lc.descriptors, train.as_ref())?.0)
                 }
                 _ => None,
@@ -579,7 +583,7 @@ fn run_dataset(
             .collect::<Result<_>>()?;
         let t0 = Instant::now();
         let distances = LandmarkDistances::new(&tgt.shape, &tgt.landmarks, &tgt.flipped)?;
-        let scale = tgt.shape.mesh.total_area().sqrt();
+        let scale = tgt.shape.mesh().total_area().sqrt();
         for ((s, t), (maps, latent)) in group.iter().zip(maps) {
             let src = by_name[s.as_str()];
             if let Some(e) = latent {
@@ -637,8 +641,8 @@ impl LandmarkDistances {
         let mut sources: Vec<usize> = landmarks.iter().chain(flipped).copied().collect();
         sources.sort_unstable();
         sources.dedup();
-        let graph = EdgeGraph::new(&shape.mesh);
-        let n = shape.mesh.n_vertices();
+        let graph = EdgeGraph::new(shape.mesh());
+        let n = shape.mesh().n_vertices();
         let mut values = Vec::with_capacity(n * sources.len());
         for chunk in sources.chunks(512) {
             let d = graph.distances_from_each(chunk)?;
@@ -658,7 +662,7 @@ impl LandmarkDistances {
 
 /// Every method's map source → target with its seconds.
 fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, PointMap, f64)>> {
-    let (s, t) = (&src.shape.spectrum, &tgt.shape.spectrum);
+    let (s, t) = (&src.shape.spectrum(), &tgt.shape.spectrum());
     let mut out = Vec::new();
     // (a) The paper's protocol.
     if let Some(paper) = &config.paper {
@@ -672,7 +676,7 @@ fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, P
         if !v.refine {
             options.zoomout = None;
         }
-        let (map, report) = modlat_fmap::point_map_between((&src.shape.mesh, s), (&tgt.shape.mesh, t), &options)?;
+        let (map, report) = modlat_fmap::point_map_between((src.shape.mesh(), s), (tgt.shape.mesh(), t), &options)?;
         let seconds = t0.elapsed().as_secs_f64();
         out.push((v.name.clone(), report.initial, report.fit_seconds));
         if options.zoomout.is_some() {
@@ -717,22 +721,22 @@ fn paper_map(p: &PaperConfig, src: &Loaded, tgt: &Loaded) -> Result<PointMap> {
     let k = p.eigenfunctions;
     let spec = p.descriptors.as_str();
     let paper_method = check(&p.method)?;
-    let (a, _) = build_module(&paper_method, &src.shape.name, spec, src.paper_desc.as_ref())?;
-    let (b, _) = build_module(&paper_method, &tgt.shape.name, spec, tgt.paper_desc.as_ref())?;
+    let (a, _) = build_module(&paper_method, src.shape.name(), spec, src.paper_desc.as_ref())?;
+    let (b, _) = build_module(&paper_method, tgt.shape.name(), spec, tgt.paper_desc.as_ref())?;
     let method = paper_method;
-    let phi = src.shape.spectrum.evecs.as_ref().subcols(0, k);
-    let nt = tgt.shape.mesh.n_vertices();
+    let phi = src.shape.spectrum().evecs.as_ref().subcols(0, k);
+    let nt = tgt.shape.mesh().n_vertices();
     // The seam normalises each eigenfunction as the modules' training
     // descriptors were, carries it, and maps it back to its own range (a
     // constant one is carried as is).
     let transported = modlat::transfer(&a, &b, &method)?.transfer(phi)?.values;
     // C = Φ̃ᵀ M̃ T(Φ) (lumped mass), k × k.
-    let phi_t = tgt.shape.spectrum.evecs.as_ref().subcols(0, k);
-    let mass = &tgt.shape.spectrum.mass.diagonal;
+    let phi_t = tgt.shape.spectrum().evecs.as_ref().subcols(0, k);
+    let mass = &tgt.shape.spectrum().mass.diagonal;
     let weighted = Mat::from_fn(nt, k, |i, j| mass[i] * transported[(i, j)]);
     let c = phi_t.transpose() * &weighted;
     let fmap = FunctionalMap::from_matrix(c)?;
-    Ok(fmap.source_to_target(&src.shape.spectrum, &tgt.shape.spectrum)?)
+    Ok(fmap.source_to_target(src.shape.spectrum(), tgt.shape.spectrum())?)
 }
 
 /// pyFM's map of a pair (1-based target vertices, one per source vertex) and its seconds, if written.
@@ -750,10 +754,10 @@ fn read_pyfm(
         return Ok(None);
     }
     let images = modlat_io::read_index_map(&txt)?;
-    if images.len() != src.shape.mesh.n_vertices() {
-        bail!("{}: {} lines for {} source vertices", txt.display(), images.len(), src.shape.mesh.n_vertices());
+    if images.len() != src.shape.mesh().n_vertices() {
+        bail!("{}: {} lines for {} source vertices", txt.display(), images.len(), src.shape.mesh().n_vertices());
     }
-    let map = PointMap::new(images, tgt.shape.mesh.n_vertices()).with_context(|| txt.display().to_string())?;
+    let map = PointMap::new(images, tgt.shape.mesh().n_vertices()).with_context(|| txt.display().to_string())?;
     let timing: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&js)?)?;
     let seconds = timing["seconds"].as_f64().unwrap_or(f64::NAN);
     Ok(Some(("pyfm".to_string(), map, seconds)))

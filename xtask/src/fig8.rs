@@ -31,10 +31,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use faer::Mat;
-use modlat_descriptors::{DescriptorSpec, Operators};
+use modlat_descriptors::DescriptorSpec;
 use modlat_eval::{SegmentationScores, segmentation_scores};
 use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, point_map, zoomout};
-use modlat_laplace::{MassKind, Spectrum, SpectrumOptions};
 use modlat_latent::ShapeModule;
 use modlat_segment::{
     BoundaryRefiner, LabelSet, PostProcessOptions, RefineOptions, SegmentTransferOptions, columns_to_ids,
@@ -303,9 +302,7 @@ pub(crate) fn load_member(dir: &Path, id: &str, k: usize) -> Result<Member> {
     let raw = modlat_io::read_mesh(&path).with_context(|| format!("reading {}", path.display()))?;
     let s = 1.0 / raw.total_area().sqrt();
     let mesh = raw.map_positions(|p| p.map(|c| c * s))?;
-    let (spectrum, timings) =
-        Spectrum::compute_timed(&mesh, k, &SpectrumOptions::default()).with_context(|| format!("spectrum of {id}"))?;
-    let operators = Operators::new(&mesh, MassKind::Barycentric).with_context(|| format!("operators of {id}"))?;
+    let shape = Shape::from_mesh(id, mesh, k).with_context(|| format!("spectrum of {id}"))?;
     let mut segs = Vec::new();
     for h in 0..32 {
         let p = dir.join("seg").join(format!("{id}_{h}.seg"));
@@ -313,20 +310,16 @@ pub(crate) fn load_member(dir: &Path, id: &str, k: usize) -> Result<Member> {
             continue;
         }
         let seg = modlat_io::read_segmentation(&p)?;
-        if seg.len() != mesh.n_faces() {
-            bail!("{}: {} labels for {} faces", p.display(), seg.len(), mesh.n_faces());
+        if seg.len() != shape.mesh().n_faces() {
+            bail!("{}: {} labels for {} faces", p.display(), seg.len(), shape.mesh().n_faces());
         }
         segs.push(seg);
     }
     if segs.is_empty() {
         bail!("no segmentation of {id} in {}", dir.join("seg").display());
     }
-    let areas = (0..mesh.n_faces()).map(|f| mesh.face_area(f)).collect();
-    Ok(Member {
-        shape: Shape { name: id.to_string(), mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve },
-        segs,
-        areas,
-    })
+    let areas = (0..shape.mesh().n_faces()).map(|f| shape.mesh().face_area(f)).collect();
+    Ok(Member { shape, segs, areas })
 }
 
 /// The mesh ids of a category directory, in numeric order.
@@ -386,8 +379,10 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     exp.progress(&format!("{category}: {} meshes loaded", members.len()));
     let spec = DescriptorSpec::parse(&config.descriptors)?;
     let resolved = spec.resolve(&members[0].shape.input()).with_context(|| format!("resolving on {}", ids[0]))?;
-    let descriptors: Vec<Mat<f64>> =
-        members.par_iter().map(|m| Ok(m.shape.descriptors(&resolved)?.values)).collect::<Result<_>>()?;
+    let descriptors: Vec<Mat<f64>> = members
+        .par_iter()
+        .map(|m| Ok(m.shape.descriptors(&resolved)?.normalized_min_max()?.values))
+        .collect::<Result<_>>()?;
     let method = check(&config.method)?;
     let reused = reused_latent(config, category)?;
     let compute_latent = config.latent && reused.is_none() && config.computes("latent");
@@ -396,7 +391,10 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         let resolved = DescriptorSpec::parse(&latent_spec)?
             .resolve(&members[0].shape.input())
             .with_context(|| format!("resolving the latent descriptors on {}", ids[0]))?;
-        members.par_iter().map(|m| Ok(m.shape.descriptors(&resolved)?.values)).collect::<Result<_>>()?
+        members
+            .par_iter()
+            .map(|m| Ok(m.shape.descriptors(&resolved)?.normalized_min_max()?.values))
+            .collect::<Result<_>>()?
     } else {
         Vec::new()
     };
@@ -405,7 +403,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
         members
             .par_iter()
             .zip(train)
-            .map(|(m, d)| build_module(&method, &m.shape.name, &latent_spec, d.as_ref()).ok().map(|x| x.0))
+            .map(|(m, d)| build_module(&method, m.shape.name(), &latent_spec, d.as_ref()).ok().map(|x| x.0))
             .collect()
     } else {
         members.iter().map(|_| None).collect()
@@ -421,7 +419,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
     let keep = PostProcessOptions { keep_largest_per_label: true, ..PostProcessOptions::default() };
     let neighbours: Vec<Vec<Vec<usize>>> = members
         .iter()
-        .map(|m| modlat_mesh::vertex_neighbors(m.shape.mesh.n_vertices(), m.shape.mesh.faces()))
+        .map(|m| modlat_mesh::vertex_neighbors(m.shape.mesh().n_vertices(), m.shape.mesh().faces()))
         .collect();
     let refiners: Vec<BTreeMap<String, BoundaryRefiner>> = members
         .par_iter()
@@ -429,14 +427,14 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
             config
                 .refine
                 .iter()
-                .map(|(name, o)| Ok((name.clone(), BoundaryRefiner::new(&m.shape.mesh, o)?)))
+                .map(|(name, o)| Ok((name.clone(), BoundaryRefiner::new(m.shape.mesh(), o)?)))
                 .collect::<Result<_>>()
         })
         .collect::<Result<_>>()?;
     let facade: Vec<modlat::Shape> = if config.orient.is_some() && config.computes("orient") {
         members
             .iter()
-            .map(|m| Ok(modlat::Shape::from_parts(&m.shape.name, m.shape.mesh.clone(), m.shape.spectrum.clone())?))
+            .map(|m| Ok(modlat::Shape::from_parts(m.shape.name(), m.shape.mesh().clone(), m.shape.spectrum().clone())?))
             .collect::<Result<_>>()?
     } else {
         Vec::new()
@@ -458,7 +456,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
             }
             let mut orient_map = None;
             let mut zoomout_map = None;
-            let n_src = src.shape.mesh.n_vertices();
+            let n_src = src.shape.mesh().n_vertices();
             // A point map of this pair, from the map cache when it holds one computed with the same options.
             let cached =
                 |name: &str, options: String, compute: &mut dyn FnMut() -> Result<PointMap>| -> Result<PointMap> {
@@ -505,20 +503,20 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 let key = format!("{base_key}{}", serde_json::to_string(&config.fmap)?);
                 let fmap = cached("pointmap", key.clone(), &mut || {
                     let (c, _) = FunctionalMap::fit(
-                        &src.shape.spectrum,
-                        &tgt.shape.spectrum,
+                        src.shape.spectrum(),
+                        tgt.shape.spectrum(),
                         descriptors[i].as_ref(),
                         descriptors[j].as_ref(),
                         &config.fmap,
                     )?;
-                    Ok(PointMap::new(point_map(&src.shape.spectrum, &tgt.shape.spectrum, &c)?, n_src)?)
+                    Ok(PointMap::new(point_map(src.shape.spectrum(), tgt.shape.spectrum(), &c)?, n_src)?)
                 });
                 match fmap {
                     Ok(map) => {
                         if let Some(z) = &config.zoomout {
                             let zkey = format!("{key}{}", serde_json::to_string(z)?);
                             match cached("zoomout", zkey, &mut || {
-                                Ok(zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z)?.map)
+                                Ok(zoomout(tgt.shape.spectrum(), src.shape.spectrum(), &map, z)?.map)
                             }) {
                                 Ok(refined) => {
                                     zoomout_map = Some(refined.clone());
@@ -538,7 +536,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                     "rigid".into(),
                     "rigid".into(),
                     Box::new(|| {
-                        Ok(modlat::align::rigid_point_map(&src.shape.mesh, &tgt.shape.mesh, &Default::default())?.map)
+                        Ok(modlat::align::rigid_point_map(src.shape.mesh(), tgt.shape.mesh(), &Default::default())?.map)
                     }),
                 ));
             }
@@ -548,9 +546,9 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                     serde_json::to_string(options)?,
                     Box::new(move || {
                         Ok(modlat::align::deform_point_map(
-                            &src.shape.mesh,
-                            &tgt.shape.mesh,
-                            &tgt.shape.spectrum,
+                            src.shape.mesh(),
+                            tgt.shape.mesh(),
+                            tgt.shape.spectrum(),
                             options,
                         )?
                         .map)
@@ -572,7 +570,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                         if let (true, Some(z)) = (refined, &config.zoomout) {
                             let zkey = format!("{base_key}{key}{}", serde_json::to_string(z)?);
                             match cached(&zoomed, zkey, &mut || {
-                                Ok(zoomout(&tgt.shape.spectrum, &src.shape.spectrum, &map, z)?.map)
+                                Ok(zoomout(tgt.shape.spectrum(), src.shape.spectrum(), &map, z)?.map)
                             }) {
                                 Ok(r) => routes.push((zoomed.clone(), Box::new(PullBack::new(r)))),
                                 Err(e) => result.failures.push(format!("{zoomed} {} -> {}: {e}", ids[i], ids[j])),
@@ -597,22 +595,22 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
             for (h, seg) in src.segs.iter().enumerate() {
                 let source_ids = LabelSet::of(seg)?;
                 let n_labels = source_ids.len();
-                let allowed = part_adjacency_of_faces(&src.shape.mesh, seg)?;
+                let allowed = part_adjacency_of_faces(src.shape.mesh(), seg)?;
                 let mut labellings: BTreeMap<String, (Vec<usize>, Vec<usize>)> = BTreeMap::new();
                 for (name, route) in &routes {
-                    let out = match transfer_segmentation(route.as_ref(), &src.shape.mesh, seg, &tgt.shape.mesh, &paper)
-                    {
-                        Ok(o) => o,
-                        Err(e) => {
-                            result.failures.push(format!("{name} {} -> {} seg {h}: {e}", ids[i], ids[j]));
-                            continue;
-                        }
-                    };
+                    let out =
+                        match transfer_segmentation(route.as_ref(), src.shape.mesh(), seg, tgt.shape.mesh(), &paper) {
+                            Ok(o) => o,
+                            Err(e) => {
+                                result.failures.push(format!("{name} {} -> {} seg {h}: {e}", ids[i], ids[j]));
+                                continue;
+                            }
+                        };
                     let mut refined = Vec::new();
                     for (rname, refiner) in &refiners[j] {
                         let columns = refiner.refine(out.soft.as_ref())?;
                         let faces = columns_to_ids(&columns, &out.labels)?;
-                        let vertices = face_to_vertex_labels(&tgt.shape.mesh, &faces)?;
+                        let vertices = face_to_vertex_labels(tgt.shape.mesh(), &faces)?;
                         let (clean, _) = largest_components_only(&neighbours[j], &vertices)?;
                         refined.push((format!("+{rname}"), clean));
                     }
@@ -622,7 +620,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                     let fixed =
                         [("", initial.clone()), ("+post", out.vertex_labels), ("+keep", kept), ("+clean", clean)];
                     for (variant, vertex_labels) in fixed.into_iter().map(|(v, l)| (v.to_string(), l)).chain(refined) {
-                        let faces = vertex_to_face_labels(&tgt.shape.mesh, &vertex_labels)?;
+                        let faces = vertex_to_face_labels(tgt.shape.mesh(), &vertex_labels)?;
                         labellings.insert(format!("{name}{variant}"), (vertex_labels, faces));
                     }
                 }
@@ -667,7 +665,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                             picks.push((format!("{set}-oracle"), candidates[oracle.1].clone()));
                         }
                         for (name, faces) in picks {
-                            let vertices = face_to_vertex_labels(&tgt.shape.mesh, &faces)?;
+                            let vertices = face_to_vertex_labels(tgt.shape.mesh(), &faces)?;
                             labellings.insert(format!("{name}{variant}"), (vertices, faces));
                         }
                     }
@@ -690,15 +688,15 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                             ..Default::default()
                         };
                         let p = ply_dir.join(format!("{category}_{}_to_{}_{name}.ply", ids[i], ids[j]));
-                        modlat_io::write_ply(&p, &tgt.shape.mesh, &options)?;
+                        modlat_io::write_ply(&p, tgt.shape.mesh(), &options)?;
                     }
                     if i == 0 && j == 1 && picture.is_none() {
                         if pair_panels.is_empty() {
                             let src_colours = label_colours(seg, &source_ids);
-                            pair_panels.push(render::panel(&src.shape.mesh, &|f| src_colours[f], config.picture_size));
+                            pair_panels.push(render::panel(src.shape.mesh(), &|f| src_colours[f], config.picture_size));
                         }
                         let colours = label_colours(faces, &source_ids);
-                        pair_panels.push(render::panel(&tgt.shape.mesh, &|f| colours[f], config.picture_size));
+                        pair_panels.push(render::panel(tgt.shape.mesh(), &|f| colours[f], config.picture_size));
                     }
                 }
             }
@@ -706,7 +704,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str, ply_dir: &Pat
                 let truth = &tgt.segs[0];
                 let own = LabelSet::of(truth)?;
                 let colours = label_colours(truth, &own);
-                pair_panels.push(render::panel(&tgt.shape.mesh, &|f| colours[f], config.picture_size));
+                pair_panels.push(render::panel(tgt.shape.mesh(), &|f| colours[f], config.picture_size));
                 picture = Some(pair_panels);
             }
         }

@@ -103,8 +103,8 @@ pub fn method_errors_on(
     let t0 = Instant::now();
     let (ftrain, fttrain) = (columns(inputs.f, train), columns(inputs.ft, train));
     let (a, b) = rayon::join(
-        || build_module(method, &inputs.src.name, &spec, ftrain.as_ref()),
-        || build_module(method, &inputs.tgt.name, &spec, fttrain.as_ref()),
+        || build_module(method, inputs.src.name(), &spec, ftrain.as_ref()),
+        || build_module(method, inputs.tgt.name(), &spec, fttrain.as_ref()),
     );
     let ((src, src_report), (tgt, tgt_report)) = (a?, b?);
     let t1 = Instant::now();

@@ -232,24 +232,24 @@ impl PairData<'_> {
 
 /// The evaluation pairs of a ground truth, checked against both shapes.
 fn correspondence(src: &Shape, tgt: &Shape, truth: Truth) -> Result<Correspondence> {
-    let (ns, nt) = (src.mesh.n_vertices(), tgt.mesh.n_vertices());
+    let (ns, nt) = (src.mesh().n_vertices(), tgt.mesh().n_vertices());
     let map = match truth {
         Truth::Landmarks(a, b) => Correspondence::from_index_lists(&a, &b, ns, nt),
         Truth::Identity => {
             if ns != nt {
-                bail!("{} and {} do not share connectivity", src.name, tgt.name);
+                bail!("{} and {} do not share connectivity", src.name(), tgt.name());
             }
             Ok(Correspondence::identity(ns))
         }
         Truth::Barycentric(rows) => {
             if rows.len() != nt {
-                bail!("{} ground-truth rows for {nt} vertices of {}", rows.len(), tgt.name);
+                bail!("{} ground-truth rows for {nt} vertices of {}", rows.len(), tgt.name());
             }
-            let faces = src.mesh.faces();
+            let faces = src.mesh().faces();
             let a = rows
                 .iter()
                 .map(|(t, w)| {
-                    let face = faces.get(*t).with_context(|| format!("triangle {t} of {} out of range", src.name))?;
+                    let face = faces.get(*t).with_context(|| format!("triangle {t} of {} out of range", src.name()))?;
                     let corner = (0..3).fold(0, |best, c| if w[c] > w[best] { c } else { best });
                     Ok(face[corner])
                 })
@@ -257,7 +257,7 @@ fn correspondence(src: &Shape, tgt: &Shape, truth: Truth) -> Result<Corresponden
             Correspondence::from_index_lists(&a, &(0..nt).collect::<Vec<_>>(), ns, nt)
         }
     };
-    map.with_context(|| format!("ground truth {} -> {}", src.name, tgt.name))
+    map.with_context(|| format!("ground truth {} -> {}", src.name(), tgt.name()))
 }
 
 /// One pair: load both shapes and the pool, then the protocols in turn —
@@ -277,12 +277,13 @@ fn run_pair(
     let (src, tgt) = (&shapes[0], &shapes[1]);
     let spec: DescriptorSpec = config.descriptors.parse().with_context(|| format!("spec {:?}", config.descriptors))?;
     let resolved = spec.resolve(&src.input())?;
-    let (f, ft) = (src.descriptors(&resolved)?, tgt.descriptors(&resolved)?);
+    let (f, ft) =
+        (src.descriptors(&resolved)?.normalized_min_max()?, tgt.descriptors(&resolved)?.normalized_min_max()?);
     let split = holdout_every(&f.columns, config.holdout_every, config.holdout_offset)?;
     exp.progress(&format!(
         "{dataset} {} -> {}: {} descriptors ({} train, {} held out)",
-        src.name,
-        tgt.name,
+        src.name(),
+        tgt.name(),
         f.len(),
         split.train.len(),
         split.test.len()
@@ -294,10 +295,10 @@ fn run_pair(
     let mut r = PairResult {
         dataset: dataset.to_string(),
         category: pair.category.clone(),
-        source: src.name.clone(),
-        target: tgt.name.clone(),
-        n_source: src.mesh.n_vertices(),
-        n_target: tgt.mesh.n_vertices(),
+        source: src.name().to_string(),
+        target: tgt.name().to_string(),
+        n_source: src.mesh().n_vertices(),
+        n_target: tgt.mesh().n_vertices(),
         n_train: data.split.train.len(),
         n_test: data.split.test.len(),
         n_eval: data.map.pairs().len(),
@@ -332,7 +333,7 @@ struct Maps {
 /// (no rank-k̃ output does better), per column of `cols`.
 fn truncation_columns(config: &Config, data: &PairData<'_>, cols: &[usize]) -> Result<Vec<f64>> {
     let y = data.target(cols);
-    let spectrum = &data.tgt.spectrum;
+    let spectrum = &data.tgt.spectrum();
     let back = reconstruct(spectrum, project(spectrum, config.fmap.k_target, y.as_ref())?.as_ref())?;
     Ok(relative_errors_percent(back.as_ref(), y.as_ref(), data.source(cols).as_ref(), &data.map)?)
 }
@@ -346,7 +347,7 @@ fn baseline_columns(data: &PairData<'_>, cols: &[usize]) -> Result<Vec<f64>> {
 /// The functional-map rows (SE = basis projection loss, CE), the floor, the
 /// truncation and the baseline, both protocols.
 fn fmap_rows(config: &Config, data: &PairData<'_>, r: &mut PairResult) -> Result<Maps> {
-    let (src, tgt) = (&data.src.spectrum, &data.tgt.spectrum);
+    let (src, tgt) = (&data.src.spectrum(), &data.tgt.spectrum());
     let fm = &config.fmap;
     let k = fm.k_source;
     let fit = |cols: &[usize], options: &FmapOptions| {
@@ -374,7 +375,7 @@ fn fmap_rows(config: &Config, data: &PairData<'_>, r: &mut PairResult) -> Result
         Ok(mean(&column_errors_percent(back.as_ref(), x.as_ref(), x.as_ref())?))
     };
     fn seam<'m>(m: &'m FunctionalMap, data: &'m PairData<'_>) -> FmapTransfer<'m> {
-        FmapTransfer::new(m, &data.src.spectrum, &data.tgt.spectrum)
+        FmapTransfer::new(m, data.src.spectrum(), data.tgt.spectrum())
     }
     let (all_cols, test) = (&data.all, &data.split.test);
     r.fmap_se_in_pool = projection_loss(all_cols)?;
@@ -444,19 +445,19 @@ fn other_kind(
     let n_eval = pairs.len();
     let centers: Vec<usize> =
         (0..config.bumps).map(|j| (j * n_eval) / config.bumps + n_eval / (2 * config.bumps)).collect();
-    let n_src = src.mesh.n_vertices();
+    let n_src = src.mesh().n_vertices();
     let delta = Mat::from_fn(n_src, centers.len(), |i, j| if i == pairs[centers[j]].0 { 1.0 } else { 0.0 });
-    let t = config.bump_time * src.spectrum.mass.total_area();
-    let once = src.operators.heat.diffuse(delta.as_ref(), t)?;
-    let g = min_max_normalize(src.operators.heat.diffuse(once.as_ref(), t)?.as_ref()).context("the bumps")?;
+    let t = config.bump_time * src.spectrum().mass.total_area();
+    let once = src.operators().heat.diffuse(delta.as_ref(), t)?;
+    let g = min_max_normalize(src.operators().heat.diffuse(once.as_ref(), t)?.as_ref()).context("the bumps")?;
     // Truth on the target: g pulled back along the correspondence (defined at the evaluation rows).
-    let mut truth = Mat::<f64>::zeros(tgt.mesh.n_vertices(), g.ncols());
+    let mut truth = Mat::<f64>::zeros(tgt.mesh().n_vertices(), g.ncols());
     for &(a, b) in pairs {
         for j in 0..g.ncols() {
             truth[(b, j)] = g[(a, j)];
         }
     }
-    let (ss, ts) = (&src.spectrum, &tgt.spectrum);
+    let (ss, ts) = (&src.spectrum(), &tgt.spectrum());
     let score = |transfer: &dyn Transfer| -> Result<f64> {
         Ok(mean(&transfer_errors(transfer, g.as_ref(), truth.as_ref(), &data.map)?.errors))
     };
@@ -469,7 +470,7 @@ fn other_kind(
     let sym_path = exp.data.join("tosca_hires").join("symmetry").join(format!("{category}.sym"));
     let sym = if data.identity && sym_path.is_file() {
         let m = modlat_io::read_index_map(&sym_path)?;
-        (m.len() == tgt.mesh.n_vertices() && m.iter().all(|&i| i < n_src)).then_some(m)
+        (m.len() == tgt.mesh().n_vertices() && m.iter().all(|&i| i < n_src)).then_some(m)
     } else {
         None
     };
@@ -526,7 +527,7 @@ fn by_family(
 ) -> Result<Vec<FamilyErrors>> {
     let test = &data.split.test;
     let fmap_cols =
-        data.transfer_columns(&FmapTransfer::new(&maps.train, &data.src.spectrum, &data.tgt.spectrum), test)?;
+        data.transfer_columns(&FmapTransfer::new(&maps.train, data.src.spectrum(), data.tgt.spectrum()), test)?;
     let trunc_cols = truncation_columns(config, data, test)?;
     let base_cols = baseline_columns(data, test)?;
     let mut families: Vec<String> = test.iter().map(|&c| data.f.columns[c].family.clone()).collect();

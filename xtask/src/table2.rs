@@ -258,7 +258,7 @@ fn face_colours(member: &Member, values: &[f64], lo: f64, hi: f64) -> Vec<[u8; 3
     let span = (hi - lo).max(1e-12);
     member
         .shape
-        .mesh
+        .mesh()
         .faces()
         .iter()
         .map(|f| {
@@ -286,7 +286,7 @@ fn cycle_scores(member: &Member, start: MatRef<'_, f64>, back: MatRef<'_, f64>, 
     let dev = mean(&column_errors_percent(back, start, start)?);
     let labels = LabelSet::of(seg)?;
     let v = argmax(back)?;
-    let faces = member.shape.mesh.faces();
+    let faces = member.shape.mesh().faces();
     let mut same = 0usize;
     for (f, tri) in faces.iter().enumerate() {
         // The corners' majority (first corner when all differ).
@@ -301,8 +301,8 @@ fn cycle_scores(member: &Member, start: MatRef<'_, f64>, back: MatRef<'_, f64>, 
 
 /// Barycentric vertex areas (a third of every incident face).
 fn vertex_areas(member: &Member) -> Vec<f64> {
-    let mut w = vec![0.0; member.shape.mesh.n_vertices()];
-    for (tri, a) in member.shape.mesh.faces().iter().zip(&member.areas) {
+    let mut w = vec![0.0; member.shape.mesh().n_vertices()];
+    for (tri, a) in member.shape.mesh().faces().iter().zip(&member.areas) {
         for &v in tri {
             w[v] += a / 3.0;
         }
@@ -386,7 +386,7 @@ fn cached_descriptors(
 ) -> Result<Mat<f64>> {
     let dir = workspace_root().join("target").join("table2-cache");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let n = member.shape.mesh.n_vertices();
+    let n = member.shape.mesh().n_vertices();
     let keys: Vec<String> = spec
         .families
         .iter()
@@ -399,7 +399,7 @@ fn cached_descriptors(
     let missing: Vec<usize> = (0..parts.len()).filter(|&i| parts[i].is_none()).collect();
     if !missing.is_empty() {
         let todo = ResolvedSpec { families: missing.iter().map(|&i| spec.families[i].clone()).collect() };
-        let values = member.shape.descriptors(&todo)?.values;
+        let values = member.shape.descriptors(&todo)?.normalized_min_max()?.values;
         let mut c0 = 0;
         for &i in &missing {
             let cols = spec.families[i].n_columns();
@@ -444,7 +444,10 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         .map(|d| Ok(modlat::dictionary::clip_quantiles(d.as_ref(), config.method.module.clip_quantile)?))
         .collect::<Result<_>>()?;
     let t_train = t0.elapsed().as_secs_f64();
-    let test = members.iter().map(|m| m.shape.descriptors(&test_spec)).collect::<Result<Vec<_>>>()?;
+    let test = members
+        .iter()
+        .map(|m| Ok(m.shape.descriptors(&test_spec)?.normalized_min_max()?))
+        .collect::<Result<Vec<_>>>()?;
     let families: Vec<String> = test[0].columns.iter().map(|c| c.family.clone()).collect();
     exp.progress(&format!(
         "{category}: {} meshes, {} training and {} test columns",
@@ -457,13 +460,13 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
     let modules: Vec<ShapeModule> = members
         .par_iter()
         .zip(&raw)
-        .map(|(m, d)| Ok(build_module(&method, &m.shape.name, &config.train, d.as_ref())?.0))
+        .map(|(m, d)| Ok(build_module(&method, m.shape.name(), &config.train, d.as_ref())?.0))
         .collect::<Result<_>>()?;
     let t_modules = t0.elapsed().as_secs_f64();
     let mut r = CategoryResult {
         category: category.into(),
         meshes: ids.clone(),
-        vertices: members.iter().map(|m| m.shape.mesh.n_vertices()).collect(),
+        vertices: members.iter().map(|m| m.shape.mesh().n_vertices()).collect(),
         n_train: train[0].ncols(),
         n_test: test[0].len(),
         ranks: modules.iter().map(|m| m.dictionary().rank()).collect(),
@@ -543,7 +546,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             ));
             r.ce_per_pair.push((i, j, ce));
             ce_all.push(ce);
-            let (src, tgt) = (&members[i].shape.spectrum, &members[j].shape.spectrum);
+            let (src, tgt) = (&members[i].shape.spectrum(), &members[j].shape.spectrum());
             match FunctionalMap::fit(src, tgt, train[i].as_ref(), train[j].as_ref(), &config.fmap) {
                 Ok((c, _)) => {
                     let moved_f = FmapTransfer::new(&c, src, tgt).transfer(f.as_ref())?.values;
@@ -557,8 +560,8 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             if config.rigid_reference {
                 let tl = std::time::Instant::now();
                 match modlat::align::rigid_point_map(
-                    &members[i].shape.mesh,
-                    &members[j].shape.mesh,
+                    members[i].shape.mesh(),
+                    members[j].shape.mesh(),
                     &Default::default(),
                 ) {
                     Ok(aligned) => {
@@ -584,7 +587,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
                     let (t, w) = (column(moved.as_ref(), c), column(want.as_ref(), c));
                     let size = config.picture_size;
                     picture.push(render::panel(
-                        &members[0].shape.mesh,
+                        members[0].shape.mesh(),
                         &{
                             let col = face_colours(&members[0], &s, 0.0, 1.0);
                             move |k| col[k]
@@ -593,7 +596,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
                     ));
                     for v in [t, w] {
                         let col = face_colours(&members[1], &v, 0.0, 1.0);
-                        picture.push(render::panel(&members[1].shape.mesh, &|k| col[k], size));
+                        picture.push(render::panel(members[1].shape.mesh(), &|k| col[k], size));
                     }
                 }
             }
@@ -615,7 +618,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
     if members.len() >= 3 {
         let seg = &members[0].segs[0];
         let labels = LabelSet::of(seg)?;
-        let start = face_label_shares(&members[0].shape.mesh, seg, &labels)?;
+        let start = face_label_shares(members[0].shape.mesh(), seg, &labels)?;
         let order = [0usize, 1, 2, 0];
         let latent: Vec<_> = order
             .windows(2)
@@ -629,8 +632,8 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             .map(|w| {
                 let (a, b) = (w[0], w[1]);
                 FunctionalMap::fit(
-                    &members[a].shape.spectrum,
-                    &members[b].shape.spectrum,
+                    members[a].shape.spectrum(),
+                    members[b].shape.spectrum(),
                     train[a].as_ref(),
                     train[b].as_ref(),
                     &config.fmap,
@@ -641,7 +644,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         let seams: Vec<FmapTransfer<'_>> = order
             .windows(2)
             .zip(&fmaps)
-            .map(|(w, c)| FmapTransfer::new(c, &members[w[0]].shape.spectrum, &members[w[1]].shape.spectrum))
+            .map(|(w, c)| FmapTransfer::new(c, members[w[0]].shape.spectrum(), members[w[1]].shape.spectrum()))
             .collect();
         let refs: Vec<&dyn Transfer> = seams.iter().map(|t| t as &dyn Transfer).collect();
         let back = around(&refs, start.as_ref())?;

@@ -101,8 +101,10 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let spec: DescriptorSpec = config.descriptors.parse().with_context(|| format!("spec {:?}", config.descriptors))?;
     // Scales resolved per shape: the datasets differ in units (FAUST is in metres), and timing
     // does not need corresponding descriptors.
-    let descriptors: Vec<Mat<f64>> =
-        shapes.par_iter().map(|s| Ok(s.descriptors(&spec.resolve(&s.input())?)?.values)).collect::<Result<_>>()?;
+    let descriptors: Vec<Mat<f64>> = shapes
+        .par_iter()
+        .map(|s| Ok(s.descriptors(&spec.resolve(&s.input())?)?.normalized_min_max()?.values))
+        .collect::<Result<_>>()?;
     let preprocessing = t0.elapsed().as_secs_f64();
     exp.progress(&format!("pre-processing of {} shapes: {preprocessing:.1} s", shapes.len()));
     let spec_name = config.descriptors.clone();
@@ -112,13 +114,8 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         let mut best: Option<Row> = None;
         let repeats = if n <= config.repeat_up_to { config.repeats.max(1) } else { 1 };
         for _ in 0..repeats {
-            let row = time_size(
-                &method,
-                &shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
-                &descriptors,
-                n,
-                &spec_name,
-            )?;
+            let row =
+                time_size(&method, &shapes.iter().map(|s| s.name()).collect::<Vec<_>>(), &descriptors, n, &spec_name)?;
             best = Some(match best {
                 Some(b) if b.plain_total <= row.plain_total => {
                     Row { efficient_total: b.efficient_total.min(row.efficient_total), ..b }

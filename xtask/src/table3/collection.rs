@@ -134,15 +134,12 @@ impl Adder<'_> {
         let mesh =
             if v == 0 { base.mesh.clone() } else { variant(&base.mesh, s % self.bases.len(), v, self.amplitude)? };
         let t1 = Instant::now();
-        let (shape, timings) = modlat::Shape::from_mesh_observed(&name, mesh, self.k, &modlat::observe::Silent)
-            .with_context(|| format!("spectrum of {name}"))?;
-        let (name, mesh, spectrum, operators) = shape.into_parts();
-        let shape = Shape { name, mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve };
+        let shape = Shape::from_mesh(&name, mesh, self.k).with_context(|| format!("spectrum of {name}"))?;
         let t2 = Instant::now();
         let resolved = self.spec.resolve(&shape.input())?;
-        let desc = shape.descriptors(&resolved)?.values;
+        let desc = shape.descriptors(&resolved)?.normalized_min_max()?.values;
         let t3 = Instant::now();
-        let module = build_module(self.method, &shape.name, &self.spec_name, desc.as_ref())?.0;
+        let module = build_module(self.method, shape.name(), &self.spec_name, desc.as_ref())?.0;
         drop((shape, desc));
         let t4 = Instant::now();
         let mut collection = self.collection.lock().map_err(|_| anyhow::anyhow!("collection lock poisoned"))?;

@@ -130,9 +130,9 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
     let landmarks: Vec<Vec<usize>> = shapes
         .iter()
         .map(|s| {
-            let v = modlat_io::read_index_map(&dir.join("corres").join(format!("{}.vts", s.name)))?;
-            if let Some(bad) = v.iter().find(|&&x| x >= s.mesh.n_vertices()) {
-                bail!("{}: landmark {bad} beyond {} vertices", s.name, s.mesh.n_vertices());
+            let v = modlat_io::read_index_map(&dir.join("corres").join(format!("{}.vts", s.name())))?;
+            if let Some(bad) = v.iter().find(|&&x| x >= s.mesh().n_vertices()) {
+                bail!("{}: landmark {bad} beyond {} vertices", s.name(), s.mesh().n_vertices());
             }
             Ok(v)
         })
@@ -195,7 +195,7 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
         let t0 = Instant::now();
         let modules: Vec<ShapeModule> = (0..n)
             .into_par_iter()
-            .map(|i| Ok(build_module(&method, &shapes[i].name, &config.descriptors, sampled[i].pool.as_ref())?.0))
+            .map(|i| Ok(build_module(&method, shapes[i].name(), &config.descriptors, sampled[i].pool.as_ref())?.0))
             .collect::<Result<_>>()?;
         let ours_modules_seconds = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
@@ -267,7 +267,7 @@ fn farthest_lines(shape: &Shape, landmarks: &[usize], count: usize) -> Result<Ve
     if count == 0 || count > landmarks.len() {
         bail!("{} samples asked, {} landmarks", count, landmarks.len());
     }
-    let graph = EdgeGraph::new(&shape.mesh);
+    let graph = EdgeGraph::new(shape.mesh());
     let mut lines = vec![0];
     let mut nearest = graph.distances(landmarks[0])?;
     while lines.len() < count {
@@ -292,8 +292,8 @@ fn sample(
     config: &JointConfig,
 ) -> Result<Sampled> {
     let vertices: Vec<usize> = lines.iter().map(|&l| landmarks[l]).collect();
-    let scale = shape.mesh.total_area().sqrt();
-    let d = EdgeGraph::new(&shape.mesh).distances_from_each(&vertices)?;
+    let scale = shape.mesh().total_area().sqrt();
+    let d = EdgeGraph::new(shape.mesh()).distances_from_each(&vertices)?;
     let m = vertices.len();
     let between = Mat::from_fn(m, m, |a, b| d[(vertices[b], a)] / scale);
     let w = config.width * scale;
@@ -302,7 +302,7 @@ fn sample(
         "bump" => Mat::from_fn(d.nrows(), m, |v, a| (-(d[(v, a)] / w).powi(2)).exp()),
         other => bail!("probe {other:?} is neither \"distance\" nor \"bump\""),
     };
-    let pool = shape.descriptors(spec)?.values;
+    let pool = shape.descriptors(spec)?.normalized_min_max()?.values;
     let rows = Mat::from_fn(m, pool.ncols(), |a, c| pool[(vertices[a], c)]);
     Ok(Sampled { vertices, between, bumps, rows, pool })
 }
