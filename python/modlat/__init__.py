@@ -387,7 +387,8 @@ def transfer_segmentation(
     descriptors, refined by ZoomOut to ``zoomout_to``), ``orient`` (the
     default point map of :func:`point_map`), ``rigid`` / ``rigid-zoomout``
     (a rigid alignment of shape 2 onto shape 1, nearest neighbours, then
-    ZoomOut), ``deform`` / ``deform-zoomout`` (the rigid alignment, an
+    ZoomOut), ``affine`` (the rigid alignment, then affine ICP),
+    ``deform`` / ``deform-zoomout`` (the rigid alignment, an
     affine one, then a smooth deformation of shape 2 onto shape 1 in its
     eigenfunctions, nearest neighbours, then ZoomOut), ``pointmap`` (the functional map's point map without ZoomOut)
     or ``latent`` (transport through both shapes' latent spaces trained on
@@ -396,7 +397,8 @@ def transfer_segmentation(
     ``clean`` (the largest connected component of every label), ``paper``
     (the paper's post-processing), ``keep`` (the paper's, sparing every
     label's largest component) or ``none``. Returns ``(face_labels (m2,),
-    vertex_labels (n2,))`` int64, in the source's label ids.
+    vertex_labels (n2,))`` int64, in the source's label ids. An unknown
+    ``method`` or ``post`` raises :class:`ModlatError` listing the choices.
     """
     v1, f1 = _mesh(V1, F1, "1")
     v2, f2 = _mesh(V2, F2, "2")

@@ -242,9 +242,10 @@ pub fn nearest_point_map<'py>(
 
 /// Carries a per-face segmentation of shape 1 (`face_labels`, one id per
 /// face) to shape 2 (paper §4.2) by `modlat::segmentation::transfer_labels`,
-/// as `modlat transfer-seg`: route `orient`, `zoomout`, `pointmap` or
-/// `latent`; cleanup `refine`, `clean`, `paper`, `keep` or `none` (`None`:
-/// the defaults of `SegmentationOptions`, as the CLI's); returns
+/// as `modlat transfer-seg`: `method` a route of `SegmentationRoute` by its
+/// name (`deform`, `consensus`, `orient`, ...), `post` a `Cleanup` (`refine`,
+/// `clean`, `paper`, `keep` or `none`); `None`: the defaults of
+/// `SegmentationOptions`, as the CLI's. Returns
 /// `(face labels (m2,), vertex labels (n2,))` in the source's ids.
 #[pyfunction]
 #[pyo3(signature = (v1, f1, v2, f2, face_labels, method=None, post=None, train="hks:50,wks:50,curv:50", fmap_k=20, zoomout_to=60, k=200, options=None, progress=None))]
@@ -271,33 +272,9 @@ pub fn transfer_segmentation<'py>(
         return Err(bad(format!("face_labels has {} entries but shape 1 has {} faces", labels.len(), m1.n_faces())));
     }
     let defaults = SegmentationOptions::default();
-    let route = match method {
-        None => defaults.route,
-        Some("consensus") => SegmentationRoute::Consensus,
-        Some("rigid") => SegmentationRoute::Rigid,
-        Some("rigid-zoomout") => SegmentationRoute::RigidZoomout,
-        Some("deform") => SegmentationRoute::Deform,
-        Some("deform-zoomout") => SegmentationRoute::DeformZoomout,
-        Some("orient") => SegmentationRoute::Orient,
-        Some("zoomout") => SegmentationRoute::Zoomout,
-        Some("pointmap") => SegmentationRoute::Pointmap,
-        Some("latent") => SegmentationRoute::Latent,
-        Some(other) => {
-            return Err(bad(format!(
-                "method must be consensus, deform, deform-zoomout, rigid, rigid-zoomout, orient, zoomout, pointmap or latent, \
-                 got '{other}'"
-            )));
-        }
-    };
-    let cleanup = match post {
-        None => defaults.cleanup,
-        Some("refine") => Cleanup::Refine,
-        Some("clean") => Cleanup::Clean,
-        Some("paper") => Cleanup::Paper,
-        Some("keep") => Cleanup::Keep,
-        Some("none") => Cleanup::None,
-        Some(other) => return Err(bad(format!("post must be refine, clean, paper, keep or none, got '{other}'"))),
-    };
+    // The route and cleanup names are the enums' own (the CLI's `--method` and `--post`).
+    let route = method.map_or(Ok(defaults.route), str::parse::<SegmentationRoute>).map_err(to_py)?;
+    let cleanup = post.map_or(Ok(defaults.cleanup), str::parse::<Cleanup>).map_err(to_py)?;
     let config = method_config(options)?.check().map_err(to_py)?;
     let seg = SegmentationOptions { route, cleanup, train: train.to_string(), fmap_k, zoomout_to, ..defaults };
     let observer = PyObserver::new(progress);

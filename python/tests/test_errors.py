@@ -124,8 +124,13 @@ def test_collection_refuses_an_unresolved_spec_and_duplicates(tmp_path):
 
 def test_segmentation_and_zoomout_check_lengths(tet):
     v, f = tet
-    with pytest.raises(ValueError, match="faces"):
+    with pytest.raises(ValueError, match="face_labels has 7 entries but shape 1 has 4 faces"):
         modlat.transfer_segmentation(v, f, v, f, np.zeros(7, dtype=np.int64), k=4)
+    # Route and cleanup names are the CLI's: a misspelt one lists the choices.
+    with pytest.raises(ValueError, match="unknown route 'deformed' \\(choices: latent, pointmap, .*consensus\\)"):
+        modlat.transfer_segmentation(v, f, v, f, np.zeros(4, dtype=np.int64), method="deformed", k=3)
+    with pytest.raises(ValueError, match="unknown cleanup 'tidy' \\(choices: none, paper, keep, clean, refine\\)"):
+        modlat.transfer_segmentation(v, f, v, f, np.zeros(4, dtype=np.int64), post="tidy", k=3)
     with pytest.raises(ValueError, match="vertices"):
         modlat.zoomout(v, f, v, f, np.zeros(5, dtype=np.int64), k_start=2, k_end=3, step=1)
     with pytest.raises(ValueError, match="out of range|6"):

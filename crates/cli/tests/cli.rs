@@ -511,3 +511,19 @@ fn modules_from_plain_sample_matrices_transfer_held_out_functions() {
     ]);
     assert_eq!(o.status.code(), Some(1));
 }
+
+#[test]
+fn help_is_plain_text_without_rustdoc_links() {
+    // Clap takes the help from doc comments: an intra-doc link ([`Type`]) there would be printed as is.
+    for command in
+        ["info", "spectrum", "descriptors", "demo", "build", "transfer", "eval-transfer", "transfer-seg", "pointmap"]
+    {
+        let out = modlat(&[command, "--help"]);
+        assert!(out.status.success(), "{command} --help failed");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("Usage: modlat"), "{command} --help: {text}");
+        for (n, line) in text.lines().enumerate() {
+            assert!(!line.contains("[`") && !line.contains("`]"), "{command} --help, line {n}: {line}");
+        }
+    }
+}

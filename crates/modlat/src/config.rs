@@ -181,9 +181,8 @@ pub struct ModuleConfig {
     /// as blank video frames (configs only).
     #[cfg_attr(feature = "cli", arg(skip = true))]
     pub normalize: bool,
-    /// Clip every training descriptor to its `[q, 1 − q]` quantiles before
-    /// the normalisation (`modlat_dictionary::clip_quantiles`; Table 2 uses
-    /// 0.01); 0 = off.
+    /// Clip every training descriptor to its [q, 1 − q] quantiles before the
+    /// normalisation (Table 2 uses 0.01); 0 = off.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.0))]
     pub clip_quantile: f64,
     /// PCA baseline options (configs only).
