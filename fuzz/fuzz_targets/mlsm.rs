@@ -4,16 +4,7 @@
 //! and a valid FNV-1a checksum appended, to reach the header, array and consistency checks.
 #![no_main]
 
-fn fnv1a(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for part in parts {
-        for &b in *part {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    h
-}
+use modlat_latent::fnv1a;
 
 /// Takes magic, version, header and payload as their length fields say (clamped to the data)
 /// and appends the checksum they need.

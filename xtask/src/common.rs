@@ -150,6 +150,69 @@ pub fn load_shapes(exp: &Experiment, paths: &[PathBuf], k: usize) -> Result<Vec<
     Ok(shapes)
 }
 
+/// The files whose contents decide what the experiments compute: every
+/// crate's sources and manifest, xtask's, the workspace manifest and the lock
+/// file (relative paths, sorted).
+fn code_files() -> Result<Vec<PathBuf>> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+        for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
+            let path = entry?.path();
+            if path.is_dir() {
+                walk(&path, out)?;
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                out.push(path);
+            }
+        }
+        Ok(())
+    }
+    let root = workspace_root();
+    let mut files = vec![root.join("Cargo.toml"), root.join("Cargo.lock"), root.join("xtask/Cargo.toml")];
+    walk(&root.join("xtask/src"), &mut files)?;
+    let mut crates: Vec<PathBuf> = std::fs::read_dir(root.join("crates"))
+        .context("listing crates/")?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    crates.sort();
+    for dir in crates {
+        files.push(dir.join("Cargo.toml"));
+        walk(&dir.join("src"), &mut files)?;
+    }
+    let mut files: Vec<PathBuf> =
+        files.into_iter().map(|f| f.strip_prefix(&root).map(Path::to_path_buf).unwrap_or(f)).collect();
+    files.sort();
+    Ok(files)
+}
+
+/// A hash (FNV-1a 64, hex) of the code that computes the experiments: the
+/// relative path and the bytes of every file of [`code_files`]. A cache keyed
+/// by it and by the inputs can only hold results of the code being run.
+pub fn code_fingerprint() -> Result<String> {
+    let root = workspace_root();
+    let mut parts: Vec<Vec<u8>> = Vec::new();
+    for f in code_files()? {
+        let bytes = std::fs::read(root.join(&f)).with_context(|| format!("reading {}", f.display()))?;
+        parts.push(f.to_string_lossy().into_owned().into_bytes());
+        parts.push((bytes.len() as u64).to_le_bytes().to_vec());
+        parts.push(bytes);
+    }
+    let refs: Vec<&[u8]> = parts.iter().map(Vec::as_slice).collect();
+    Ok(format!("{:016x}", modlat_latent::fnv1a(&refs)))
+}
+
+/// A cache directory of `experiment` under `target/`, named by the hash of
+/// the code ([`code_fingerprint`]) and of `inputs` (the config, as JSON):
+/// results from another code version or another config never share it.
+pub fn cache_dir(experiment: &str, inputs: &serde_json::Value) -> Result<PathBuf> {
+    let key = format!("{}\n{}", code_fingerprint()?, serde_json::to_string(inputs)?);
+    let dir = workspace_root()
+        .join("target")
+        .join(format!("{experiment}-cache"))
+        .join(format!("{:016x}", modlat_latent::fnv1a(&[key.as_bytes()])));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
+}
+
 /// Columns `indices` of `m` as a new matrix.
 pub fn columns(m: MatRef<'_, f64>, indices: &[usize]) -> Mat<f64> {
     Mat::from_fn(m.nrows(), indices.len(), |i, j| m[(i, indices[j])])

@@ -341,9 +341,9 @@ fn nearest_atom_error(test: MatRef<'_, f64>, train: MatRef<'_, f64>) -> f64 {
     mean(&errs)
 }
 
-/// FNV-1a, 64 bits: a stable file name for a cache key.
+/// A stable file name for a cache key (FNV-1a 64).
 fn fnv1a(text: &str) -> u64 {
-    text.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+    modlat_latent::fnv1a(&[text.as_bytes()])
 }
 
 /// A cache file: the key's length and bytes, then the values column by
@@ -878,18 +878,11 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
 mod tests {
     use faer::Mat;
 
-    use super::{decode_block, encode_block, fnv1a, min_max, nearest_atom_error};
+    use super::{decode_block, encode_block, min_max, nearest_atom_error};
 
     #[test]
     fn both_config_tables_parse() {
         crate::common::assert_config_tables_parse::<super::Config>("table2");
-    }
-
-    #[test]
-    fn fnv1a_matches_the_published_test_vectors() {
-        // FNV-1a 64 of "" and "a" (Fowler, Noll, Vo reference values).
-        assert_eq!(fnv1a(""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a("a"), 0xaf63_dc4c_8601_ec8c);
     }
 
     #[test]

@@ -146,16 +146,7 @@ fn good_module_bytes() -> Vec<u8> {
     module.to_bytes()
 }
 
-fn fnv1a(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for part in parts {
-        for &b in *part {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    h
-}
+use modlat_latent::fnv1a;
 
 /// A module file whose header JSON is edited by `edit`, re-sealed with valid lengths and checksum
 /// (the layout of crates/latent/src/store.rs), so the reader's later checks are reached.

@@ -127,16 +127,7 @@ fn npy_npz_seeds_and_mutations() {
     });
 }
 
-fn fnv1a(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for part in parts {
-        for &b in *part {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    h
-}
+use modlat_latent::fnv1a;
 
 /// As fuzz/fuzz_targets/mlsm.rs: the bytes with lengths clamped and a valid checksum appended,
 /// so mutations reach the checks behind the checksum.

@@ -67,7 +67,7 @@ pub use error::LatentError;
 pub use module::{BuildReport, BuildTimings, EmbeddingFit, ModuleOptions, ShapeModule};
 pub use operator::{LatentOperator, default_pinv_cutoff, joint_independent_columns, pseudo_inverse};
 pub use seam::LatentTransfer;
-pub use store::{FORMAT_VERSION, MAGIC};
+pub use store::{FORMAT_VERSION, MAGIC, fnv1a};
 pub use transport::{
     CycleReport, DEFAULT_RANK_TOL, TransportMode, TransportOptions, Transported, Transporter, cycle_consistency,
 };

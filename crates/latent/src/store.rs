@@ -44,7 +44,11 @@ struct Header {
     arrays: Vec<ArrayEntry>,
 }
 
-fn fnv1a(parts: &[&[u8]]) -> u64 {
+/// FNV-1a, 64 bits (Fowler, Noll, Vo), over `parts` taken as one byte
+/// string: the checksum of the `.mlsm` format (the header and the payload),
+/// and the workspace's one stable non-cryptographic hash (the experiments'
+/// cache keys use it too).
+pub fn fnv1a(parts: &[&[u8]]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for part in parts {
         for &b in *part {

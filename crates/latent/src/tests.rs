@@ -383,3 +383,12 @@ fn efficient_transport_with_rank_deficient_modules_is_the_pair_map_on_its_kept_s
             < 1e-12
     );
 }
+
+#[test]
+fn fnv1a_matches_the_published_test_vectors_and_ignores_the_split() {
+    // FNV-1a 64 of "", "a" and "foobar" (Fowler, Noll, Vo reference values).
+    assert_eq!(crate::fnv1a(&[]), 0xcbf2_9ce4_8422_2325);
+    assert_eq!(crate::fnv1a(&[b"a"]), 0xaf63_dc4c_8601_ec8c);
+    assert_eq!(crate::fnv1a(&[b"foobar"]), 0x8594_4171_f739_67e8);
+    assert_eq!(crate::fnv1a(&[b"foo", b"", b"bar"]), crate::fnv1a(&[b"foobar"]));
+}
