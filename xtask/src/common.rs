@@ -150,10 +150,12 @@ pub fn load_shapes(exp: &Experiment, paths: &[PathBuf], k: usize) -> Result<Vec<
     Ok(shapes)
 }
 
-/// The files whose contents decide what the experiments compute: every
-/// crate's sources and manifest, xtask's, the workspace manifest and the lock
-/// file (relative paths, sorted).
-fn code_files() -> Result<Vec<PathBuf>> {
+/// The files whose contents decide what the experiments compute, within
+/// `scope` (crate directories such as `crates/descriptors`, or xtask files
+/// such as `xtask/src/table2.rs`; empty: every crate and all of xtask): each
+/// crate's manifest and sources, the workspace manifest and the lock file
+/// (relative paths, sorted).
+fn code_files(scope: &[&str]) -> Result<Vec<PathBuf>> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
             let path = entry?.path();
@@ -166,31 +168,42 @@ fn code_files() -> Result<Vec<PathBuf>> {
         Ok(())
     }
     let root = workspace_root();
-    let mut files = vec![root.join("Cargo.toml"), root.join("Cargo.lock"), root.join("xtask/Cargo.toml")];
-    walk(&root.join("xtask/src"), &mut files)?;
-    let mut crates: Vec<PathBuf> = std::fs::read_dir(root.join("crates"))
-        .context("listing crates/")?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir())
-        .collect();
-    crates.sort();
-    for dir in crates {
-        files.push(dir.join("Cargo.toml"));
-        walk(&dir.join("src"), &mut files)?;
+    let mut units: Vec<PathBuf> = if scope.is_empty() {
+        let mut crates: Vec<PathBuf> = std::fs::read_dir(root.join("crates"))
+            .context("listing crates/")?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        crates.push(root.join("xtask"));
+        crates
+    } else {
+        scope.iter().map(|s| root.join(s)).collect()
+    };
+    units.sort();
+    let mut files = vec![root.join("Cargo.toml"), root.join("Cargo.lock")];
+    for unit in units {
+        if unit.is_file() {
+            files.push(unit);
+        } else {
+            files.push(unit.join("Cargo.toml"));
+            walk(&unit.join("src"), &mut files)?;
+        }
     }
     let mut files: Vec<PathBuf> =
         files.into_iter().map(|f| f.strip_prefix(&root).map(Path::to_path_buf).unwrap_or(f)).collect();
     files.sort();
+    files.dedup();
     Ok(files)
 }
 
-/// A hash (FNV-1a 64, hex) of the code that computes the experiments: the
-/// relative path and the bytes of every file of [`code_files`]. A cache keyed
-/// by it and by the inputs can only hold results of the code being run.
-pub fn code_fingerprint() -> Result<String> {
+/// A hash (FNV-1a 64, hex) of the code that computes an experiment's
+/// results: the relative path and the bytes of every file of [`code_files`]
+/// in `scope`. A cache keyed by it and by the inputs can only hold results of
+/// the code being run.
+pub fn code_fingerprint(scope: &[&str]) -> Result<String> {
     let root = workspace_root();
     let mut parts: Vec<Vec<u8>> = Vec::new();
-    for f in code_files()? {
+    for f in code_files(scope)? {
         let bytes = std::fs::read(root.join(&f)).with_context(|| format!("reading {}", f.display()))?;
         parts.push(f.to_string_lossy().into_owned().into_bytes());
         parts.push((bytes.len() as u64).to_le_bytes().to_vec());
@@ -201,10 +214,10 @@ pub fn code_fingerprint() -> Result<String> {
 }
 
 /// A cache directory of `experiment` under `target/`, named by the hash of
-/// the code ([`code_fingerprint`]) and of `inputs` (the config, as JSON):
-/// results from another code version or another config never share it.
-pub fn cache_dir(experiment: &str, inputs: &serde_json::Value) -> Result<PathBuf> {
-    let key = format!("{}\n{}", code_fingerprint()?, serde_json::to_string(inputs)?);
+/// the code in `scope` ([`code_fingerprint`]) and of `inputs` (the config, as
+/// JSON): results of another code version or another config never share it.
+pub fn cache_dir(experiment: &str, scope: &[&str], inputs: &serde_json::Value) -> Result<PathBuf> {
+    let key = format!("{}\n{}", code_fingerprint(scope)?, serde_json::to_string(inputs)?);
     let dir = workspace_root()
         .join("target")
         .join(format!("{experiment}-cache"))
@@ -244,5 +257,23 @@ pub fn assert_config_tables_parse<C: serde::de::DeserializeOwned>(name: &str) {
         let section = table.remove(key).expect("section present");
         let parsed: Result<C, _> = section.try_into();
         assert!(parsed.is_ok(), "[{key}] of {name}.toml: {:?}", parsed.err());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_code_fingerprint_covers_the_sources_and_the_lock_file() {
+        let all = super::code_files(&[]).expect("the workspace is readable");
+        for f in ["Cargo.lock", "crates/align/src/rigid.rs", "crates/modlat/src/segmentation.rs", "xtask/src/fig8.rs"] {
+            assert!(all.iter().any(|p| p.to_str() == Some(f)), "{f} is not in the fingerprint");
+        }
+        let some = super::code_files(&["crates/descriptors", "xtask/src/table2.rs"]).expect("readable");
+        assert!(some.iter().any(|p| p.to_str() == Some("crates/descriptors/src/lib.rs")));
+        assert!(some.iter().all(|p| !p.starts_with("crates/align")));
+        let a = super::code_fingerprint(&["crates/mesh"]).expect("readable");
+        let b = super::code_fingerprint(&["crates/io"]).expect("readable");
+        assert_ne!(a, b);
+        assert_eq!(a, super::code_fingerprint(&["crates/mesh"]).expect("readable"));
     }
 }

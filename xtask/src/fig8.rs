@@ -636,7 +636,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         c.categories.clear();
         json!({ "config": c, "data": exp.data, "quick": exp.quick })
     };
-    let cache = cache_dir("fig8", &inputs)?;
+    let cache = cache_dir("fig8", &[], &inputs)?;
     exp.progress(&format!("cache {}", cache.display()));
     let mut results = Vec::new();
     for category in &categories {

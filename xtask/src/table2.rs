@@ -39,6 +39,7 @@
 //! descriptor computed on mesh 1.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
 use anyhow::{Context, Result};
 use faer::{Mat, MatRef};
@@ -53,7 +54,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::ExperimentArgs;
-use crate::common::{Experiment, mean, workspace_root};
+use crate::common::{Experiment, cache_dir, mean};
 use crate::fig8::{Member, categories_of, load_member, mesh_ids};
 use crate::method::{build_module, check};
 use crate::render;
@@ -372,20 +373,37 @@ fn decode_block(key: &str, bytes: &[u8], n: usize, cols: usize) -> Option<Mat<f6
     Some(Mat::from_fn(n, cols, |i, j| v[j * n + i]))
 }
 
+/// The code the training descriptors depend on (reading, scaling and the
+/// spectrum of a mesh, the descriptor families, this file's normalisation):
+/// their cache is keyed by its fingerprint.
+const DESCRIPTOR_CODE: &[&str] = &[
+    "crates/mesh",
+    "crates/io",
+    "crates/laplace",
+    "crates/descriptors",
+    "crates/geodesic",
+    "crates/observe",
+    "crates/modlat",
+    "xtask/src/common.rs",
+    "xtask/src/fig8.rs",
+    "xtask/src/table2.rs",
+];
+
 /// The training descriptors of one mesh, family by family through a cache
-/// under `target/table2-cache/` (key: category, mesh, eigenpairs and the
-/// resolved family; the key is stored in the file and checked on reading),
-/// so that runs which change the method or add families recompute only
-/// what is new.
+/// under `target/table2-cache/<hash>/`, the hash of the code they depend on
+/// ([`DESCRIPTOR_CODE`]) and of the data directory (file key: category,
+/// mesh, eigenpairs and the resolved family, stored in the file and checked
+/// on reading), so that runs which change the method or add families
+/// recompute only what is new, and a code change recomputes everything.
 fn cached_descriptors(
     config: &Config,
+    data: &Path,
     category: &str,
     id: &str,
     member: &Member,
     spec: &ResolvedSpec,
 ) -> Result<Mat<f64>> {
-    let dir = workspace_root().join("target").join("table2-cache");
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let dir = cache_dir("table2", DESCRIPTOR_CODE, &json!({ "data": data }))?;
     let n = member.shape.mesh().n_vertices();
     let keys: Vec<String> = spec
         .families
@@ -422,28 +440,37 @@ fn cached_descriptors(
     Ok(out)
 }
 
-fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<CategoryResult> {
-    let t0 = std::time::Instant::now();
+/// A category loaded: its members, the training descriptors (raw for the
+/// modules, which clip and normalise them, and clipped and normalised for the
+/// references) and the test descriptors.
+struct Loaded {
+    ids: Vec<String>,
+    members: Vec<Member>,
+    raw: Vec<Mat<f64>>,
+    train: Vec<Mat<f64>>,
+    test: Vec<modlat::Descriptors>,
+    families: Vec<String>,
+}
+
+fn load(exp: &Experiment, config: &Config, category: &str) -> Result<Loaded> {
     let dir = exp.data.join("psb").join(category);
     let ids = mesh_ids(&dir)?;
     let members: Vec<Member> =
         ids.par_iter().map(|id| load_member(&dir, id, config.k_spectrum)).collect::<Result<_>>()?;
-    let t_load = t0.elapsed().as_secs_f64();
     let input = members[0].shape.input();
     let train_spec = DescriptorSpec::parse(&config.train)?.resolve(&input).context("resolving the training set")?;
     let test_spec = DescriptorSpec::parse(&config.test)?.resolve(&input).context("resolving the test set")?;
     let raw: Vec<Mat<f64>> = members
         .par_iter()
         .zip(&ids)
-        .map(|(m, id)| cached_descriptors(config, category, id, m, &train_spec))
+        .map(|(m, id)| cached_descriptors(config, &exp.data, category, id, m, &train_spec))
         .collect::<Result<_>>()?;
     // The modules clip their training columns themselves (`method.module.clip_quantile`); the
-    // references below (linear, nearest atom, functional map) see the same clipped columns.
+    // references (linear, nearest atom, functional map) see the same clipped columns.
     let train: Vec<Mat<f64>> = raw
         .iter()
         .map(|d| Ok(modlat::dictionary::clip_quantiles(d.as_ref(), config.method.module.clip_quantile)?))
         .collect::<Result<_>>()?;
-    let t_train = t0.elapsed().as_secs_f64();
     let test = members
         .iter()
         .map(|m| Ok(m.shape.descriptors(&test_spec)?.normalized_min_max()?))
@@ -455,27 +482,20 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         train[0].ncols(),
         test[0].len()
     ));
-    let t_desc = t0.elapsed().as_secs_f64();
-    let method = check(&config.method)?;
-    let modules: Vec<ShapeModule> = members
-        .par_iter()
-        .zip(&raw)
-        .map(|(m, d)| Ok(build_module(&method, m.shape.name(), &config.train, d.as_ref())?.0))
-        .collect::<Result<_>>()?;
-    let t_modules = t0.elapsed().as_secs_f64();
-    let mut r = CategoryResult {
-        category: category.into(),
-        meshes: ids.clone(),
-        vertices: members.iter().map(|m| m.shape.mesh().n_vertices()).collect(),
-        n_train: train[0].ncols(),
-        n_test: test[0].len(),
-        ranks: modules.iter().map(|m| m.dictionary().rank()).collect(),
-        ..Default::default()
-    };
+    Ok(Loaded { ids, members, raw, train, test, families })
+}
+
+/// SE (`d(e(f))` on every mesh) and the dictionary loss, per mesh.
+fn self_errors(
+    exp: &Experiment,
+    category: &str,
+    l: &Loaded,
+    modules: &[ShapeModule],
+    method: &modlat::Method,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let solver = method.solve.solver();
-    // Self-error: d(e(f)) on every mesh, and the dictionary loss.
-    let mut losses = Vec::new();
-    for (m, (module, t)) in modules.iter().zip(&test).enumerate() {
+    let (mut se_all, mut losses) = (Vec::new(), Vec::new());
+    for (m, (module, t)) in modules.iter().zip(&l.test).enumerate() {
         let f = &t.values;
         let back: Vec<Vec<f64>> = (0..f.ncols())
             .into_par_iter()
@@ -486,18 +506,30 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             .collect::<Result<_>>()?;
         let back = Mat::from_fn(f.nrows(), f.ncols(), |i, j| back[j][i]);
         let se = mean(&column_errors_percent(back.as_ref(), f.as_ref(), f.as_ref())?);
-        r.se_per_mesh.push(se);
+        se_all.push(se);
         let dict = module.dictionary();
         let projected: Vec<Vec<f64>> = (0..f.ncols())
             .map(|j| -> Result<Vec<f64>> { Ok(dict.decode(&dict.encode(&column(f.as_ref(), j))?)?) })
             .collect::<Result<_>>()?;
         let projected = Mat::from_fn(f.nrows(), f.ncols(), |i, j| projected[j][i]);
         losses.push(mean(&column_errors_percent(projected.as_ref(), f.as_ref(), f.as_ref())?));
-        exp.progress(&format!("{category}: SE on {} {se:.2}%", ids[m]));
+        exp.progress(&format!("{category}: SE on {} {se:.2}%", l.ids[m]));
     }
-    r.se = mean(&r.se_per_mesh);
-    let t_se = t0.elapsed().as_secs_f64();
-    let (mut t_latent, mut t_fmap, mut t_rigid) = (0.0, 0.0, 0.0);
+    Ok((se_all, losses))
+}
+
+/// The cross-errors of every ordered pair: latent, functional map, linear,
+/// rigid and constant, and the Fig 4 picture of the pair 0 → 1.
+fn cross_errors(
+    exp: &Experiment,
+    config: &Config,
+    category: &str,
+    l: &Loaded,
+    modules: &[ShapeModule],
+    method: &modlat::Method,
+    r: &mut CategoryResult,
+) -> Result<()> {
+    let (members, ids, train, test, families) = (&l.members, &l.ids, &l.train, &l.test, &l.families);
     // Normalised training columns with a constant, and their pseudo-inverses (linear reference).
     let with_one = |g: &Mat<f64>| {
         let g = min_max(g.as_ref());
@@ -508,13 +540,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         .par_iter()
         .map(|g| Ok(modlat_latent::pseudo_inverse(g.as_ref(), 1e-2, "training features")?.0))
         .collect::<Result<_>>()?;
-    let mut linear_all = Vec::new();
-    let mut rigid_all = Vec::new();
-    r.dictionary_loss = mean(&losses);
-    r.nearest_atom = mean(
-        &test.iter().zip(&train).map(|(t, g)| nearest_atom_error(t.values.as_ref(), g.as_ref())).collect::<Vec<_>>(),
-    );
-    // Cross-errors, functional-map reference, constant baseline.
+    let (mut linear_all, mut rigid_all) = (Vec::new(), Vec::new());
     let (mut ce_all, mut fmap_all, mut const_all, mut ce_src) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut by_family: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     let mut picture: Vec<Vec<[u8; 3]>> = Vec::new();
@@ -524,13 +550,10 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
                 continue;
             }
             let (f, want) = (&test[i].values, &test[j].values);
-            let tl = std::time::Instant::now();
-            let latent = modlat::transfer(&modules[i], &modules[j], &method)?;
+            let latent = modlat::transfer(&modules[i], &modules[j], method)?;
             let moved = latent.transfer(f.as_ref())?.values;
-            t_latent += tl.elapsed().as_secs_f64();
-            let tl = std::time::Instant::now();
             let cols = column_errors_percent(moved.as_ref(), want.as_ref(), want.as_ref())?;
-            for (c, fam) in cols.iter().zip(&families) {
+            for (c, fam) in cols.iter().zip(families) {
                 by_family.entry(fam.clone()).or_default().push(*c);
             }
             let ce = mean(&cols);
@@ -546,7 +569,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             ));
             r.ce_per_pair.push((i, j, ce));
             ce_all.push(ce);
-            let (src, tgt) = (&members[i].shape.spectrum(), &members[j].shape.spectrum());
+            let (src, tgt) = (members[i].shape.spectrum(), members[j].shape.spectrum());
             match FunctionalMap::fit(src, tgt, train[i].as_ref(), train[j].as_ref(), &config.fmap) {
                 Ok((c, _)) => {
                     let moved_f = FmapTransfer::new(&c, src, tgt).transfer(f.as_ref())?.values;
@@ -554,23 +577,17 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
                 }
                 Err(e) => r.failures.push(format!("fmap {} -> {}: {e}", ids[i], ids[j])),
             }
-            t_fmap += tl.elapsed().as_secs_f64();
             let linear = &features[j] * (&pinvs[i] * f);
             linear_all.push(mean(&column_errors_percent(linear.as_ref(), want.as_ref(), want.as_ref())?));
             if config.rigid_reference {
-                let tl = std::time::Instant::now();
-                match modlat::align::rigid_point_map(
-                    members[i].shape.mesh(),
-                    members[j].shape.mesh(),
-                    &Default::default(),
-                ) {
+                let (a, b) = (members[i].shape.mesh(), members[j].shape.mesh());
+                match modlat::align::rigid_point_map(a, b, &Default::default()) {
                     Ok(aligned) => {
                         let pulled = aligned.map.pull_back(f.as_ref())?;
                         rigid_all.push(mean(&column_errors_percent(pulled.as_ref(), want.as_ref(), want.as_ref())?));
                     }
                     Err(e) => r.failures.push(format!("rigid {} -> {}: {e}", ids[i], ids[j])),
                 }
-                t_rigid += tl.elapsed().as_secs_f64();
             }
             // The mean of every column once (not once per entry: that was quadratic in |V|).
             let means: Vec<f64> = (0..f.ncols()).map(|c| f.col(c).iter().sum::<f64>() / f.nrows() as f64).collect();
@@ -578,27 +595,7 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
             const_all.push(mean(&column_errors_percent(constant.as_ref(), want.as_ref(), want.as_ref())?));
             exp.progress(&format!("{category}: CE {} -> {} {ce:.2}%", ids[i], ids[j]));
             if i == 0 && j == 1 && config.picture_size > 0 {
-                // One HKS and one WKS column: source, transported, target's own.
-                for fam in ["hks", "wks"] {
-                    let Some(c) = families.iter().enumerate().filter(|(_, f)| *f == fam).map(|(c, _)| c).nth(4) else {
-                        continue;
-                    };
-                    let s = column(f.as_ref(), c);
-                    let (t, w) = (column(moved.as_ref(), c), column(want.as_ref(), c));
-                    let size = config.picture_size;
-                    picture.push(render::panel(
-                        members[0].shape.mesh(),
-                        &{
-                            let col = face_colours(&members[0], &s, 0.0, 1.0);
-                            move |k| col[k]
-                        },
-                        size,
-                    ));
-                    for v in [t, w] {
-                        let col = face_colours(&members[1], &v, 0.0, 1.0);
-                        picture.push(render::panel(members[1].shape.mesh(), &|k| col[k], size));
-                    }
-                }
+                picture = fig4_panels(config, l, f.as_ref(), moved.as_ref(), want.as_ref());
             }
         }
     }
@@ -613,49 +610,112 @@ fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<Cat
         let p = exp.out.join(format!("table2_{}.png", category.to_lowercase()));
         render::write_panels(&p, &picture, config.picture_size)?;
     }
-    let t_ce = t0.elapsed().as_secs_f64();
-    // Fig 6: the part indicators of mesh 0 around 0 → 1 → 2 → 0.
-    if members.len() >= 3 {
-        let seg = &members[0].segs[0];
-        let labels = LabelSet::of(seg)?;
-        let start = face_label_shares(members[0].shape.mesh(), seg, &labels)?;
-        let order = [0usize, 1, 2, 0];
-        let latent: Vec<_> = order
-            .windows(2)
-            .map(|w| modlat::transfer(&modules[w[0]], &modules[w[1]], &method))
-            .collect::<Result<_, _>>()?;
-        let refs: Vec<&dyn Transfer> = latent.iter().map(|t| t as &dyn Transfer).collect();
-        let back = around(&refs, start.as_ref())?;
-        r.cycle.insert("latent".into(), cycle_scores(&members[0], start.as_ref(), back.as_ref(), seg)?);
-        let fmaps: Vec<FunctionalMap> = order
-            .windows(2)
-            .map(|w| {
-                let (a, b) = (w[0], w[1]);
-                FunctionalMap::fit(
-                    members[a].shape.spectrum(),
-                    members[b].shape.spectrum(),
-                    train[a].as_ref(),
-                    train[b].as_ref(),
-                    &config.fmap,
-                )
-                .map(|x| x.0)
-            })
-            .collect::<Result<_, _>>()?;
-        let seams: Vec<FmapTransfer<'_>> = order
-            .windows(2)
-            .zip(&fmaps)
-            .map(|(w, c)| FmapTransfer::new(c, members[w[0]].shape.spectrum(), members[w[1]].shape.spectrum()))
-            .collect();
-        let refs: Vec<&dyn Transfer> = seams.iter().map(|t| t as &dyn Transfer).collect();
-        let back = around(&refs, start.as_ref())?;
-        r.cycle.insert("fmap".into(), cycle_scores(&members[0], start.as_ref(), back.as_ref(), seg)?);
+    Ok(())
+}
+
+/// Fig 4 of one category: the fifth HKS and WKS of mesh 0, their transport to mesh 1, and mesh 1's own.
+fn fig4_panels(
+    config: &Config,
+    l: &Loaded,
+    f: MatRef<'_, f64>,
+    moved: MatRef<'_, f64>,
+    want: MatRef<'_, f64>,
+) -> Vec<Vec<[u8; 3]>> {
+    let mut picture = Vec::new();
+    let size = config.picture_size;
+    for fam in ["hks", "wks"] {
+        let Some(c) = l.families.iter().enumerate().filter(|(_, f)| *f == fam).map(|(c, _)| c).nth(4) else {
+            continue;
+        };
+        let col = face_colours(&l.members[0], &column(f, c), 0.0, 1.0);
+        picture.push(render::panel(l.members[0].shape.mesh(), &|k| col[k], size));
+        for v in [column(moved, c), column(want, c)] {
+            let col = face_colours(&l.members[1], &v, 0.0, 1.0);
+            picture.push(render::panel(l.members[1].shape.mesh(), &|k| col[k], size));
+        }
     }
+    picture
+}
+
+/// Fig 6: the part indicators of mesh 0 around 0 → 1 → 2 → 0, latent and functional-map routes.
+fn cycles(
+    config: &Config,
+    l: &Loaded,
+    modules: &[ShapeModule],
+    method: &modlat::Method,
+    r: &mut CategoryResult,
+) -> Result<()> {
+    let (members, train) = (&l.members, &l.train);
+    if members.len() < 3 {
+        return Ok(());
+    }
+    let seg = &members[0].segs[0];
+    let labels = LabelSet::of(seg)?;
+    let start = face_label_shares(members[0].shape.mesh(), seg, &labels)?;
+    let order = [0usize, 1, 2, 0];
+    let latent: Vec<_> =
+        order.windows(2).map(|w| modlat::transfer(&modules[w[0]], &modules[w[1]], method)).collect::<Result<_, _>>()?;
+    let refs: Vec<&dyn Transfer> = latent.iter().map(|t| t as &dyn Transfer).collect();
+    let back = around(&refs, start.as_ref())?;
+    r.cycle.insert("latent".into(), cycle_scores(&members[0], start.as_ref(), back.as_ref(), seg)?);
+    let fmaps: Vec<FunctionalMap> = order
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let (sa, sb) = (members[a].shape.spectrum(), members[b].shape.spectrum());
+            FunctionalMap::fit(sa, sb, train[a].as_ref(), train[b].as_ref(), &config.fmap).map(|x| x.0)
+        })
+        .collect::<Result<_, _>>()?;
+    let seams: Vec<FmapTransfer<'_>> = order
+        .windows(2)
+        .zip(&fmaps)
+        .map(|(w, c)| FmapTransfer::new(c, members[w[0]].shape.spectrum(), members[w[1]].shape.spectrum()))
+        .collect();
+    let refs: Vec<&dyn Transfer> = seams.iter().map(|t| t as &dyn Transfer).collect();
+    let back = around(&refs, start.as_ref())?;
+    r.cycle.insert("fmap".into(), cycle_scores(&members[0], start.as_ref(), back.as_ref(), seg)?);
+    Ok(())
+}
+
+fn run_category(exp: &Experiment, config: &Config, category: &str) -> Result<CategoryResult> {
+    let t0 = std::time::Instant::now();
+    let l = load(exp, config, category)?;
+    let t_desc = t0.elapsed().as_secs_f64();
+    let method = check(&config.method)?;
+    let modules: Vec<ShapeModule> = l
+        .members
+        .par_iter()
+        .zip(&l.raw)
+        .map(|(m, d)| Ok(build_module(&method, m.shape.name(), &config.train, d.as_ref())?.0))
+        .collect::<Result<_>>()?;
+    let t_modules = t0.elapsed().as_secs_f64();
+    let mut r = CategoryResult {
+        category: category.into(),
+        meshes: l.ids.clone(),
+        vertices: l.members.iter().map(|m| m.shape.mesh().n_vertices()).collect(),
+        n_train: l.train[0].ncols(),
+        n_test: l.test[0].len(),
+        ranks: modules.iter().map(|m| m.dictionary().rank()).collect(),
+        ..Default::default()
+    };
+    let (se, losses) = self_errors(exp, category, &l, &modules, &method)?;
+    r.se_per_mesh = se;
+    r.se = mean(&r.se_per_mesh);
+    r.dictionary_loss = mean(&losses);
+    r.nearest_atom = mean(
+        &l.test
+            .iter()
+            .zip(&l.train)
+            .map(|(t, g)| nearest_atom_error(t.values.as_ref(), g.as_ref()))
+            .collect::<Vec<_>>(),
+    );
+    let t_se = t0.elapsed().as_secs_f64();
+    cross_errors(exp, config, category, &l, &modules, &method, &mut r)?;
+    let t_ce = t0.elapsed().as_secs_f64();
+    cycles(config, &l, &modules, &method, &mut r)?;
     r.seconds = t0.elapsed().as_secs_f64();
     exp.progress(&format!(
-        "{category}: seconds: load+spectrum {t_load:.1}, training descriptors {:.1}, test descriptors {:.1}, \
-         modules {:.1}, SE {:.1}, CE {:.1} (latent {t_latent:.1}, fmap {t_fmap:.1}, rigid {t_rigid:.1}), cycle {:.1}",
-        t_train - t_load,
-        t_desc - t_train,
+        "{category}: seconds: meshes and descriptors {t_desc:.1}, modules {:.1}, SE {:.1}, CE {:.1}, cycle {:.1}",
         t_modules - t_desc,
         t_se - t_modules,
         t_ce - t_se,
@@ -692,9 +752,110 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     }
     let sweep = config.sweep.as_ref().map(|s| run_sweep(&exp, &config, s)).unwrap_or_default();
     let markdown = markdown(&config, &results, &sweep, exp.elapsed());
-    let json =
-        json!({ "config": config, "categories": results, "sweep": sweep, "paper": PAPER, "seconds": exp.elapsed() });
+    let ok: Vec<&CategoryResult> = results.iter().filter(|r| r.failures.is_empty() || r.n_test > 0).collect();
+    let json = json!({
+        "config": config, "categories": results, "means": means_of(&ok), "sweep": sweep, "paper": PAPER,
+        "seconds": exp.elapsed(),
+    });
     exp.write(&markdown, &json)
+}
+
+/// The means the page's prose quotes (also in the JSON).
+#[derive(Debug, Clone, Default, Serialize)]
+struct Means {
+    se: f64,
+    ce: f64,
+    dictionary_loss: f64,
+    nearest_atom: f64,
+    linear_ce: f64,
+    fmap_ce: f64,
+    constant_ce: f64,
+    ce_source_norm: f64,
+    /// Over the categories where it ran.
+    rigid_ce: Option<f64>,
+    /// Categories where the rigid point map's CE is below the latent route's.
+    rigid_better: Vec<String>,
+    /// CE at or below the paper's, of the categories the paper lists.
+    ce_at_or_below_paper: (usize, usize),
+    /// The paper's mean SE and CE over the same categories.
+    paper_se: f64,
+    /// See `paper_se`.
+    paper_ce: f64,
+}
+
+fn means_of(ok: &[&CategoryResult]) -> Means {
+    let m = |f: &dyn Fn(&CategoryResult) -> f64| mean(&ok.iter().map(|r| f(r)).collect::<Vec<_>>());
+    let rigid: Vec<f64> = ok.iter().map(|r| r.rigid_ce).filter(|v| v.is_finite()).collect();
+    let papered: Vec<(f64, f64)> = ok.iter().filter_map(|r| paper(&r.category).map(|(pce, _)| (r.ce, pce))).collect();
+    Means {
+        se: m(&|r| r.se),
+        ce: m(&|r| r.ce),
+        dictionary_loss: m(&|r| r.dictionary_loss),
+        nearest_atom: m(&|r| r.nearest_atom),
+        linear_ce: m(&|r| r.linear_ce),
+        fmap_ce: m(&|r| r.fmap_ce),
+        constant_ce: m(&|r| r.constant_ce),
+        ce_source_norm: m(&|r| r.ce_source_norm),
+        rigid_ce: (!rigid.is_empty()).then(|| mean(&rigid)),
+        rigid_better: ok
+            .iter()
+            .filter(|r| r.rigid_ce.is_finite() && r.rigid_ce < r.ce)
+            .map(|r| r.category.clone())
+            .collect(),
+        ce_at_or_below_paper: (papered.iter().filter(|(ce, p)| ce <= p).count(), papered.len()),
+        paper_se: mean(&ok.iter().filter_map(|r| paper(&r.category)).map(|x| x.1).collect::<Vec<_>>()),
+        paper_ce: mean(&ok.iter().filter_map(|r| paper(&r.category)).map(|x| x.0).collect::<Vec<_>>()),
+    }
+}
+
+/// What the means say, each statement computed from the numbers it quotes.
+fn why(ok: &[&CategoryResult], sweep: &[VariantResult]) -> String {
+    let m = means_of(ok);
+    let mut s = String::from("\n## What the numbers say\n\n");
+    let between = m.dictionary_loss <= m.se && m.se <= m.nearest_atom;
+    s.push_str(&format!(
+        "* Mean SE {:.2} % {} the dictionary loss, {:.2} % (what the span of the training features loses of \
+         the test functions: a floor of SE), and the nearest-atom error, {:.2} % (answering with the single \
+         closest training column).\n",
+        m.se,
+        if between { "lies between" } else { "does not lie between" },
+        m.dictionary_loss,
+        m.nearest_atom
+    ));
+    let variant = |name: &str| sweep.iter().find(|v| v.name == name);
+    if let (Some(main), Some(free)) = (variant("main run"), variant("no proximal term")) {
+        s.push_str(&format!(
+            "* On the sweep's categories, without the de-embedding's proximal term SE is {:.2} % and CE {:.2} %, \
+             against {:.2} % and {:.2} % with it: the proximal term {} SE and {} CE.\n",
+            free.se,
+            free.ce,
+            main.se,
+            main.ce,
+            if main.se > free.se { "raises" } else { "lowers" },
+            if main.ce < free.ce { "lowers" } else { "raises" }
+        ));
+    }
+    s.push_str(&format!(
+        "* Mean CE {:.2} %; linear transfer through the training features {:.2} %, the functional map {:.2} %, \
+         predicting the mean {:.2} %",
+        m.ce, m.linear_ce, m.fmap_ce, m.constant_ce
+    ));
+    if let Some(rigid) = m.rigid_ce {
+        s.push_str(&format!(
+            "; the rigid point map (a geometric correspondence that never looks at the test functions) {rigid:.2} %, \
+             below the latent route in {} of {} categories{}",
+            m.rigid_better.len(),
+            ok.len(),
+            if m.rigid_better.is_empty() { String::new() } else { format!(" ({})", m.rigid_better.join(", ")) }
+        ));
+    }
+    s.push_str(".\n");
+    s.push_str(&format!(
+        "* With the paper's normaliser (the source function, area-weighted norms) the mean CE is {:.2} % instead \
+         of {:.2} %.\n",
+        m.ce_source_norm, m.ce
+    ));
+    s
 }
 
 fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult], seconds: f64) -> String {
@@ -728,16 +889,9 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
          linear CE | fmap CE | rigid CE | constant CE | ranks |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let (mut below, mut total) = (0, 0);
     let num = |v: f64| if v.is_finite() { format!("{v:.2}") } else { "–".into() };
     for r in &ok {
         let p = paper(&r.category);
-        if let Some((pce, _)) = p {
-            total += 1;
-            if r.ce <= pce {
-                below += 1;
-            }
-        }
         let fam = |k: &str| r.ce_by_family.get(k).map_or("–".to_string(), |v| format!("{v:.2}"));
         s.push_str(&format!(
             "| {} | {:.2} | {:.2} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} | {} |\n",
@@ -758,25 +912,22 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
             r.ranks.iter().map(|x| x.to_string()).collect::<Vec<_>>().join("/")
         ));
     }
-    let m = |f: &dyn Fn(&CategoryResult) -> f64| mean(&ok.iter().map(|r| f(r)).collect::<Vec<_>>());
-    let pm =
-        |f: &dyn Fn((f64, f64)) -> f64| mean(&ok.iter().filter_map(|r| paper(&r.category)).map(f).collect::<Vec<_>>());
-    let rigid: Vec<f64> = ok.iter().map(|r| r.rigid_ce).filter(|v| v.is_finite()).collect();
-    let rigid_mean = if rigid.is_empty() { f64::NAN } else { mean(&rigid) };
+    let m = means_of(&ok);
+    let (below, total) = m.ce_at_or_below_paper;
     s.push_str(&format!(
         "| **mean** | {:.2} | {:.2} | | | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.2} | |\n\n\
          CE at or below the paper's in {below} of {total} categories.\n",
-        m(&|r| r.se),
-        m(&|r| r.ce),
-        pm(&|x| x.1),
-        pm(&|x| x.0),
-        m(&|r| r.dictionary_loss),
-        m(&|r| r.nearest_atom),
-        m(&|r| r.ce_source_norm),
-        m(&|r| r.linear_ce),
-        m(&|r| r.fmap_ce),
-        num(rigid_mean),
-        m(&|r| r.constant_ce)
+        m.se,
+        m.ce,
+        m.paper_se,
+        m.paper_ce,
+        m.dictionary_loss,
+        m.nearest_atom,
+        m.ce_source_norm,
+        m.linear_ce,
+        m.fmap_ce,
+        m.rigid_ce.map_or("–".to_string(), |v| format!("{v:.2}")),
+        m.constant_ce
     ));
     s.push_str(
         "\nColumns besides SE and CE: *nearest atom* `min_j ‖f − g_j‖ / ‖f‖`, the error of answering a test \
@@ -790,37 +941,7 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
          plain geometric correspondence.\n",
     );
     if !ok.is_empty() {
-        let rigid_better: Vec<&str> =
-            ok.iter().filter(|r| r.rigid_ce.is_finite() && r.rigid_ce < r.ce).map(|r| r.category.as_str()).collect();
-        s.push_str(&format!(
-            "\n## Why the errors are high\n\n\
-             * **SE lies between the dictionary loss and the nearest atom.** Mean SE {:.1} % against a \
-             dictionary loss of {:.1} % (what the span of the training features loses of HKS/WKS) and a \
-             nearest-atom error of {:.1} % (answering with the single closest training column). The gap \
-             to the dictionary is the de-embedding: its proximal term (`solve.proximal`) keeps the answer \
-             near the atoms the solve starts from. Without it the round trip inverts far better (sweep \
-             below, \"no proximal term\"), but the transported embeddings, which lie off the image of \
-             `e`, then de-embed worse and CE rises.\n\
-             * **CE is also limited by how far apart the category's HKS/WKS are.** Linear transfer through the \
-             training features gets {:.1} %, the functional map {:.1} %, predicting the mean {:.1} %; the \
-             rigid point map (a geometric correspondence that never looks at HKS/WKS) {} and beats the \
-             latent route in {} of {} categories ({}): where the meshes of a category are near-rigid copies \
-             the test functions agree under the right map, and the latent route's SE is what is left.\n\
-             * **The normaliser is not the cause.** With the paper's normaliser (source function, \
-             area-weighted) the mean CE is {:.1} % instead of {:.1} %.\n",
-            m(&|r| r.se),
-            m(&|r| r.dictionary_loss),
-            m(&|r| r.nearest_atom),
-            m(&|r| r.linear_ce),
-            m(&|r| r.fmap_ce),
-            m(&|r| r.constant_ce),
-            if rigid_mean.is_finite() { format!("{rigid_mean:.1} % on average,") } else { "(not run)".into() },
-            rigid_better.len(),
-            ok.len(),
-            if rigid_better.is_empty() { "none".to_string() } else { rigid_better.join(", ") },
-            m(&|r| r.ce_source_norm),
-            m(&|r| r.ce),
-        ));
+        s.push_str(&why(&ok, sweep));
     }
     if !sweep.is_empty() {
         s.push_str(
