@@ -348,16 +348,24 @@ pub fn run_experiment(args: &ExperimentArgs) -> Result<()> {
         exp.progress(&format!("rank ≤ {max_rank} {}: PSNR {:.2} dB", main[1].name, r.mean_psnr));
         params.push(r.summary());
     }
-    let markdown = report(&exp, &config, &main, &runs, &sweep, &params);
+    let seconds = exp.elapsed();
+    let markdown = report(&exp, &config, &main, &runs, &sweep, &params, seconds);
+    // The PSNR of every main run inside and outside the training frames' range, as the table shows it.
+    let split: Vec<(Option<f64>, Option<f64>)> = runs
+        .iter()
+        .map(|r| main.iter().find(|p| p.name == r.protocol).map_or((None, None), |p| split_by_range(r, p)))
+        .collect();
     let json = json!({
         "experiment": "fig10",
         "quick": exp.quick,
         "config": config,
         "protocols": main,
         "runs": runs,
+        "psnr_inside_outside": split,
         "sweep": sweep,
         "parameters": params,
-        "seconds": exp.elapsed(),
+        "ssim": { "window": crate::video::metrics::SSIM_WINDOW, "sigma": crate::video::metrics::SSIM_SIGMA },
+        "seconds": seconds,
     });
     exp.write(&markdown, &json)
 }
@@ -376,7 +384,15 @@ fn split_by_range(run: &Run, protocol: &Protocol) -> (Option<f64>, Option<f64>) 
     (mean(&inside), mean(&outside))
 }
 
-fn report(exp: &Experiment, config: &Config, main: &[Protocol], runs: &[Run], sweep: &[Run], params: &[Run]) -> String {
+fn report(
+    exp: &Experiment,
+    config: &Config,
+    main: &[Protocol],
+    runs: &[Run],
+    sweep: &[Run],
+    params: &[Run],
+    seconds: f64,
+) -> String {
     let mut md = String::new();
     md.push_str("# Figure 10: video interpolation and extrapolation\n\n");
     md.push_str(&format!(
@@ -384,13 +400,15 @@ fn report(exp: &Experiment, config: &Config, main: &[Protocol], runs: &[Run], sw
          Two synchronised {FRAMES}-frame sequences of {size} × {size} antialiased grayscale frames \
          (`cargo xtask video-data`: two hinged boxes and a skinned arm, one joint-angle curve); \
          pixels are the rows, frames the columns. Boxes frames are transported to arm frames; \
-         PSNR (dB, peak 1) and SSIM (Wang et al. 2004, 11 × 11 Gaussian window, σ = 1.5) per \
+         PSNR (dB, peak 1) and SSIM (Wang et al. 2004, {w} × {w} Gaussian window, σ = {sigma}) per \
          synthesised frame against the true arm frame, averaged over the test frames. \
          Latent rows: diffusion k = {k}, dictionary rank ≤ {rank}, L-BFGS de-embedding; outputs clamped to [0, 1].\n\n",
         flag = if exp.quick { " --quick" } else { "" },
         size = config.size,
         kind = if exp.quick { "quick" } else { "full" },
-        secs = exp.elapsed(),
+        secs = seconds,
+        w = crate::video::metrics::SSIM_WINDOW,
+        sigma = crate::video::metrics::SSIM_SIGMA,
         k = config.method.module.neighbors,
         rank = config.method.module.max_rank,
     ));

@@ -17,6 +17,7 @@
 //! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table2 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask test   [--rust-only | --python-only]   (cargo tests, then pytest in target/venv)
+//! cargo xtask check-pages [--dir DIR]   (every number of a generated page is in its JSON)
 //! ```
 
 mod common;
@@ -25,6 +26,7 @@ mod fig2;
 mod fig7;
 mod fig8;
 mod method;
+mod pages;
 mod paper;
 mod render;
 mod table1;
@@ -82,6 +84,8 @@ enum Command {
     Table2(ExperimentArgs),
     /// The whole test suite: `cargo test --release --workspace --locked`, then the Python package's pytest in target/venv.
     Test(test::TestArgs),
+    /// Checks that every number of each generated page (docs/experiments/*.md) is a number of its JSON.
+    CheckPages(pages::CheckArgs),
 }
 
 fn main() {
@@ -96,6 +100,7 @@ fn main() {
         Command::Fig7(args) => fig7::run(&args),
         Command::Table2(args) => table2::run(&args),
         Command::Test(args) => test::run_tests(&args),
+        Command::CheckPages(args) => pages::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();

@@ -2,6 +2,7 @@
 //! typed in from its Table 1 and Table 3 for side-by-side comparison.
 
 /// One column of the paper's Table 1 (errors in %).
+#[derive(serde::Serialize)]
 pub struct Table1Column {
     /// Category name as in TOSCA.
     pub category: &'static str,
@@ -49,7 +50,7 @@ pub fn table1(category: &str) -> Option<&'static Table1Column> {
     TABLE1.iter().find(|c| c.category == category)
 }
 
-/// Table 3 of the paper: number of shapes and seconds for [HG13], ours, ours efficient.
+/// Table 3 of the paper: number of shapes and seconds for \[HG13\], ours, ours efficient.
 pub const TABLE3: [(usize, f64, f64, f64); 8] = [
     (2, 1.52, 0.018, 0.018),
     (4, 4.76, 0.040, 0.020),

@@ -176,7 +176,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     }
     let markdown = render(&config, &results, exp.quick);
     let json = json!({ "experiment": "table1", "quick": exp.quick, "config": config, "results": results,
-        "seconds": exp.elapsed() });
+        "paper": crate::paper::TABLE1, "seconds": exp.elapsed() });
     exp.write(&markdown, &json)
 }
 

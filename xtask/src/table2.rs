@@ -175,6 +175,9 @@ fn run_sweep(exp: &Experiment, config: &Config, sweep: &Sweep) -> Vec<VariantRes
         .collect()
 }
 
+/// The training features of the paper's Table 2 (the contextual features of Kalogerakis et al. 2010).
+const PAPER_TRAINING_FEATURES: usize = 628;
+
 /// The paper's Table 2 (CE, SE in %), by our category names.
 const PAPER: [(&str, f64, f64); 19] = [
     ("Human", 16.44, 15.87),
@@ -751,11 +754,13 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         }
     }
     let sweep = config.sweep.as_ref().map(|s| run_sweep(&exp, &config, s)).unwrap_or_default();
-    let markdown = markdown(&config, &results, &sweep, exp.elapsed());
+    let seconds = exp.elapsed();
+    let markdown = markdown(&config, &results, &sweep, seconds);
     let ok: Vec<&CategoryResult> = results.iter().filter(|r| r.failures.is_empty() || r.n_test > 0).collect();
     let json = json!({
         "config": config, "categories": results, "means": means_of(&ok), "sweep": sweep, "paper": PAPER,
-        "seconds": exp.elapsed(),
+        "paper_training_features": PAPER_TRAINING_FEATURES,
+        "seconds": seconds,
     });
     exp.write(&markdown, &json)
 }
@@ -868,9 +873,9 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
          mesh trained on `{}` ({} columns{}, min-max normalised); test functions `{}` ({} columns, not in the \
          training set); {} eigenpairs. SE = `‖d(e(f)) − f‖ / ‖f‖` on each mesh, CE = `‖T(f) − f̃‖ / ‖f̃‖` on \
          the target's vertices (`f̃` the same descriptor computed on the target; no vertex correspondence \
-         needed), over the 6 ordered pairs. dictionary loss: `‖f − U Uᵀ f‖ / ‖f‖` on the module's dictionary (a floor of SE); `fmap`: the same CE through the classical functional map fitted \
+         needed), over the ordered pairs. dictionary loss: `‖f − U Uᵀ f‖ / ‖f‖` on the module's dictionary (a floor of SE); `fmap`: the same CE through the classical functional map fitted \
          on the training features (k = {}); `constant`: CE of predicting the function's mean. The paper's \
-         columns are its Table 2 (628 features of Kalogerakis et al. 2010). All in %.\n\n",
+         columns are its Table 2 ({} features of Kalogerakis et al. 2010). All in %.\n\n",
         config.train,
         ok.first().map_or(0, |r| r.n_train),
         if config.method.module.clip_quantile > 0.0 {
@@ -882,7 +887,8 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
         config.test,
         ok.first().map_or(0, |r| r.n_test),
         config.k_spectrum,
-        config.fmap.k_source
+        config.fmap.k_source,
+        PAPER_TRAINING_FEATURES
     ));
     s.push_str(
         "| category | SE | CE | CE hks | CE wks | paper SE | paper CE | dictionary loss | nearest atom | CE ÷ ‖f‖_M | \

@@ -73,6 +73,10 @@ struct Row {
     efficient_total: f64,
     plain_per_shape: f64,
     efficient_per_shape: f64,
+    /// `modules_seconds / n`.
+    module_per_shape: f64,
+    /// Pair set-up seconds per ordered pair, plain and efficient.
+    setup_per_pair: [f64; 2],
     dropped_by_rank_completion: usize,
 }
 
@@ -142,10 +146,12 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let mut markdown = render(&config, &rows, n_max, preprocessing, exp.quick);
     markdown.push_str(&render_joint(&config.joint, &joint_rows));
     markdown.push_str(&render_collection(&config.collection, &collection_rows));
-    markdown.push_str(&format!("\nWhole run: {:.0} s.\n", exp.elapsed()));
+    let seconds = exp.elapsed();
+    markdown.push_str(&format!("\nWhole run: {seconds:.0} s.\n"));
     let json = json!({ "experiment": "table3", "quick": exp.quick, "config": config, "threads": rayon::current_num_threads(),
         "preprocessing_seconds": preprocessing, "rows": rows, "joint": joint_rows, "collection": collection_rows,
-        "seconds": exp.elapsed() });
+        "paper": crate::paper::TABLE3,
+        "seconds": seconds });
     exp.write(&markdown, &json)
 }
 
@@ -183,6 +189,8 @@ fn time_size(method: &Method, names: &[&str], descriptors: &[Mat<f64>], n: usize
         efficient_total,
         plain_per_shape: plain_total / n as f64,
         efficient_per_shape: efficient_total / n as f64,
+        module_per_shape: modules_seconds / n as f64,
+        setup_per_pair: [plain_pairs_seconds, efficient_pairs_seconds].map(|s| s / pairs.len().max(1) as f64),
         dropped_by_rank_completion: dropped,
     })
 }
@@ -220,9 +228,9 @@ fn render(config: &Config, rows: &[Row], n_shapes: usize, preprocessing: f64, qu
             r.efficient_total,
             r.plain_per_shape,
             r.efficient_per_shape,
-            1e3 * r.modules_seconds / r.n as f64,
-            1e3 * r.plain_pairs_seconds / r.pairs as f64,
-            1e3 * r.efficient_pairs_seconds / r.pairs as f64,
+            1e3 * r.module_per_shape,
+            1e3 * r.setup_per_pair[0],
+            1e3 * r.setup_per_pair[1],
             pc(|t| t.1),
             pc(|t| t.2),
             pc(|t| t.3)
@@ -261,7 +269,7 @@ fn render_joint(c: &joint::JointConfig, rows: &[joint::JointRow]) -> String {
             if r.hg13_converged { "" } else { "*" },
             r.ours_total,
             r.ours_with_maps,
-            r.hg13_total / r.ours_total.max(1e-9),
+            r.hg13_over_ours,
             r.error_initial,
             r.error_hg13,
             r.error_ours,
@@ -276,7 +284,7 @@ fn render_joint(c: &joint::JointConfig, rows: &[joint::JointRow]) -> String {
 fn render_collection(c: &collection::CollectionConfig, rows: &[collection::CollectionRow]) -> String {
     let mut md = String::from("\n## Collections to n = 1000\n\n");
     md.push_str(&format!(
-        "Protocol in the module docs of `xtask/src/table3/collection.rs`. Bases: every mesh of {} (4344–5002 vertices), \
+        "Protocol in the module docs of `xtask/src/table3/collection.rs`. Bases: every mesh of {} (about 5k vertices each), \
          then deterministic near-isometric variants (twist and bend, amplitude {} rad) generated in memory; small \
          spectra (k = {}) and pool `{}` to keep 1000 shapes tractable on the shared machine. The collection is a \
          directory of `.mlsm` modules and the append-only manifest `collection.jsonl`. Add = variant + spectrum + \

@@ -32,7 +32,7 @@ pub use error::MeshError;
 pub use geometry::{cross, dot, norm, sub};
 pub use repair::{RepairOptions, RepairReport, VertexMap, repair};
 pub use topology::{Components, EdgeMap, boundary_loops, connected_components, vertex_neighbors};
-pub use validate::{Problem, ValidationReport, validate};
+pub use validate::{Problem, ValidationReport, ZERO_AREA_RELATIVE, validate};
 
 /// A triangle mesh with `f64` vertex positions.
 ///

@@ -97,6 +97,8 @@ pub struct JointRow {
     pub error_ours: f64,
     /// Rows HG13 left unmatched (scored with the initial map's image).
     pub hg13_unmatched: usize,
+    /// `hg13_total / ours_total`.
+    pub hg13_over_ours: f64,
 }
 
 struct Sampled {
@@ -245,6 +247,8 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
             error_hg13: error(&hg13),
             error_ours: error(&ours),
             hg13_unmatched: unmatched,
+            hg13_over_ours: (initial_seconds + hg13_solve_seconds)
+                / (ours_modules_seconds + ours_setup_seconds).max(1e-9),
         };
         exp.progress(&format!(
             "joint n = {n:2}: HG13 {:.3} s ({} it.{}), ours {:.3} s (+ maps {:.3} s); error initial {:.4}, HG13 {:.4}, ours {:.4}",
