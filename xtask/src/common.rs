@@ -106,8 +106,13 @@ impl Experiment {
 
     /// Writes `<name>.md` and `<name>.json` and prints where.
     pub fn write(&self, markdown: &str, json: &serde_json::Value) -> Result<()> {
-        let md = self.out.join(format!("{}.md", self.name));
-        let js = self.out.join(format!("{}.json", self.name));
+        self.write_as(self.name, markdown, json)
+    }
+
+    /// Writes `<stem>.md` and `<stem>.json` (a second page of one experiment) and prints where.
+    pub fn write_as(&self, stem: &str, markdown: &str, json: &serde_json::Value) -> Result<()> {
+        let md = self.out.join(format!("{stem}.md"));
+        let js = self.out.join(format!("{stem}.json"));
         std::fs::write(&md, markdown).with_context(|| format!("writing {}", md.display()))?;
         let text = serde_json::to_string_pretty(json)?;
         std::fs::write(&js, text + "\n").with_context(|| format!("writing {}", js.display()))?;
