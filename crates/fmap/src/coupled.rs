@@ -142,6 +142,28 @@ pub struct CoupledReport {
     pub energies: Vec<f64>,
     /// `‖C D − I‖ / √r` at the end.
     pub inverse_residual: f64,
+    /// Every masked-Sylvester solve of the fit, in order (two per alternation).
+    pub solves: Vec<SylvesterReport>,
+}
+
+/// The relative residual [`solve_sylvester_masked`] aims for, `‖R − A(X)‖ / ‖R‖`.
+pub const SYLVESTER_TOLERANCE: f64 = 1e-12;
+
+/// The relative residual [`solve_sylvester_masked`] still accepts when it
+/// reaches its iteration cap first (reported as not converged); above it the
+/// solve is an error, [`FmapError::NotConverged`].
+pub const SYLVESTER_ACCEPTED: f64 = 1e-8;
+
+/// What one [`solve_sylvester_masked`] did.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SylvesterReport {
+    /// Conjugate-gradient iterations.
+    pub iterations: usize,
+    /// Relative residual `‖R − A(X)‖ / ‖R‖` of the returned X (recomputed, not the recursion's).
+    pub residual: f64,
+    /// Whether it reached [`SYLVESTER_TOLERANCE`]; `false`: it stopped at its
+    /// iteration cap `10 r c + 100` with the residual within [`SYLVESTER_ACCEPTED`].
+    pub converged: bool,
 }
 
 fn check_weights(weights: &[(&'static str, f64)]) -> Result<f64, FmapError> {
@@ -192,14 +214,18 @@ fn dot(x: MatRef<'_, f64>, y: MatRef<'_, f64>) -> f64 {
 
 /// Solves `X P + Q X + V∘X = R` (X r × c, P c × c and Q r × r symmetric
 /// positive semi-definite, V ≥ 0) by block-Jacobi-preconditioned conjugate
-/// gradients from `x0`, to a residual of `1e-12 ‖R‖` (module docs).
+/// gradients from `x0`, to a relative residual of [`SYLVESTER_TOLERANCE`]
+/// (module docs), with the report of the iteration. At the iteration cap the
+/// residual is recomputed: within [`SYLVESTER_ACCEPTED`] the solution is
+/// returned with `converged: false`, beyond it the solve fails
+/// ([`FmapError::NotConverged`]).
 pub fn solve_sylvester_masked(
     p: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
     v: MatRef<'_, f64>,
     rhs: MatRef<'_, f64>,
     x0: Option<MatRef<'_, f64>>,
-) -> Result<Mat<f64>, FmapError> {
+) -> Result<(Mat<f64>, SylvesterReport), FmapError> {
     let (r, c) = (rhs.nrows(), rhs.ncols());
     if p.nrows() != c || p.ncols() != c || q.nrows() != r || q.ncols() != r || v.nrows() != r || v.ncols() != c {
         return Err(FmapError::ShapeMismatch {
@@ -219,7 +245,10 @@ pub fn solve_sylvester_masked(
     let scale = (0..c).map(|j| p[(j, j)].abs()).chain((0..r).map(|i| q[(i, i)].abs())).fold(0.0f64, f64::max)
         + v.col_iter().map(|col| col.iter().fold(0.0f64, |m, d| m.max(d.abs()))).fold(0.0, f64::max);
     if !(scale > 0.0 && scale.is_finite()) {
-        return Err(FmapError::SingularRow { row: 0 });
+        return Err(FmapError::Numerical {
+            step: "masked Sylvester solve",
+            why: format!("the operator's scale is {scale} (P, Q and V all zero, or not finite)"),
+        });
     }
     let blocks = (0..r)
         .map(|i| {
@@ -227,7 +256,10 @@ pub fn solve_sylvester_masked(
             for j in 0..c {
                 m[(j, j)] += v[(i, j)] + q[(i, i)] + 1e-13 * scale;
             }
-            m.llt(faer::Side::Lower).map_err(|_| FmapError::SingularRow { row: i })
+            m.llt(faer::Side::Lower).map_err(|e| FmapError::Numerical {
+                step: "masked Sylvester preconditioner (Cholesky)",
+                why: format!("the block of row {i} is not positive definite ({e:?})"),
+            })
         })
         .collect::<Result<Vec<_>, _>>()?;
     let mut x = x0.map_or_else(|| Mat::zeros(r, c), |x| x.to_owned());
@@ -246,17 +278,27 @@ pub fn solve_sylvester_masked(
     let mut z = precond(&res);
     let mut dir = z.clone();
     let mut rz = dot(res.as_ref(), z.as_ref());
-    let target = 1e-12 * rhs.norm_l2().max(f64::MIN_POSITIVE);
+    let norm = rhs.norm_l2().max(f64::MIN_POSITIVE);
+    let target = SYLVESTER_TOLERANCE * norm;
     let max_iter = 10 * r * c + 100;
-    for _ in 0..max_iter {
+    let mut iterations = 0;
+    let mut converged = false;
+    while iterations < max_iter {
         if res.norm_l2() <= target {
+            converged = true;
             break;
         }
         let ad = apply(dir.as_ref(), p, q, v);
         let curvature = dot(dir.as_ref(), ad.as_ref());
         if curvature.is_nan() || curvature <= 0.0 {
-            return Err(FmapError::SingularRow { row: 0 });
+            return Err(FmapError::Numerical {
+                step: "masked Sylvester conjugate gradients",
+                why: format!(
+                    "curvature {curvature:e} at iteration {iterations}: the operator is not positive definite"
+                ),
+            });
         }
+        iterations += 1;
         let alpha = rz / curvature;
         x += alpha * &dir;
         res -= alpha * &ad;
@@ -268,7 +310,19 @@ pub fn solve_sylvester_masked(
     if x.col_iter().any(|col| col.iter().any(|e| !e.is_finite())) {
         return Err(FmapError::NonFinite { what: "solution of the functional-map normal equation" });
     }
-    Ok(x)
+    // The recursion's residual drifts from the true one: the report and the
+    // acceptance use the recomputed residual.
+    let residual = (rhs.to_owned() - apply(x.as_ref(), p, q, v)).norm_l2() / norm;
+    converged = converged || res.norm_l2() <= target;
+    if !converged && (residual.is_nan() || residual > SYLVESTER_ACCEPTED) {
+        return Err(FmapError::NotConverged {
+            solver: "masked Sylvester conjugate gradients",
+            iterations,
+            residual,
+            accepted: SYLVESTER_ACCEPTED,
+        });
+    }
+    Ok((x, SylvesterReport { iterations, residual, converged }))
 }
 
 /// Weighted terms of the coupled energy (coefficient form).
@@ -316,7 +370,7 @@ impl Coupled<'_> {
         wx: f64,
         y: MatRef<'_, f64>,
         x0: MatRef<'_, f64>,
-    ) -> Result<Mat<f64>, FmapError> {
+    ) -> Result<(Mat<f64>, SylvesterReport), FmapError> {
         let p = wx * a_b(f, f.transpose()) + self.wc * a_b(y, y.transpose());
         let q = self.wc * at_b(y, y);
         let vv = Mat::from_fn(v.nrows(), v.ncols(), |i, j| self.wl * v[(i, j)]);
@@ -368,13 +422,18 @@ pub fn coupled_coefficients(
     let mask_t = mask.transpose().to_owned();
     let uncoupled = Coupled { wc: 0.0, ..w };
     let (zc, zd) = (Mat::<f64>::zeros(r, c), Mat::<f64>::zeros(c, r));
-    let mut cm = uncoupled.step(a, b, mask, w.wa, zd.as_ref(), zc.as_ref())?;
-    let mut dm = uncoupled.step(b, a, mask_t.as_ref(), w.wb, zc.as_ref(), zd.as_ref())?;
+    let mut solves = Vec::new();
+    let (mut cm, sc) = uncoupled.step(a, b, mask, w.wa, zd.as_ref(), zc.as_ref())?;
+    let (mut dm, sd) = uncoupled.step(b, a, mask_t.as_ref(), w.wb, zc.as_ref(), zd.as_ref())?;
+    solves.extend([sc, sd]);
     let mut energies = vec![w.energy(cm.as_ref(), dm.as_ref())];
     if w.wc > 0.0 {
         for _ in 0..options.iterations {
-            cm = w.step(a, b, mask, w.wa, dm.as_ref(), cm.as_ref())?;
-            dm = w.step(b, a, mask_t.as_ref(), w.wb, cm.as_ref(), dm.as_ref())?;
+            let (c_next, sc) = w.step(a, b, mask, w.wa, dm.as_ref(), cm.as_ref())?;
+            cm = c_next;
+            let (d_next, sd) = w.step(b, a, mask_t.as_ref(), w.wb, cm.as_ref(), dm.as_ref())?;
+            dm = d_next;
+            solves.extend([sc, sd]);
             let e = w.energy(cm.as_ref(), dm.as_ref());
             let last = energies[energies.len() - 1];
             energies.push(e);
@@ -388,17 +447,18 @@ pub fn coupled_coefficients(
         cd[(i, i)] -= 1.0;
     }
     let inverse_residual = cd.norm_l2() / (r as f64).sqrt();
-    Ok((cm, dm, CoupledReport { energies, inverse_residual }))
+    Ok((cm, dm, CoupledReport { energies, inverse_residual, solves }))
 }
 
 /// The adjoint-regularised fit on coefficients (module docs): `A` (c × q),
-/// `B` (r × q), the mask `W` (r × c); returns `C` (r × c).
+/// `B` (r × q), the mask `W` (r × c); returns `C` (r × c) and the report of
+/// its masked-Sylvester solve.
 pub fn adjoint_coefficients(
     a: MatRef<'_, f64>,
     b: MatRef<'_, f64>,
     mask: MatRef<'_, f64>,
     options: &AdjointOptions,
-) -> Result<Mat<f64>, FmapError> {
+) -> Result<(Mat<f64>, SylvesterReport), FmapError> {
     let total = check_weights(&[
         ("descriptor", options.descriptor),
         ("adjoint", options.adjoint),
@@ -470,6 +530,7 @@ impl FunctionalMap {
 
     /// Adjoint-regularised functional map (module docs), source → target
     /// (k_target × k_source), from corresponding descriptors (|V| × q, |Ṽ| × q).
+    /// Its solve's report: [`adjoint_coefficients`].
     pub fn fit_adjoint(
         source: &Spectrum,
         target: &Spectrum,
@@ -479,6 +540,6 @@ impl FunctionalMap {
     ) -> Result<Self, FmapError> {
         let Inputs { a, b, mask } =
             projected(source, target, source_desc, target_desc, options.mask, options.k_source, options.k_target)?;
-        Self::from_matrix(adjoint_coefficients(a.as_ref(), b.as_ref(), mask.as_ref(), options)?)
+        Self::from_matrix(adjoint_coefficients(a.as_ref(), b.as_ref(), mask.as_ref(), options)?.0)
     }
 }

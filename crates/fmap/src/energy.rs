@@ -408,7 +408,12 @@ impl FunctionalMap {
                 rr[(p, 0)] -= v;
             }
         }
-        let llt = sys.llt(Side::Lower).map_err(|_| FmapError::SingularRow { row: 0 })?;
+        let llt = sys.llt(Side::Lower).map_err(|e| FmapError::Numerical {
+            step: "the energy's normal equations (Cholesky)",
+            why: format!(
+                "the {nf} × {nf} system is not positive definite ({e:?}): add descriptors or raise the weights"
+            ),
+        })?;
         let sol = llt.solve(rr.as_ref());
         let cm = Mat::from_fn(r, c, |i, j| {
             let p = idx(i, j);

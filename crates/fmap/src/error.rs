@@ -55,6 +55,31 @@ pub enum FmapError {
         /// Row of C.
         row: usize,
     },
+    /// A numerical step failed on valid input: a factorisation of a system
+    /// that should be positive definite, a non-positive curvature in
+    /// conjugate gradients (a numerical failure, not a bad option).
+    #[error("numerical failure in {step}: {why}")]
+    Numerical {
+        /// The step (`the energy's normal equations (Cholesky)`, ...).
+        step: &'static str,
+        /// What went wrong.
+        why: String,
+    },
+    /// An iterative solver stopped at its iteration cap with its residual
+    /// above what is accepted.
+    #[error(
+        "{solver} stopped after {iterations} iterations at a relative residual of {residual:e} (accepted: {accepted:e})"
+    )]
+    NotConverged {
+        /// The solver.
+        solver: &'static str,
+        /// Iterations run.
+        iterations: usize,
+        /// Relative residual at the end.
+        residual: f64,
+        /// The largest relative residual accepted.
+        accepted: f64,
+    },
     /// Too few landmark pairs to determine a k × k map by least squares.
     #[error("{pairs} landmark pairs cannot determine a map on a basis of {k} functions (need at least k)")]
     TooFewLandmarks {

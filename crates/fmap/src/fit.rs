@@ -318,7 +318,12 @@ fn joint_solve(
         }
     }
     let r = Mat::from_fn(n, 1, |p, _| rhs[(p / kt, p % kt)]);
-    let llt = g.llt(Side::Lower).map_err(|_| FmapError::SingularRow { row: 0 })?;
+    let llt = g.llt(Side::Lower).map_err(|e| FmapError::Numerical {
+        step: "the commutativity fit's normal equations (Cholesky)",
+        why: format!(
+            "the {n} × {n} system is not positive definite ({e:?}): add descriptors or raise the Laplacian weight"
+        ),
+    })?;
     let sol = llt.solve(r.as_ref());
     let c = Mat::from_fn(kt, k, |i, j| sol[(idx(i, j), 0)]);
     if c.col_iter().any(|col| col.iter().any(|v| !v.is_finite())) {

@@ -69,7 +69,8 @@ mod zoomout;
 
 pub use basis::{project, reconstruct};
 pub use coupled::{
-    AdjointOptions, CoupledOptions, CoupledReport, adjoint_coefficients, coupled_coefficients, solve_sylvester_masked,
+    AdjointOptions, CoupledOptions, CoupledReport, SYLVESTER_ACCEPTED, SYLVESTER_TOLERANCE, SylvesterReport,
+    adjoint_coefficients, coupled_coefficients, solve_sylvester_masked,
 };
 pub use energy::{EnergyReport, FmapEnergy, LaplacianMask, OrientationOperators, laplacian_mask};
 pub use error::FmapError;

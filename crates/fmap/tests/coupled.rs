@@ -11,8 +11,8 @@ use std::path::Path;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, MatRef};
 use modlat_fmap::{
-    AdjointOptions, CoupledOptions, FunctionalMap, LaplacianMask, PipelineFit, PipelineOptions, ZoomOutOptions,
-    adjoint_coefficients, coupled_coefficients, point_map_between, solve_sylvester_masked,
+    AdjointOptions, CoupledOptions, FmapError, FunctionalMap, LaplacianMask, PipelineFit, PipelineOptions,
+    ZoomOutOptions, adjoint_coefficients, coupled_coefficients, point_map_between, solve_sylvester_masked,
 };
 use modlat_laplace::{Spectrum, SpectrumOptions};
 
@@ -65,7 +65,18 @@ fn the_masked_sylvester_solver_matches_the_dense_kronecker_system() {
         s
     });
     let want = dense.partial_piv_lu().solve(Mat::from_fn(n, 1, |a, _| rhs[(a % r, a / r)]));
-    let got = solve_sylvester_masked(p.as_ref(), q.as_ref(), v.as_ref(), rhs.as_ref(), None).unwrap();
+    let (got, report) = solve_sylvester_masked(p.as_ref(), q.as_ref(), v.as_ref(), rhs.as_ref(), None).unwrap();
+    // The report is the iteration's: converged, to the tolerance, in at most n + a few steps.
+    assert!(report.converged && report.residual <= 1e-11, "{report:?}");
+    assert!(report.iterations >= 1 && report.iterations <= n + 5, "{report:?}");
+    // With Q diagonal the block preconditioner is exact: one step.
+    let qd = Mat::from_fn(r, r, |i, j| if i == j { q[(i, i)] } else { 0.0 });
+    let (_, one) = solve_sylvester_masked(p.as_ref(), qd.as_ref(), v.as_ref(), rhs.as_ref(), None).unwrap();
+    assert!(one.converged && one.iterations == 1, "{one:?}");
+    // An operator that is not positive definite is a numerical failure, named as such.
+    let neg = -1.0 * &p;
+    let e = solve_sylvester_masked(neg.as_ref(), qd.as_ref(), Mat::zeros(r, c).as_ref(), rhs.as_ref(), None);
+    assert!(matches!(e, Err(FmapError::Numerical { .. })), "{e:?}");
     for a in 0..n {
         assert!(
             (got[(a % r, a / r)] - want[(a, 0)]).abs() < 1e-9,
@@ -89,7 +100,7 @@ fn both_fits_recover_an_exact_orthogonal_map() {
     assert!(diff(d.as_ref(), truth.transpose()) < 1e-8, "D off by {}", diff(d.as_ref(), truth.transpose()));
     assert!(report.inverse_residual < 1e-8 && report.energies.iter().all(|e| *e < 1e-12), "{report:?}");
     let adjoint = AdjointOptions { laplacian: 0.0, ..AdjointOptions::default() };
-    let c = adjoint_coefficients(a.as_ref(), b.as_ref(), zero.as_ref(), &adjoint).unwrap();
+    let (c, _) = adjoint_coefficients(a.as_ref(), b.as_ref(), zero.as_ref(), &adjoint).unwrap();
     assert!(diff(c.as_ref(), truth.as_ref()) < 1e-8, "adjoint C off by {}", diff(c.as_ref(), truth.as_ref()));
 }
 
@@ -136,10 +147,11 @@ fn the_adjoint_fit_is_stationary_and_differs_from_the_one_sided_fit_on_a_shear()
     let b = &g * &a;
     let w = mask(k, k);
     let one_sided = AdjointOptions { adjoint: 0.0, laplacian: 0.0, ..AdjointOptions::default() };
-    let c0 = adjoint_coefficients(a.as_ref(), b.as_ref(), w.as_ref(), &one_sided).unwrap();
+    let (c0, _) = adjoint_coefficients(a.as_ref(), b.as_ref(), w.as_ref(), &one_sided).unwrap();
     assert!(diff(c0.as_ref(), g.as_ref()) < 1e-8, "one-sided fit off by {}", diff(c0.as_ref(), g.as_ref()));
     let options = AdjointOptions { laplacian: 0.1, ..AdjointOptions::default() };
-    let c = adjoint_coefficients(a.as_ref(), b.as_ref(), w.as_ref(), &options).unwrap();
+    let (c, solve) = adjoint_coefficients(a.as_ref(), b.as_ref(), w.as_ref(), &options).unwrap();
+    assert!(solve.converged && solve.residual <= 1e-11, "{solve:?}");
     assert!(diff(c.as_ref(), g.as_ref()) > 1e-2, "the adjoint term changed nothing");
     // Finite differences of the energy of the module docs vanish at C.
     let m = k as f64;
@@ -167,6 +179,84 @@ fn the_adjoint_fit_is_stationary_and_differs_from_the_one_sided_fit_on_a_shear()
         let grad = (energy(&plus) - energy(&minus)) / (2.0 * h);
         assert!(grad.abs() < 1e-6 * e0.max(1.0), "∂E/∂C[{i},{j}] = {grad}");
         assert!(energy(&plus) >= e0 && energy(&minus) >= e0);
+    }
+}
+
+#[test]
+fn the_coupled_fit_is_a_stationary_point_of_a_dense_reference_energy() {
+    // The energy of the module docs written out entry by entry (no P, Q, V, no Sylvester form),
+    // its gradient by central differences in every entry of C and of D: both vanish at the
+    // coupled fit's result, which is what alternating exact minimisation converges to.
+    let (k, q) = (5, 12);
+    let a = noise(11, k, q);
+    let b = &orthogonal(12, k) * &a + 0.4 * noise(13, k, q);
+    let w = mask(k, k);
+    let options = CoupledOptions { coupling: 1.0, iterations: 400, tolerance: 0.0, ..CoupledOptions::default() };
+    let (c, d, report) = coupled_coefficients(a.as_ref(), b.as_ref(), w.as_ref(), &options).unwrap();
+    assert!(report.solves.iter().all(|s| s.converged && s.residual <= 1e-11), "{:?}", report.solves);
+    assert_eq!(report.solves.len(), 2 * report.energies.len());
+    let m = k as f64;
+    let (ta, tb) = (a.squared_norm_l2() / m, b.squared_norm_l2() / m);
+    let tl = m * w.col_iter().map(|c| c.iter().sum::<f64>()).sum::<f64>() / (k * k) as f64;
+    let total = options.descriptor + options.laplacian + options.coupling;
+    let (wa, wb, wl, wc) = (
+        options.descriptor / total / ta,
+        options.descriptor / total / tb,
+        options.laplacian / total / tl,
+        options.coupling / total,
+    );
+    let energy = |c: &Mat<f64>, d: &Mat<f64>| {
+        let mut e = 0.0;
+        for col in 0..q {
+            for i in 0..k {
+                let (mut ca, mut db) = (-b[(i, col)], -a[(i, col)]);
+                for j in 0..k {
+                    ca += c[(i, j)] * a[(j, col)];
+                    db += d[(i, j)] * b[(j, col)];
+                }
+                e += wa * ca * ca + wb * db * db;
+            }
+        }
+        for i in 0..k {
+            for j in 0..k {
+                e += wl * (w[(i, j)] * c[(i, j)].powi(2) + w[(j, i)] * d[(i, j)].powi(2));
+                let (mut cd, mut dc) = (if i == j { -1.0 } else { 0.0 }, if i == j { -1.0 } else { 0.0 });
+                for l in 0..k {
+                    cd += c[(i, l)] * d[(l, j)];
+                    dc += d[(i, l)] * c[(l, j)];
+                }
+                e += wc * (cd * cd + dc * dc);
+            }
+        }
+        0.5 * e
+    };
+    let e0 = energy(&c, &d);
+    assert!(
+        (e0 - report.energies[report.energies.len() - 1]).abs() <= 1e-12 * e0.max(1.0),
+        "energy {e0} vs {report:?}"
+    );
+    let h = 1e-6;
+    for which in 0..2 {
+        for i in 0..k {
+            for j in 0..k {
+                let (mut cp, mut cm, mut dp, mut dm) = (c.clone(), c.clone(), d.clone(), d.clone());
+                if which == 0 {
+                    cp[(i, j)] += h;
+                    cm[(i, j)] -= h;
+                } else {
+                    dp[(i, j)] += h;
+                    dm[(i, j)] -= h;
+                }
+                let grad = (energy(&cp, &dp) - energy(&cm, &dm)) / (2.0 * h);
+                assert!(
+                    grad.abs() < 1e-6,
+                    "∂E/∂{}[{i},{j}] = {grad} after {} alternations, energies {:?}",
+                    ["C", "D"][which],
+                    report.energies.len(),
+                    &report.energies[report.energies.len().saturating_sub(3)..]
+                );
+            }
+        }
     }
 }
 

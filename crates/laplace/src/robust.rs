@@ -93,12 +93,38 @@ pub struct RobustOperators {
     pub mass: Mass,
     /// Intrinsic edge flips performed.
     pub flips: usize,
-    /// Flips skipped because their layout was degenerate.
+    /// Flips skipped, summed over all passes: their layout was degenerate,
+    /// or the flip budget was spent (an edge skipped in two passes counts twice).
     pub skipped_flips: usize,
+    /// Passes over the edges until one flipped nothing (or the budget was spent).
+    pub passes: usize,
+    /// Edges of the cover left non-Delaunay at the end (0: the triangulation is
+    /// intrinsic Delaunay and every cotangent weight is non-negative). Not an
+    /// error: the operators are still symmetric, `L · 1 = 0`, with a few
+    /// negative weights; [`RobustOperators::is_delaunay`] says which case it is.
+    pub non_delaunay_edges: usize,
+    /// Whether the flip budget (`max_flips_per_edge` × edges) ran out.
+    pub budget_exhausted: bool,
     /// The length `ε` added to every edge by the mollification (0 when none was needed).
     pub mollify_epsilon: f64,
     /// Triangles of the input (for a point cloud: of the union of the local triangulations).
     pub n_triangles: usize,
+}
+
+impl RobustOperators {
+    /// Whether the intrinsic triangulation ended Delaunay (no edge left to flip).
+    pub fn is_delaunay(&self) -> bool {
+        self.non_delaunay_edges == 0
+    }
+}
+
+/// What the intrinsic Delaunay flips did.
+struct FlipReport {
+    flips: usize,
+    skipped: usize,
+    passes: usize,
+    non_delaunay: usize,
+    exhausted: bool,
 }
 
 /// The robust Laplacian of a triangle mesh (tufted cover, mollification, intrinsic Delaunay,
@@ -289,17 +315,21 @@ impl Cover {
         true
     }
 
-    /// Flips to an intrinsic Delaunay triangulation; returns (flips, skipped). Passes over all
-    /// edges repeat until one flips nothing (or the flip budget is spent).
-    fn delaunay(&mut self, max_flips: usize) -> (usize, usize) {
-        let mut flips = 0;
+    /// Flips to an intrinsic Delaunay triangulation. Passes over all edges repeat until one
+    /// flips nothing (or the flip budget is spent); the report counts the flips skipped over all
+    /// passes and the edges left non-Delaunay.
+    fn delaunay(&mut self, max_flips: usize) -> FlipReport {
+        let (mut flips, mut skipped, mut passes) = (0, 0, 0);
         loop {
             let before = flips;
-            let skipped = self.delaunay_pass(max_flips, &mut flips);
+            skipped += self.delaunay_pass(max_flips, &mut flips);
+            passes += 1;
             if flips == before || flips >= max_flips {
-                return (flips, skipped);
+                break;
             }
         }
+        let non_delaunay = (0..self.vertex.len()).filter(|&h| h < self.twin[h] && !self.is_delaunay(h)).count();
+        FlipReport { flips, skipped, passes, non_delaunay, exhausted: flips >= max_flips && non_delaunay > 0 }
     }
 
     /// One stack-driven pass: every edge, and the outer edges of every flipped pair; returns the
@@ -369,7 +399,7 @@ fn tufted_laplacian(
         cover.length.iter_mut().for_each(|l| *l += epsilon);
     }
     let max_flips = options.max_flips_per_edge.saturating_mul(cover.length.len());
-    let (flips, skipped_flips) = cover.delaunay(max_flips);
+    let flipped = cover.delaunay(max_flips);
     let scale = 0.5 / multiplicity;
     let mut triplets = Vec::with_capacity(4 * cover.length.len());
     let mut diagonal = vec![0.0; n];
@@ -401,8 +431,11 @@ fn tufted_laplacian(
     Ok(RobustOperators {
         stiffness,
         mass,
-        flips,
-        skipped_flips,
+        flips: flipped.flips,
+        skipped_flips: flipped.skipped,
+        passes: flipped.passes,
+        non_delaunay_edges: flipped.non_delaunay,
+        budget_exhausted: flipped.exhausted,
         mollify_epsilon: epsilon.max(0.0),
         n_triangles: faces.len(),
     })

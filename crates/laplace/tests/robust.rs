@@ -63,6 +63,7 @@ fn equals_the_cotangent_laplacian_on_a_delaunay_mesh() {
     let mesh = icosphere(2);
     let ops = robust_laplacian(&mesh, &RobustOptions::default()).unwrap();
     assert_eq!(ops.flips, 0);
+    assert!(ops.is_delaunay() && ops.passes == 1 && ops.skipped_flips == 0);
     assert_eq!(ops.mollify_epsilon, 0.0);
     let (a, b) = (ops.stiffness.to_dense(), cotan_laplacian(&mesh).unwrap().to_dense());
     let m = mass_matrix(&mesh, MassKind::Barycentric).unwrap();
@@ -87,6 +88,12 @@ fn spectrum_is_close_to_the_cotangent_one_and_to_the_truth_on_a_badly_triangulat
     let bad = g.map_positions(|[x, y, z]| [x + 0.12 * (pi * x).sin() * (2.0 * pi * y).sin(), y, z]).unwrap();
     let ops = robust_laplacian(&bad, &RobustOptions::default()).unwrap();
     assert!(ops.flips > 0, "the perturbed grid is not Delaunay");
+    assert!(ops.is_delaunay() && !ops.budget_exhausted && ops.passes >= 1, "{ops:?}");
+    // No flip budget: the result is reported as not Delaunay, every edge left so skipped at least once.
+    let none = robust_laplacian(&bad, &RobustOptions { max_flips_per_edge: 0, ..RobustOptions::default() }).unwrap();
+    assert_eq!(none.flips, 0);
+    assert!(!none.is_delaunay() && none.budget_exhausted, "{:?}", none.non_delaunay_edges);
+    assert!(none.skipped_flips >= none.non_delaunay_edges && none.non_delaunay_edges > 0);
     let (ev_r, _, _) = eigs(&ops.stiffness, &ops.mass, 10, &dense()).unwrap();
     let cot = cotan_laplacian(&bad).unwrap();
     let m = mass_matrix(&bad, MassKind::Barycentric).unwrap();

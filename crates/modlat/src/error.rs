@@ -63,3 +63,47 @@ pub enum Error {
         why: String,
     },
 }
+
+impl Error {
+    /// Whether the failure is numerical: valid input and options, but a
+    /// decomposition that failed at run time or an iterative solver that
+    /// stopped short (as opposed to a bad file, mesh or option, which
+    /// [`Error::Config`] and the component errors name).
+    pub fn is_numerical(&self) -> bool {
+        use modlat_fmap::FmapError;
+        matches!(
+            self,
+            Error::Align(modlat_align::AlignError::Numerical { .. })
+                | Error::Fmap(FmapError::Numerical { .. } | FmapError::NotConverged { .. })
+                | Error::Dictionary(modlat_dictionary::DictionaryError::SvdFailed)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Error;
+
+    #[test]
+    fn numerical_failures_are_told_apart_from_configuration_errors() {
+        let numerical = Error::from(modlat_align::AlignError::Numerical {
+            step: "ICP rotation (SVD)",
+            why: "no convergence".into(),
+        });
+        assert!(numerical.is_numerical());
+        assert!(numerical.to_string().starts_with("numerical failure in ICP rotation (SVD)"), "{numerical}");
+        let cg = Error::from(modlat_fmap::FmapError::NotConverged {
+            solver: "masked Sylvester conjugate gradients",
+            iterations: 300,
+            residual: 1e-3,
+            accepted: 1e-8,
+        });
+        assert!(cg.is_numerical());
+        assert!(cg.to_string().contains("stopped after 300 iterations"), "{cg}");
+        let config = Error::Config { field: "route".into(), why: "unknown".into() };
+        assert!(!config.is_numerical());
+        let option =
+            Error::from(modlat_align::AlignError::Options { field: "deform.smoothness".into(), why: "< 0".into() });
+        assert!(!option.is_numerical());
+    }
+}
