@@ -258,10 +258,209 @@ fn effective_p(a: MatRef<'_, f64>) -> f64 {
     if den > 0.0 { tr * tr / den } else { 1.0 }
 }
 
+/// The energy's terms as the solve sees them: projected descriptors, the
+/// mask, the operator families and every term's weight `w / Σ w / τ`.
+struct Terms {
+    a: Mat<f64>,
+    b: Mat<f64>,
+    mask: Mat<f64>,
+    families: Vec<Family>,
+    wd: f64,
+    wl: f64,
+}
+
+/// Step 1: project the descriptors, build the mask and the operator families,
+/// and normalise every weight by its term's size (module docs).
+fn terms(
+    source: &Spectrum,
+    target: &Spectrum,
+    source_desc: MatRef<'_, f64>,
+    target_desc: MatRef<'_, f64>,
+    orientation: Option<&OrientationOperators>,
+    options: &FmapEnergy,
+) -> Result<Terms, FmapError> {
+    let (c, r) = (options.k_source, options.k_target);
+    let Projected { phi, phi_t, a, b } = project_descriptors(source, target, c, r, source_desc, target_desc)?;
+    let mask = laplacian_mask(options.mask, &source.evals[..c], &target.evals[..r]);
+    let p_eff = (0.5 * (effective_p(a.as_ref()) + effective_p(b.as_ref()))).max(1e-12);
+    let m = c.min(r) as f64;
+    let total = options.descriptor + options.laplacian + options.commutativity + options.orientation;
+    let a1_norm2 = if c > 1 { a.as_ref().subrows(1, c - 1).squared_norm_l2() } else { a.squared_norm_l2() };
+    let guard = |v: f64| if v > 0.0 && v.is_finite() { v } else { 1.0 };
+    let tau_d = guard(m * a1_norm2 / c as f64 / p_eff);
+    let mask_sum: f64 = mask.col_iter().map(|col| col.iter().sum::<f64>()).sum();
+    let tau_l = guard(m * mask_sum / (r * c) as f64);
+    let mut families = Vec::new();
+    if options.commutativity > 0.0 {
+        let fam = Family {
+            x: multiplication_operators(phi, &source.mass, source_desc),
+            y: multiplication_operators(phi_t, &target.mass, target_desc),
+            weight: 0.0,
+        };
+        let tau = fam.tau(c, r, p_eff, false);
+        families.push(Family { weight: options.commutativity / total / tau, ..fam });
+    }
+    if options.orientation > 0.0 {
+        let ops = orientation.ok_or(FmapError::BadParameter {
+            name: "orientation weight without orientation operators",
+            value: options.orientation,
+        })?;
+        if ops.source.len() != ops.target.len() || ops.source.is_empty() {
+            return Err(FmapError::ShapeMismatch {
+                what: format!("{} source against {} target orientation operators", ops.source.len(), ops.target.len()),
+            });
+        }
+        let fam = Family {
+            x: leading(&ops.source, c, "source orientation operators")?,
+            y: leading(&ops.target, r, "target orientation operators")?,
+            weight: 0.0,
+        };
+        let tau = fam.tau(c, r, p_eff, true);
+        families.push(Family { weight: options.orientation / total / tau, ..fam });
+    }
+    let (wd, wl) = (options.descriptor / total / tau_d, options.laplacian / total / tau_l);
+    Ok(Terms { a, b, mask, families, wd, wl })
+}
+
+/// Step 2: the normal matrix of `vec(C)` (module docs) and the right-hand side `w_d vec(B Aᵀ)`.
+fn normal_equations(t: &Terms, r: usize, c: usize) -> (Mat<f64>, Vec<f64>) {
+    let n = r * c;
+    let idx = |i: usize, j: usize| i + j * r;
+    let mut g = Mat::<f64>::zeros(n, n);
+    let aat = a_b(t.a.as_ref(), t.a.transpose());
+    for jp in 0..c {
+        for j in 0..c {
+            let v = t.wd * aat[(j, jp)];
+            for i in 0..r {
+                g[(idx(i, j), idx(i, jp))] += v;
+            }
+        }
+    }
+    for j in 0..c {
+        for i in 0..r {
+            g[(idx(i, j), idx(i, j))] += t.wl * t.mask[(i, j)];
+        }
+    }
+    for fam in &t.families {
+        add_family(&mut g, fam, r, c);
+    }
+    let bat = a_b(t.b.as_ref(), t.a.transpose());
+    let rhs: Vec<f64> = (0..n).map(|p| t.wd * bat[(p % r, p / r)]).collect();
+    (g, rhs)
+}
+
+/// One operator family's block of the normal matrix:
+/// `w Σ_f [(X_f X_fᵀ) ⊗ I + I ⊗ (Y_fᵀ Y_f) − X_f ⊗ Y_f − X_fᵀ ⊗ Y_fᵀ]`.
+fn add_family(g: &mut Mat<f64>, fam: &Family, r: usize, c: usize) {
+    let idx = |i: usize, j: usize| i + j * r;
+    let w = fam.weight;
+    // Σ X Xᵀ (c × c) and Σ Yᵀ Y (r × r).
+    let mut xxt = Mat::<f64>::zeros(c, c);
+    let mut yty = Mat::<f64>::zeros(r, r);
+    for f in 0..fam.x.ncols() {
+        let x = fam.op(f, c, false);
+        let y = fam.op(f, r, true);
+        xxt += a_b(x.as_ref(), x.transpose());
+        yty += at_b(y.as_ref(), y.as_ref());
+    }
+    // S[(i + i' r), (j + j' c)] = Σ_f Y_f[i, i'] X_f[j, j'] (rows of S
+    // run along the contiguous index i of the normal matrix).
+    let s = a_b(fam.y.as_ref(), fam.x.transpose());
+    for jp in 0..c {
+        for ip in 0..r {
+            let col = idx(ip, jp);
+            for j in 0..c {
+                let s1 = s.col(j + jp * c);
+                let s2 = s.col(jp + j * c);
+                for i in 0..r {
+                    let v = s1[i + ip * r] + s2[ip + i * r];
+                    g[(idx(i, j), col)] -= w * v;
+                }
+            }
+        }
+    }
+    for jp in 0..c {
+        for j in 0..c {
+            let v = w * xxt[(j, jp)];
+            for i in 0..r {
+                g[(idx(i, j), idx(i, jp))] += v;
+            }
+        }
+    }
+    for j in 0..c {
+        for ip in 0..r {
+            for i in 0..r {
+                g[(idx(i, j), idx(ip, j))] += w * yty[(i, ip)];
+            }
+        }
+    }
+}
+
+/// Step 3: the fixed entries of `vec(C)` (the constant function's image
+/// `±√(area_target / area_source) e₀` when asked) and how many there are.
+fn constant_column(source: &Spectrum, target: &Spectrum, r: usize, fix: bool) -> Result<(Vec<f64>, usize), FmapError> {
+    let mut fixed = vec![0.0; r];
+    if !fix {
+        return Ok((fixed, 0));
+    }
+    let sign = (source.evecs[(0, 0)] * target.evecs[(0, 0)]).signum();
+    let area = |s: &Spectrum| s.mass.diagonal.iter().sum::<f64>();
+    let (as_, at) = (area(source), area(target));
+    if !(as_ > 0.0 && at > 0.0) {
+        return Err(FmapError::NonFinite { what: "shape area" });
+    }
+    fixed[0] = sign * (at / as_).sqrt();
+    Ok((fixed, r))
+}
+
+/// Step 4: the system on the free entries (the fixed ones moved to the
+/// right-hand side, a ridge of 1e-12 of the mean diagonal), solved by Cholesky; C (r × c).
+fn solve_free(
+    g: &Mat<f64>,
+    rhs: &[f64],
+    fixed: &[f64],
+    free0: usize,
+    r: usize,
+    c: usize,
+) -> Result<Mat<f64>, FmapError> {
+    let n = r * c;
+    let nf = n - free0;
+    let mut sys = Mat::<f64>::from_fn(nf, nf, |p, q| g[(p + free0, q + free0)]);
+    let trace = (0..nf).map(|p| sys[(p, p)]).sum::<f64>() / nf.max(1) as f64;
+    for p in 0..nf {
+        sys[(p, p)] += 1e-12 * trace.max(f64::MIN_POSITIVE);
+    }
+    let mut rr = Mat::<f64>::from_fn(nf, 1, |p, _| rhs[p + free0]);
+    if free0 > 0 {
+        for p in 0..nf {
+            let mut v = 0.0;
+            for (q, &fq) in fixed.iter().enumerate() {
+                v += g[(p + free0, q)] * fq;
+            }
+            rr[(p, 0)] -= v;
+        }
+    }
+    let llt = sys.llt(Side::Lower).map_err(|e| FmapError::Numerical {
+        step: "the energy's normal equations (Cholesky)",
+        why: format!("the {nf} × {nf} system is not positive definite ({e:?}): add descriptors or raise the weights"),
+    })?;
+    let sol = llt.solve(rr.as_ref());
+    let cm = Mat::from_fn(r, c, |i, j| {
+        let p = i + j * r;
+        if p < free0 { fixed[p] } else { sol[(p - free0, 0)] }
+    });
+    if cm.col_iter().any(|col| col.iter().any(|v| !v.is_finite())) {
+        return Err(FmapError::NonFinite { what: "fitted C" });
+    }
+    Ok(cm)
+}
+
 impl FunctionalMap {
     /// Fits `C` (k_target × k_source) by minimising the energy of the module
     /// docs exactly, from corresponding descriptors (|V| × q, |Ṽ| × q) and,
-    /// when `orientation.orientation > 0`, orientation operators.
+    /// when `orientation.orientation > 0`, orientation operators: the terms
+    /// and their weights, the normal equations, the fixed constant column,
+    /// one Cholesky solve on the free entries.
     pub fn fit_energy(
         source: &Spectrum,
         target: &Spectrum,
@@ -272,157 +471,11 @@ impl FunctionalMap {
     ) -> Result<(Self, EnergyReport), FmapError> {
         options.check()?;
         let (c, r) = (options.k_source, options.k_target);
-        let Projected { phi, phi_t, a, b } = project_descriptors(source, target, c, r, source_desc, target_desc)?;
-        let mask = laplacian_mask(options.mask, &source.evals[..c], &target.evals[..r]);
-        let p_eff = (0.5 * (effective_p(a.as_ref()) + effective_p(b.as_ref()))).max(1e-12);
-        let m = c.min(r) as f64;
-        let total = options.descriptor + options.laplacian + options.commutativity + options.orientation;
-        let a1_norm2 = if c > 1 { a.as_ref().subrows(1, c - 1).squared_norm_l2() } else { a.squared_norm_l2() };
-        let guard = |v: f64| if v > 0.0 && v.is_finite() { v } else { 1.0 };
-        let tau_d = guard(m * a1_norm2 / c as f64 / p_eff);
-        let mask_sum: f64 = mask.col_iter().map(|col| col.iter().sum::<f64>()).sum();
-        let tau_l = guard(m * mask_sum / (r * c) as f64);
-        let wd = options.descriptor / total / tau_d;
-        let wl = options.laplacian / total / tau_l;
-        let mut families = Vec::new();
-        if options.commutativity > 0.0 {
-            let fam = Family {
-                x: multiplication_operators(phi, &source.mass, source_desc),
-                y: multiplication_operators(phi_t, &target.mass, target_desc),
-                weight: 0.0,
-            };
-            let tau = fam.tau(c, r, p_eff, false);
-            families.push(Family { weight: options.commutativity / total / tau, ..fam });
-        }
-        if options.orientation > 0.0 {
-            let ops = orientation.ok_or(FmapError::BadParameter {
-                name: "orientation weight without orientation operators",
-                value: options.orientation,
-            })?;
-            if ops.source.len() != ops.target.len() || ops.source.is_empty() {
-                return Err(FmapError::ShapeMismatch {
-                    what: format!(
-                        "{} source against {} target orientation operators",
-                        ops.source.len(),
-                        ops.target.len()
-                    ),
-                });
-            }
-            let fam = Family {
-                x: leading(&ops.source, c, "source orientation operators")?,
-                y: leading(&ops.target, r, "target orientation operators")?,
-                weight: 0.0,
-            };
-            let tau = fam.tau(c, r, p_eff, true);
-            families.push(Family { weight: options.orientation / total / tau, ..fam });
-        }
-        let n = r * c;
-        let idx = |i: usize, j: usize| i + j * r;
-        let mut g = Mat::<f64>::zeros(n, n);
-        let aat = a_b(a.as_ref(), a.transpose());
-        for jp in 0..c {
-            for j in 0..c {
-                let v = wd * aat[(j, jp)];
-                for i in 0..r {
-                    g[(idx(i, j), idx(i, jp))] += v;
-                }
-            }
-        }
-        for j in 0..c {
-            for i in 0..r {
-                g[(idx(i, j), idx(i, j))] += wl * mask[(i, j)];
-            }
-        }
-        for fam in &families {
-            let w = fam.weight;
-            // Σ X Xᵀ (c × c) and Σ Yᵀ Y (r × r).
-            let mut xxt = Mat::<f64>::zeros(c, c);
-            let mut yty = Mat::<f64>::zeros(r, r);
-            for f in 0..fam.x.ncols() {
-                let x = fam.op(f, c, false);
-                let y = fam.op(f, r, true);
-                xxt += a_b(x.as_ref(), x.transpose());
-                yty += at_b(y.as_ref(), y.as_ref());
-            }
-            // S[(i + i' r), (j + j' c)] = Σ_f Y_f[i, i'] X_f[j, j'] (rows of S
-            // run along the contiguous index i of the normal matrix).
-            let s = a_b(fam.y.as_ref(), fam.x.transpose());
-            for jp in 0..c {
-                for ip in 0..r {
-                    let col = idx(ip, jp);
-                    for j in 0..c {
-                        let s1 = s.col(j + jp * c);
-                        let s2 = s.col(jp + j * c);
-                        for i in 0..r {
-                            let v = s1[i + ip * r] + s2[ip + i * r];
-                            g[(idx(i, j), col)] -= w * v;
-                        }
-                    }
-                }
-            }
-            for jp in 0..c {
-                for j in 0..c {
-                    let v = w * xxt[(j, jp)];
-                    for i in 0..r {
-                        g[(idx(i, j), idx(i, jp))] += v;
-                    }
-                }
-            }
-            for j in 0..c {
-                for ip in 0..r {
-                    for i in 0..r {
-                        g[(idx(i, j), idx(ip, j))] += w * yty[(i, ip)];
-                    }
-                }
-            }
-        }
-        // Right-hand side w_d vec(B Aᵀ).
-        let bat = a_b(b.as_ref(), a.transpose());
-        let rhs: Vec<f64> = (0..n).map(|p| wd * bat[(p % r, p / r)]).collect();
-        let mut fixed = vec![0.0; r];
-        let free0 = if options.fix_constant {
-            let sign = (source.evecs[(0, 0)] * target.evecs[(0, 0)]).signum();
-            let area = |s: &Spectrum| s.mass.diagonal.iter().sum::<f64>();
-            let (as_, at) = (area(source), area(target));
-            if !(as_ > 0.0 && at > 0.0) {
-                return Err(FmapError::NonFinite { what: "shape area" });
-            }
-            fixed[0] = sign * (at / as_).sqrt();
-            r
-        } else {
-            0
-        };
-        let nf = n - free0;
-        let mut sys = Mat::<f64>::from_fn(nf, nf, |p, q| g[(p + free0, q + free0)]);
-        let trace = (0..nf).map(|p| sys[(p, p)]).sum::<f64>() / nf.max(1) as f64;
-        for p in 0..nf {
-            sys[(p, p)] += 1e-12 * trace.max(f64::MIN_POSITIVE);
-        }
-        let mut rr = Mat::<f64>::from_fn(nf, 1, |p, _| rhs[p + free0]);
-        if free0 > 0 {
-            for p in 0..nf {
-                let mut v = 0.0;
-                for (q, &fq) in fixed.iter().enumerate() {
-                    v += g[(p + free0, q)] * fq;
-                }
-                rr[(p, 0)] -= v;
-            }
-        }
-        let llt = sys.llt(Side::Lower).map_err(|e| FmapError::Numerical {
-            step: "the energy's normal equations (Cholesky)",
-            why: format!(
-                "the {nf} × {nf} system is not positive definite ({e:?}): add descriptors or raise the weights"
-            ),
-        })?;
-        let sol = llt.solve(rr.as_ref());
-        let cm = Mat::from_fn(r, c, |i, j| {
-            let p = idx(i, j);
-            if p < free0 { fixed[p] } else { sol[(p - free0, 0)] }
-        });
-        if cm.col_iter().any(|col| col.iter().any(|v| !v.is_finite())) {
-            return Err(FmapError::NonFinite { what: "fitted C" });
-        }
-        let report = energy_report(cm.as_ref(), a.as_ref(), b.as_ref(), mask.as_ref(), &families, options);
+        let t = terms(source, target, source_desc, target_desc, orientation, options)?;
+        let (g, rhs) = normal_equations(&t, r, c);
+        let (fixed, free0) = constant_column(source, target, r, options.fix_constant)?;
+        let cm = solve_free(&g, &rhs, &fixed, free0, r, c)?;
+        let report = energy_report(cm.as_ref(), t.a.as_ref(), t.b.as_ref(), t.mask.as_ref(), &t.families, options);
         Ok((Self::from_matrix(cm)?, report))
     }
 }
