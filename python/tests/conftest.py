@@ -14,6 +14,21 @@ WOLF0 = FIXTURES / "wolf0.off"
 WOLF1 = FIXTURES / "wolf1.off"
 
 
+def data_required():
+    """MODLAT_REQUIRE_DATA set to anything but empty or 0 (the Rust side's reading)."""
+    return os.environ.get("MODLAT_REQUIRE_DATA", "") not in ("", "0")
+
+
+def record_skip(why):
+    """Appends the skip to $MODLAT_SKIP_LOG (which `cargo xtask test` counts), then skips."""
+    log = os.environ.get("MODLAT_SKIP_LOG")
+    if log:
+        test = os.environ.get("PYTEST_CURRENT_TEST", "?").split(" ")[0]
+        with open(log, "a", encoding="utf-8") as f:
+            f.write(f"{test}\t{why}\n")
+    pytest.skip(why)
+
+
 def cli_path():
     """The CLI binary: $MODLAT_CLI, else the workspace's release build."""
     env = os.environ.get("MODLAT_CLI")
@@ -32,9 +47,9 @@ def cli():
     path = cli_path()
     if path is None:
         message = "no modlat CLI binary (cargo build --release -p modlat-cli, or set MODLAT_CLI)"
-        if os.environ.get("MODLAT_REQUIRE_DATA"):
+        if data_required():
             pytest.fail(message)
-        pytest.skip(message)
+        record_skip(message)
 
     def run(*args):
         done = subprocess.run([path, *map(str, args)], capture_output=True, text=True)

@@ -4,7 +4,9 @@
 //! environment (`target/venv`, created with the test requirements when
 //! missing) and runs pytest on `python/tests`. The pip build reuses the
 //! workspace's compiled dependencies in `target/` (docs/architecture.md,
-//! modlat-python).
+//! modlat-python). Every data test that skips because its data is missing
+//! logs itself (`MODLAT_SKIP_LOG`, `modlat_io::record_skip`); the count and
+//! the list are printed at the end, so a skip is never silent.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -61,24 +63,58 @@ fn venv(root: &Path, python: &str) -> anyhow::Result<PathBuf> {
     Ok(bin)
 }
 
+/// The skipped data tests the run logged (`modlat_io::record_skip`, the
+/// Python tests' `record_skip`), one `test<TAB>why` line each.
+fn report_skips(log: &Path) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    if lines.is_empty() {
+        eprintln!("xtask test: no data test skipped");
+        return Ok(());
+    }
+    eprintln!(
+        "xtask test: {} data test(s) skipped (MODLAT_REQUIRE_DATA=1 makes a missing data set an error):",
+        lines.len()
+    );
+    for line in &lines {
+        let (test, why) = line.split_once('\t').unwrap_or((line, ""));
+        eprintln!("  {test}: {why}");
+    }
+    Ok(())
+}
+
 /// Runs `cargo xtask test`.
 pub fn run_tests(args: &TestArgs) -> anyhow::Result<()> {
     let root = workspace_root();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    // Every skipped data test appends a line here; the count is printed at the end.
+    let log = root.join("target").join("data-skips.log");
+    std::fs::write(&log, "").with_context(|| format!("resetting {}", log.display()))?;
+    let result = run_suites(args, &root, &cargo, &log);
+    report_skips(&log)?;
+    result
+}
+
+fn run_suites(args: &TestArgs, root: &Path, cargo: &str, log: &Path) -> anyhow::Result<()> {
     if !args.python_only {
         run(
             "cargo test --release --workspace --locked",
-            Command::new(&cargo).current_dir(&root).args(["test", "--release", "--workspace", "--locked"]),
+            Command::new(cargo).current_dir(root).env(modlat_io::SKIP_LOG_ENV, log).args([
+                "test",
+                "--release",
+                "--workspace",
+                "--locked",
+            ]),
         )?;
     }
     if args.rust_only {
         return Ok(());
     }
-    let python = venv(&root, &args.python)?;
+    let python = venv(root, &args.python)?;
     let start = std::time::Instant::now();
     run(
         "pip install ./python",
-        Command::new(&python).current_dir(&root).args(["-m", "pip", "install", "--quiet", "./python"]),
+        Command::new(&python).current_dir(root).args(["-m", "pip", "install", "--quiet", "./python"]),
     )?;
     eprintln!("xtask test: installed the package in {:.1} s", start.elapsed().as_secs_f64());
     // The CLI the Python results are compared with: the binary cargo test built.
@@ -86,13 +122,18 @@ pub fn run_tests(args: &TestArgs) -> anyhow::Result<()> {
     if !cli.exists() {
         run(
             "cargo build --release -p modlat-cli",
-            Command::new(&cargo).current_dir(&root).args(["build", "--release", "-p", "modlat-cli", "--locked"]),
+            Command::new(cargo).current_dir(root).args(["build", "--release", "-p", "modlat-cli", "--locked"]),
         )?;
     }
     // From the workspace root, so that `import modlat` finds the installed
     // package, not the source folder python/modlat.
     run(
         "pytest python/tests",
-        Command::new(&python).current_dir(&root).env("MODLAT_CLI", &cli).args(["-m", "pytest", "-q", "python/tests"]),
+        Command::new(&python).current_dir(root).env("MODLAT_CLI", &cli).env(modlat_io::SKIP_LOG_ENV, log).args([
+            "-m",
+            "pytest",
+            "-q",
+            "python/tests",
+        ]),
     )
 }

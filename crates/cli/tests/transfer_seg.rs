@@ -116,10 +116,7 @@ fn a_segmentation_reaches_the_other_wolf_with_the_source_ids() {
 /// part scores the share of face pairs the humans separate (above 0.5 here).
 #[test]
 fn a_psb_plier_segmentation_reaches_the_other_plier_close_to_the_humans() {
-    let Some(data) = modlat_io::require_shared_data().unwrap() else {
-        eprintln!("skipping: no shared data (set MODLAT_DATA)");
-        return;
-    };
+    let Some(data) = modlat_io::data_for_test().unwrap() else { return };
     let dir = data.join("psb/Plier");
     let out = scratch("plier202.seg");
     let run = Command::new(env!("CARGO_BIN_EXE_modlat"))

@@ -9,8 +9,12 @@ use crate::IoError;
 
 /// The environment variable naming the data directory.
 pub const DATA_ENV: &str = "MODLAT_DATA";
-/// The environment variable that turns a missing data directory into an error (CI sets it).
+/// The environment variable that turns a missing data directory into an error (CI sets it):
+/// set to anything but empty or `0`, the data is required ([`data_required`]).
 pub const REQUIRE_DATA_ENV: &str = "MODLAT_REQUIRE_DATA";
+/// The environment variable naming a file where skipped data tests are logged, one line each
+/// (`cargo xtask test` sets it, then counts and prints them).
+pub const SKIP_LOG_ENV: &str = "MODLAT_SKIP_LOG";
 
 /// The shared data directory: `$MODLAT_DATA`, else `<workspace>/../shared/data`
 /// (it may not exist: see [`require_shared_data`]).
@@ -29,11 +33,49 @@ fn data_dir_from(env: Option<OsString>) -> PathBuf {
 /// (callers skip, saying so), or [`IoError::DataMissing`] if it is missing
 /// and `MODLAT_REQUIRE_DATA` is set (to anything but empty or `0`).
 pub fn require_shared_data() -> Result<Option<PathBuf>, IoError> {
-    check_data_dir(shared_data_dir(), required(std::env::var_os(REQUIRE_DATA_ENV)))
+    check_data_dir(shared_data_dir(), data_required())
+}
+
+/// Whether `MODLAT_REQUIRE_DATA` asks for the real data: set to anything but
+/// empty or `0`. The one reading of the variable (the Python tests read it the same way).
+pub fn data_required() -> bool {
+    required(std::env::var_os(REQUIRE_DATA_ENV))
 }
 
 fn required(env: Option<OsString>) -> bool {
     env.is_some_and(|v| !v.is_empty() && v != "0")
+}
+
+/// The shared data directory for a data test: `Some` when present; when
+/// missing, `None` after [`record_skip`] (the test returns early), or
+/// [`IoError::DataMissing`] when [`data_required`].
+pub fn data_for_test() -> Result<Option<PathBuf>, IoError> {
+    let found = require_shared_data()?;
+    if found.is_none() {
+        record_skip(&format!("shared data not found at {} (set MODLAT_DATA)", shared_data_dir().display()));
+    }
+    Ok(found)
+}
+
+/// Says that the running data test skips, and why: on stderr, and as a line
+/// `test<TAB>why` appended to `$MODLAT_SKIP_LOG` when it is set (the test is
+/// the current thread's name, which the test harness sets to the test's path).
+pub fn record_skip(why: &str) {
+    let log = std::env::var_os(SKIP_LOG_ENV).filter(|v| !v.is_empty()).map(PathBuf::from);
+    record_skip_to(log.as_deref(), why);
+}
+
+fn record_skip_to(log: Option<&Path>, why: &str) {
+    let test = std::thread::current().name().unwrap_or("?").to_string();
+    eprintln!("skipped {test}: {why}");
+    if let Some(log) = log {
+        use std::io::Write;
+        let line = format!("{test}\t{why}\n");
+        // A log that cannot be written loses the count, not the test.
+        if let Ok(mut f) = std::fs::OpenOptions::new().create(true).append(true).open(log) {
+            let _ = f.write_all(line.as_bytes());
+        }
+    }
 }
 
 /// The rule of [`require_shared_data`] for a given directory.
@@ -70,5 +112,17 @@ mod tests {
         assert_eq!(check_data_dir(here.clone(), true).unwrap(), Some(here));
         assert!(required(Some("1".into())) && !required(Some("0".into())) && !required(Some("".into())));
         assert!(!required(None));
+    }
+
+    #[test]
+    fn a_skip_is_logged_under_the_test_s_name() {
+        let log = std::env::temp_dir().join(format!("modlat-skips-{}.log", std::process::id()));
+        let _ = std::fs::remove_file(&log);
+        record_skip_to(Some(&log), "psb not found");
+        record_skip_to(Some(&log), "faust_5k not found");
+        let text = std::fs::read_to_string(&log).unwrap();
+        let _ = std::fs::remove_file(&log);
+        let name = "data::tests::a_skip_is_logged_under_the_test_s_name";
+        assert_eq!(text, format!("{name}\tpsb not found\n{name}\tfaust_5k not found\n"));
     }
 }

@@ -41,7 +41,10 @@ use std::path::Path;
 use modlat_mesh::TriMesh;
 
 pub use colormap::Colormap;
-pub use data::{DATA_ENV, REQUIRE_DATA_ENV, check_data_dir, require_shared_data, shared_data_dir};
+pub use data::{
+    DATA_ENV, REQUIRE_DATA_ENV, SKIP_LOG_ENV, check_data_dir, data_for_test, data_required, record_skip,
+    require_shared_data, shared_data_dir,
+};
 pub use error::IoError;
 pub use fsutil::write_bytes_atomic;
 pub use gt::{read_barycentric_gt, read_index_map, read_segmentation, write_segmentation};

@@ -308,21 +308,11 @@ fn interior_shift_gives_the_smallest_pairs() {
     assert!(matches!(eigs(&l, &m, k, &bad), Err(LaplaceError::InvalidOption { .. })));
 }
 
-/// The real-data directory ([`modlat_io::require_shared_data`]): `None` (with a skip message)
-/// if absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
+/// The real-data directory ([`modlat_io::data_for_test`]): `None` (the skip recorded) if
+/// absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
 fn data_dir() -> Option<PathBuf> {
-    match modlat_io::require_shared_data() {
-        Ok(Some(dir)) => Some(dir),
-        Ok(None) => {
-            eprintln!(
-                "skipping: shared data not found at {} (set MODLAT_DATA)",
-                modlat_io::shared_data_dir().display()
-            );
-            None
-        }
-        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
-        Err(e) => panic!("{e}"),
-    }
+    // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+    modlat_io::data_for_test().unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn read_off(path: &std::path::Path) -> TriMesh {

@@ -114,15 +114,8 @@ fn fixture_wolves_beat_the_identity_map() {
 /// `None` (after saying so) when it is missing, a panic if
 /// `MODLAT_REQUIRE_DATA` is set.
 fn tosca_hires() -> Option<PathBuf> {
-    match modlat_io::require_shared_data() {
-        Ok(Some(data)) => Some(data.join("tosca_hires")),
-        Ok(None) => {
-            eprintln!("skipped: {} not found (set MODLAT_DATA)", modlat_io::shared_data_dir().display());
-            None
-        }
-        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
-        Err(e) => panic!("{e}"),
-    }
+    // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+    modlat_io::data_for_test().unwrap_or_else(|e| panic!("{e}")).map(|data| data.join("tosca_hires"))
 }
 
 /// The first two poses of every TOSCA hi-res category, with the held-out

@@ -96,27 +96,21 @@ pub fn bumpy_sphere(level: usize, amount: f64, seed: u64) -> TriMesh {
     TriMesh::new(p, f).unwrap()
 }
 
-/// The real-data directory ([`modlat_io::require_shared_data`]): `None` (with a skip message)
-/// if absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
+/// The real-data directory ([`modlat_io::data_for_test`]): `None` (the skip recorded) if
+/// absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
 pub fn data_dir() -> Option<PathBuf> {
-    match modlat_io::require_shared_data() {
-        Ok(Some(dir)) => Some(dir),
-        Ok(None) => {
-            eprintln!(
-                "skipping: shared data not found at {} (set MODLAT_DATA)",
-                modlat_io::shared_data_dir().display()
-            );
-            None
-        }
-        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
-        Err(e) => panic!("{e}"),
-    }
+    // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+    modlat_io::data_for_test().unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Panics when `present` is false and `MODLAT_REQUIRE_DATA` is set.
+/// When `present` is false: a panic if `MODLAT_REQUIRE_DATA` asks for the data
+/// ([`modlat_io::data_required`]), else the skip recorded ([`modlat_io::record_skip`]).
 pub fn require_data(present: bool, path: &std::path::Path) {
-    if !present && std::env::var_os("MODLAT_REQUIRE_DATA").is_some() {
-        panic!("{} not found and MODLAT_REQUIRE_DATA is set", path.display());
+    if !present {
+        if modlat_io::data_required() {
+            panic!("{} not found and MODLAT_REQUIRE_DATA is set", path.display());
+        }
+        modlat_io::record_skip(&format!("{} not found", path.display()));
     }
 }
 

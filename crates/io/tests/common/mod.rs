@@ -37,18 +37,8 @@ pub fn write(dir: &Path, name: &str, contents: impl AsRef<[u8]>) -> PathBuf {
 /// The shared data directory ([`modlat_io::require_shared_data`]): `None` (with a skip message)
 /// if absent; a panic if absent while `MODLAT_REQUIRE_DATA` is set.
 pub fn data_dir() -> Option<PathBuf> {
-    match modlat_io::require_shared_data() {
-        Ok(Some(dir)) => Some(dir),
-        Ok(None) => {
-            eprintln!(
-                "skipping: shared data not found at {} (set MODLAT_DATA)",
-                modlat_io::shared_data_dir().display()
-            );
-            None
-        }
-        // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
-        Err(e) => panic!("{e}"),
-    }
+    // MODLAT_REQUIRE_DATA is set: a missing data directory fails the test.
+    modlat_io::data_for_test().unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The workspace fixtures directory.
