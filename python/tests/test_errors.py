@@ -23,7 +23,7 @@ def test_nan_coordinates_name_the_vertex(tet):
     v, f = tet
     bad = v.copy()
     bad[3, 1] = np.nan
-    with pytest.raises(modlat.ModlatError, match="3"):
+    with pytest.raises(modlat.ModlatError, match="vertex 3 has a non-finite coordinate"):
         modlat.spectrum(bad, f, 3)
 
 
@@ -31,7 +31,7 @@ def test_out_of_range_and_negative_indices(tet):
     v, f = tet
     big = f.copy()
     big[2, 1] = 6
-    with pytest.raises(ValueError, match="6"):
+    with pytest.raises(ValueError, match="face 2 refers to vertex 6, but the mesh has 4 vertices"):
         modlat.spectrum(v, big, 3)
     neg = f.copy()
     neg[1, 0] = -1
@@ -59,7 +59,7 @@ def test_wrong_shapes(tet):
 
 def test_too_many_eigenpairs_and_bad_options(tet):
     v, f = tet
-    with pytest.raises(ValueError, match="6"):
+    with pytest.raises(ValueError, match=r"asked for 7 eigenpairs of a 4 x 4 problem \(mesh of 4 vertices\)"):
         modlat.spectrum(v, f, 7)
     with pytest.raises(ValueError, match="barycentric, voronoi or galerkin"):
         modlat.spectrum(v, f, 3, mass="lumped")
@@ -96,7 +96,7 @@ def test_transfer_checks_its_inputs():
     a = modlat.ShapeModule.from_descriptors(rng.random((60, 10)), key="k", name="a")
     b = modlat.ShapeModule.from_descriptors(rng.random((70, 10)), key="k", name="b")
     other = modlat.ShapeModule.from_descriptors(rng.random((70, 10)), key="other", name="c")
-    with pytest.raises(ValueError, match="60"):
+    with pytest.raises(ValueError, match="expected 60, found 59"):
         modlat.transfer(a, b, np.zeros((59, 2)))
     with pytest.raises(ValueError):
         modlat.transfer(a, other, rng.random((60, 2)))
@@ -133,5 +133,7 @@ def test_segmentation_and_zoomout_check_lengths(tet):
         modlat.transfer_segmentation(v, f, v, f, np.zeros(4, dtype=np.int64), post="tidy", k=3)
     with pytest.raises(ValueError, match="vertices"):
         modlat.zoomout(v, f, v, f, np.zeros(5, dtype=np.int64), k_start=2, k_end=3, step=1)
-    with pytest.raises(ValueError, match="out of range|6"):
-        modlat.zoomout(v, f, v, f, np.full(6, 9), k_start=2, k_end=3, step=1)
+    with pytest.raises(ValueError, match="initial has 6 entries but shape 1 has 4 vertices"):
+        modlat.zoomout(v, f, v, f, np.full(6, 0), k_start=2, k_end=3, step=1)
+    with pytest.raises(ValueError, match="vertex 0 maps to 9, but the shape it maps to has 4 vertices"):
+        modlat.zoomout(v, f, v, f, np.full(4, 9), k_start=2, k_end=3, step=1)
