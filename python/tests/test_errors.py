@@ -31,7 +31,7 @@ def test_out_of_range_and_negative_indices(tet):
     v, f = tet
     big = f.copy()
     big[2, 1] = 6
-    with pytest.raises(ValueError, match="face 2 refers to vertex 6, but the mesh has 4 vertices"):
+    with pytest.raises(ValueError, match="face 2 refers to vertex 6, but the mesh has 6 vertices"):
         modlat.spectrum(v, big, 3)
     neg = f.copy()
     neg[1, 0] = -1
@@ -59,7 +59,7 @@ def test_wrong_shapes(tet):
 
 def test_too_many_eigenpairs_and_bad_options(tet):
     v, f = tet
-    with pytest.raises(ValueError, match=r"asked for 7 eigenpairs of a 4 x 4 problem \(mesh of 4 vertices\)"):
+    with pytest.raises(ValueError, match=r"asked for 7 eigenpairs of a 6 x 6 problem \(mesh of 6 vertices\)"):
         modlat.spectrum(v, f, 7)
     with pytest.raises(ValueError, match="barycentric, voronoi or galerkin"):
         modlat.spectrum(v, f, 3, mass="lumped")
@@ -124,16 +124,14 @@ def test_collection_refuses_an_unresolved_spec_and_duplicates(tmp_path):
 
 def test_segmentation_and_zoomout_check_lengths(tet):
     v, f = tet
-    with pytest.raises(ValueError, match="face_labels has 7 entries but shape 1 has 4 faces"):
+    with pytest.raises(ValueError, match="face_labels has 7 entries but shape 1 has 8 faces"):
         modlat.transfer_segmentation(v, f, v, f, np.zeros(7, dtype=np.int64), k=4)
     # Route and cleanup names are the CLI's: a misspelt one lists the choices.
     with pytest.raises(ValueError, match="unknown route 'deformed' \\(choices: latent, pointmap, .*consensus\\)"):
-        modlat.transfer_segmentation(v, f, v, f, np.zeros(4, dtype=np.int64), method="deformed", k=3)
+        modlat.transfer_segmentation(v, f, v, f, np.zeros(8, dtype=np.int64), method="deformed", k=3)
     with pytest.raises(ValueError, match="unknown cleanup 'tidy' \\(choices: none, paper, keep, clean, refine\\)"):
-        modlat.transfer_segmentation(v, f, v, f, np.zeros(4, dtype=np.int64), post="tidy", k=3)
-    with pytest.raises(ValueError, match="vertices"):
+        modlat.transfer_segmentation(v, f, v, f, np.zeros(8, dtype=np.int64), post="tidy", k=3)
+    with pytest.raises(ValueError, match="initial has 5 entries but shape 1 has 6 vertices"):
         modlat.zoomout(v, f, v, f, np.zeros(5, dtype=np.int64), k_start=2, k_end=3, step=1)
-    with pytest.raises(ValueError, match="initial has 6 entries but shape 1 has 4 vertices"):
-        modlat.zoomout(v, f, v, f, np.full(6, 0), k_start=2, k_end=3, step=1)
-    with pytest.raises(ValueError, match="vertex 0 maps to 9, but the shape it maps to has 4 vertices"):
-        modlat.zoomout(v, f, v, f, np.full(4, 9), k_start=2, k_end=3, step=1)
+    with pytest.raises(ValueError, match="vertex 0 maps to 9, but the shape it maps to has 6 vertices"):
+        modlat.zoomout(v, f, v, f, np.full(6, 9), k_start=2, k_end=3, step=1)
