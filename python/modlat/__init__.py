@@ -357,21 +357,34 @@ def _restore_collection(dir, manifest):
     return Collection(_modlat.Collection._restore(dir, manifest))
 
 
-def point_map(V1, F1, V2, F2, method="fmap-orient-zoomout", k=50, k_max=100, step=5):
+def point_map(V1, F1, V2, F2, method="shells", k=50, k_max=100, step=5, with_confidence=False):
     """A point map from shape 1 to shape 2, as ``modlat pointmap``: for
     every vertex of shape 1 its 0-based image on shape 2 (int64, n1).
 
-    Methods: ``fmap-orient-zoomout`` (default: the WKS functional-map energy
-    with the orientation-preserving term, size ``k``, refined by ZoomOut to
-    ``k_max`` by ``step``), ``fmap-energy-zoomout`` (the same without the
-    orientation term), ``pool-fmap-zoomout`` (functional map on the
+    Methods: ``shells`` (default: intrinsic and rigid hypotheses, each
+    refined by a smooth-shells alignment, the best fit kept),
+    ``fmap-orient-zoomout`` (the WKS functional-map energy with the
+    orientation-preserving term, size ``k``, refined by ZoomOut to ``k_max``
+    by ``step``), ``fmap-energy-zoomout`` (the same without the orientation
+    term), ``pool-fmap-zoomout`` (functional map on the
     ``hks:50,wks:50,curv:50`` pool, then ZoomOut), ``fmap`` /
     ``fmap-zoomout`` (classical WKS functional map), ``descriptor-nn`` /
-    ``descriptor-nn-zoomout``.
+    ``descriptor-nn-zoomout``. ``k``, ``k_max`` and ``step`` set the ZoomOut
+    methods.
+
+    With ``with_confidence=True`` returns ``(images, confidence)``, the
+    confidence a dict with ``value`` (in [0, 1]; below 0.3 the map probably
+    holds a flipped or misplaced part), ``fit``, ``reversed`` and
+    ``coverage``, as ``modlat pointmap --json`` prints them.
     """
     v1, f1 = _mesh(V1, F1, "1")
     v2, f2 = _mesh(V2, F2, "2")
-    return _modlat.point_map(v1, f1, v2, f2, method, int(k), int(k_max), int(step))
+    images, (value, fit, reversed_, coverage) = _modlat.point_map(
+        v1, f1, v2, f2, method, int(k), int(k_max), int(step)
+    )
+    if with_confidence:
+        return images, {"value": value, "fit": fit, "reversed": reversed_, "coverage": coverage}
+    return images
 
 
 def zoomout(V1, F1, V2, F2, initial, k_start=20, k_end=100, step=5):

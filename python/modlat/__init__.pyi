@@ -1,7 +1,7 @@
 """Type stubs of the modlat package (see modlat/__init__.py for the docs)."""
 
 import os
-from typing import Any, Callable, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Literal, Mapping, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -120,16 +120,31 @@ class Collection:
     def module(self, name: str) -> ShapeModule: ...
     def __len__(self) -> int: ...
 
+@overload
 def point_map(
     V1: npt.ArrayLike,
     F1: npt.ArrayLike,
     V2: npt.ArrayLike,
     F2: npt.ArrayLike,
-    method: str = "fmap-orient-zoomout",
+    method: str = "shells",
     k: int = 50,
     k_max: int = 100,
     step: int = 5,
+    with_confidence: Literal[False] = False,
 ) -> I64: ...
+@overload
+def point_map(
+    V1: npt.ArrayLike,
+    F1: npt.ArrayLike,
+    V2: npt.ArrayLike,
+    F2: npt.ArrayLike,
+    method: str = "shells",
+    k: int = 50,
+    k_max: int = 100,
+    step: int = 5,
+    *,
+    with_confidence: Literal[True],
+) -> tuple[I64, dict[str, float]]: ...
 def zoomout(
     V1: npt.ArrayLike,
     F1: npt.ArrayLike,

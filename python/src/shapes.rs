@@ -163,12 +163,12 @@ fn shape(m: TriMesh, k: usize, what: &str) -> PyResult<Shape> {
 
 /// A point map from shape 1 to shape 2: for each vertex of `(v1, f1)` its
 /// 0-based image on `(v2, f2)` (int64, n1 entries), by
-/// `modlat::pointmap::point_map`, as `modlat pointmap` computes it. Methods:
-/// `fmap-orient-zoomout` (default), `fmap-energy-zoomout`,
-/// `pool-fmap-zoomout`, `fmap`, `fmap-zoomout`, `descriptor-nn`,
-/// `descriptor-nn-zoomout`.
+/// `modlat::pointmap::point_map`, as `modlat pointmap` computes it, with its
+/// confidence `(value, fit, reversed, coverage)`. Methods: `shells` (default),
+/// `fmap-orient-zoomout`, `fmap-energy-zoomout`, `pool-fmap-zoomout`, `fmap`,
+/// `fmap-zoomout`, `descriptor-nn`, `descriptor-nn-zoomout`.
 #[pyfunction]
-#[pyo3(signature = (v1, f1, v2, f2, method="fmap-orient-zoomout", k=50, k_max=100, step=5))]
+#[pyo3(signature = (v1, f1, v2, f2, method="shells", k=50, k_max=100, step=5))]
 #[allow(clippy::too_many_arguments)]
 pub fn point_map<'py>(
     py: Python<'py>,
@@ -180,18 +180,20 @@ pub fn point_map<'py>(
     k: usize,
     k_max: usize,
     step: usize,
-) -> PyResult<Bound<'py, PyArray1<i64>>> {
+) -> PyResult<(Bound<'py, PyArray1<i64>>, (f64, f64, f64, f64))> {
     let (m1, m2) = (mesh(&v1, &f1)?, mesh(&v2, &f2)?);
     let method: PointMapMethod = method.parse().map_err(to_py)?;
-    let options = PointMapOptions { method, k, k_max, step };
+    let options = PointMapOptions { method, k, k_max, step, ..Default::default() };
     if k == 0 || k > k_max || step == 0 {
         return Err(bad(format!("need 0 < k <= k_max and step > 0 (got k {k}, k_max {k_max}, step {step})")));
     }
-    let map = py.detach(|| -> PyResult<PointMap> {
-        let (src, dst) = rayon::join(|| shape(m1, k_max, "shape 1"), || shape(m2, k_max, "shape 2"));
-        Ok(modlat::pointmap::point_map(&src?, &dst?, &options).map_err(to_py)?.map)
+    let eigenpairs = method.eigenpairs_wanted(&options);
+    let (map, c) = py.detach(|| -> PyResult<(PointMap, modlat::pointmap::Confidence)> {
+        let (src, dst) = rayon::join(|| shape(m1, eigenpairs, "shape 1"), || shape(m2, eigenpairs, "shape 2"));
+        let r = modlat::pointmap::point_map(&src?, &dst?, &options).map_err(to_py)?;
+        Ok((r.map, r.confidence))
     })?;
-    Ok(indices(py, map.images()))
+    Ok((indices(py, map.images()), (c.value, c.fit, c.reversed, c.coverage)))
 }
 
 /// ZoomOut (Melzi et al. 2019): refines `initial`, a point map from shape 1

@@ -154,6 +154,22 @@ def test_point_map_equals_the_cli(tmp_path, cli, wolves):
     assert np.median(dist) < 0.05 * np.ptp(v1, axis=0).max()
 
 
+def test_the_default_point_map_and_its_confidence_equal_the_cli(tmp_path, cli, wolves):
+    v0, f0, v1, f1 = wolves
+    out = cli("pointmap", WOLF0, WOLF1, "--out", tmp_path / "m.vts", "--json")
+    summary = json.loads(out)
+    ref = np.loadtxt(tmp_path / "m.vts", dtype=np.int64) - 1
+    images, confidence = modlat.point_map(v0, f0, v1, f1, with_confidence=True)
+    assert summary["method"] == "shells"
+    assert np.array_equal(images, ref)
+    assert confidence["value"] == summary["confidence"]["value"]
+    assert set(confidence) == {"value", "fit", "reversed", "coverage"}
+    # The wolves share their vertex order, so the truth is the identity: the default map is
+    # near it, and trusted.
+    assert np.mean(np.linalg.norm(v1[images] - v1, axis=1)) < 0.01 * np.ptp(v1, axis=0).max()
+    assert confidence["value"] > 0.5 and not summary["low_confidence"]
+
+
 def test_zoomout_refines_and_nearest_point_map_is_exact(wolves):
     v0, f0, v1, f1 = wolves
     ident = np.arange(len(v0))
