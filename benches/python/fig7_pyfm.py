@@ -6,15 +6,17 @@ imported as `pyFM`) the way its README does, on one core:
   * mesh1 = target, mesh2 = source (pyFM's `get_p2p` maps mesh2 -> mesh1, so
     the result sends every source vertex to a target vertex),
   * preprocess(n_descr=100, descr_type="WKS", k_process=100),
-  * fit(K=(50, 50), w_descr=1, w_lap=1e-2, w_dcomm=1e-1, w_orient=0),
+  * fit(K=(50, 50), w_descr=1, w_lap=1e-2, w_dcomm=1e-1, w_orient=W) with the
+    orientation-preserving term (W = 0.1 unless `--w-orient=W`; pyFM's own
+    default 0 flips left and right on symmetric shapes),
   * zoomout_refine(nit=10, step=5) (k 50 -> 100), then get_p2p,
 and writes OUT/<dataset>/<source>__<target>.txt (one 1-based target vertex
 per source vertex, the .vts convention) and .json (seconds: total, and the
 fmap / zoomout phases). The xtask reads them when present.
 
-usage (single-threaded BLAS so the timing is per core):
-  OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 target/venv/bin/python \
-      benches/python/fig7_pyfm.py target/fig7-pyfm/pairs-full.tsv ../shared/data target/fig7-pyfm
+usage (single-threaded BLAS so the timing is per core; `cargo xtask fig7` runs it so):
+  OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 target/venv-fig7/bin/python \
+      benches/python/fig7_pyfm.py PAIRS ../shared/data OUT [--w-orient=0.1]
 """
 import json
 import os
@@ -35,6 +37,12 @@ def load(data, dataset, name):
 
 def main():
     pairs_path, data, out = sys.argv[1], sys.argv[2], sys.argv[3]
+    w_orient = 0.1
+    for arg in sys.argv[4:]:
+        if arg.startswith("--w-orient="):
+            w_orient = float(arg.split("=", 1)[1])
+        else:
+            sys.exit(f"unknown argument {arg!r}")
     with open(pairs_path) as fh:
         pairs = [line.rstrip("\n").split("\t") for line in fh if line.strip()]
     for dataset, src, tgt in pairs:
@@ -46,7 +54,7 @@ def main():
         mesh1, mesh2 = load(data, dataset, tgt), load(data, dataset, src)
         model = FunctionalMapping(mesh1, mesh2)
         model.preprocess(n_descr=100, descr_type="WKS", k_process=100, verbose=False)
-        model.fit(K=(50, 50), w_descr=1.0, w_lap=1e-2, w_dcomm=1e-1, w_orient=0, verbose=False)
+        model.fit(K=(50, 50), w_descr=1.0, w_lap=1e-2, w_dcomm=1e-1, w_orient=w_orient, verbose=False)
         t1 = time.perf_counter()
         fm_zo = model.zoomout_refine(nit=10, step=5, verbose=False)
         p2p = model.get_p2p(FM=fm_zo, n_jobs=1)

@@ -1,6 +1,5 @@
 //! Figure 7 (paper §4.3, "Shape Correspondence"): point-to-point maps and
-//! their mean geodesic error, the paper's protocol beside the functional-map
-//! family.
+//! their mean geodesic error, every method through the public route users call.
 //!
 //! Protocol: for every evaluated pair (source, target) of a dataset, each
 //! method gives a point map from the source to the target. The error of
@@ -11,28 +10,30 @@
 //! (`<target>.sym.vts`) is reported beside it. Distances come from one
 //! Dijkstra per true landmark, precomputed per target shape.
 //!
-//! Methods (each a `PointMap` source → target; which run is the config's choice):
+//! Methods (each a `PointMap` source → target):
+//! * every `modlat::pointmap::PointMapMethod` the config names, through
+//!   `modlat::pointmap::point_map` — the function behind `modlat pointmap`
+//!   and the Python `point_map` — with the confidence it returns
+//!   (`modlat::pointmap::confidence` for the methods that do not make one);
 //! * `paper`: the paper's Fig 7 protocol — modules trained on 20 WKS (rank
 //!   cap 60), the first 40 Laplace–Beltrami eigenfunctions min-max
-//!   normalised, transported, mapped back, `C = Φ̃ᵀ M̃ T(Φ)`, nearest
+//!   normalised, carried by `modlat::transfer`, `C = Φ̃ᵀ M̃ T(Φ)`, nearest
 //!   neighbours;
-//! * pipelines (config `pipelines`, e.g. `fmap-orient`, the default of
-//!   `modlat pointmap`): `modlat_fmap::point_map_between` — unit-norm WKS,
-//!   the functional-map energy solved exactly (optionally with the
-//!   orientation-preserving term), nearest neighbours, and `+zoomout`;
-//! * `fmap`: the classical WKS functional map (descriptor + Laplacian +
-//!   descriptor-commutativity terms), point map by nearest neighbours;
-//! * `fmap+zoomout`: the same refined by ZoomOut;
-//! * `pool-nn`, `pool-nn+zoomout`, `pool-fmap+zoomout`: the latent spaces'
-//!   training pool (`hks:50,wks:50,curv:50`) used directly — nearest
-//!   neighbours in descriptor space, and a functional map fitted on the
-//!   whole pool, each refined by ZoomOut;
-//! * `pyfm`: pyFM's WKS functional map + ZoomOut, read from the maps that
-//!   `benches/python/fig7_pyfm.py` wrote (when present).
+//! * `pyfm`: pyFM (PyPI `pyfmaps`) the way its README runs it, with its
+//!   orientation term (`w_orient`), WKS functional map + ZoomOut, run by
+//!   `benches/python/fig7_pyfm.py` in the virtual environment
+//!   `target/venv-fig7` (created with `pyfmaps` when missing); its maps are
+//!   kept under a directory named by the hash of the script and the config.
 //!
-//! Pipelines may use any `modlat_fmap::PipelineFit`: the energy (with or
-//! without orientation), coupled functional maps (Eynard et al. 2016) or the
-//! adjoint-regularised map (Huang & Ovsjanikov 2017).
+//! Every map is cached under `target/fig7-cache/<hash>` (the hash of every
+//! crate's code and of the spectrum size): a rerun of the same code reuses
+//! them, a code change recomputes them, never another commit's results.
+//!
+//! Failures: a pair whose mean error exceeds 0.1 is classified from the
+//! per-landmark errors against the truth and against its mirror
+//! ([`Failure`]): a left-right flip (most landmarks nearer the mirrored
+//! truth), a swapped part (a share of them), a misplaced region (far from
+//! both), or local drift (errors spread, none far).
 //!
 //! Function transfer (config `transfer`): on every shape, functions built
 //! from its own landmarks at a few fixed `.vts` lines (the same points on
@@ -44,15 +45,22 @@
 //! landmarks against the coordinates of the true images. The latent row
 //! (config `latent`) carries the same functions by `modlat::transfer` from
 //! the target's module to the source's (one module per shape).
+//!
+//! Pictures (config `pictures`): for the default method on every dataset, the
+//! pair of lowest, median and highest error: the target coloured by its own
+//! coordinates, the source coloured through the map and through the truth.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use faer::Mat;
+use modlat::pointmap::{Confidence, PointMapMethod, PointMapOptions, confidence, point_map};
+use modlat::{MethodConfig, Shape, Transfer};
 use modlat_descriptors::{DescriptorSpec, ResolvedSpec};
-use modlat_fmap::{FmapOptions, FunctionalMap, ZoomOutOptions, nearest_point_map, zoomout};
+use modlat_fmap::FunctionalMap;
 use modlat_geodesic::EdgeGraph;
 use modlat_transfer::PointMap;
 use plotters::prelude::*;
@@ -61,21 +69,39 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::ExperimentArgs;
-use crate::common::{Experiment, Shape, workspace_root};
-use modlat::{MethodConfig, Transfer};
-
+use crate::common::{Experiment, cache_dir, mean, workspace_root};
 use crate::method::{build_module, check};
 
-/// One dataset and the subset of its `test_pairs.txt` that is evaluated.
+/// One dataset and the subset of one of its pair lists that is evaluated.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct DatasetConfig {
     /// Directory under the data root.
     name: String,
-    /// Take every `every`-th pair of `test_pairs.txt` (1 = all).
+    /// The pair list in that directory.
+    #[serde(default = "default_pairs")]
+    pairs: String,
+    /// Name of the dataset's column in the tables (default: `name`).
+    #[serde(default)]
+    label: Option<String>,
+    /// Take every `every`-th pair of the list (1 = all).
     every: usize,
     /// At most this many pairs (after `every`).
     limit: usize,
+    /// The methods run on this dataset (default: the config's `methods`, the paper's
+    /// protocol and pyFM).
+    #[serde(default)]
+    methods: Option<Vec<String>>,
+}
+
+fn default_pairs() -> String {
+    "test_pairs.txt".into()
+}
+
+impl DatasetConfig {
+    fn label(&self) -> String {
+        self.label.clone().unwrap_or_else(|| self.name.clone())
+    }
 }
 
 /// The paper's protocol.
@@ -90,88 +116,46 @@ struct PaperConfig {
     method: MethodConfig,
 }
 
-/// One functional-map method: descriptors, fit options, recovery, refinement.
+/// pyFM's run.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-struct FmapVariant {
-    /// Row name in the tables.
-    name: String,
-    /// Descriptor spec of the fit.
-    descriptors: String,
-    /// Fit options.
-    options: FmapOptions,
-    /// Recover the point map with the adjoint form (`Φ̃ C` against `Φ`)
-    /// instead of pushed deltas.
-    #[serde(default)]
-    adjoint: bool,
-    /// Also report the map refined by ZoomOut (`<name>+zoomout`).
-    zoomout: bool,
-    /// How descriptor columns are scaled before the fit.
-    #[serde(default)]
-    scaling: Scaling,
+struct PyfmConfig {
+    /// Weight of pyFM's orientation-preserving term (its README's 0 flips left and right).
+    w_orient: f64,
+    /// The Python that creates `target/venv-fig7`.
+    #[serde(default = "default_python")]
+    python: String,
 }
 
-fn yes() -> bool {
-    true
-}
-
-/// One whole pipeline of `modlat_fmap` (WKS, energy, ZoomOut).
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct PipelineVariant {
-    /// Row name in the tables.
-    name: String,
-    /// Its options.
-    options: modlat_fmap::PipelineOptions,
-    /// Refine by the options' ZoomOut (`false`: the fit's map only).
-    #[serde(default = "yes")]
-    refine: bool,
-}
-
-/// Scaling of the descriptor columns of a functional map.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "kebab-case")]
-enum Scaling {
-    /// Min-max to [0, 1] (the latent modules' convention).
-    #[default]
-    MinMax,
-    /// Unit `L²(M)` norm, `f / √(fᵀ M f)` (pyFM's convention).
-    Mass,
+fn default_python() -> String {
+    "python3".into()
 }
 
 /// Parameters of the experiment (`xtask/config/fig7.toml`).
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct Config {
-    /// Eigenpairs per shape (≥ ZoomOut's k_end and the paper's eigenfunctions).
+    /// Eigenpairs per shape (at least what every method needs).
     k_spectrum: usize,
     /// Datasets and pair subsets.
     datasets: Vec<DatasetConfig>,
-    /// Functional-map methods.
-    fmaps: Vec<FmapVariant>,
-    /// Whole pipelines (`modlat_fmap::point_map_between`): `<name>` before
-    /// ZoomOut and `<name>+zoomout` after.
-    #[serde(default)]
-    pipelines: Vec<PipelineVariant>,
-    /// Also run the `pool-nn` methods.
-    #[serde(default = "yes")]
-    pool_nn: bool,
-    /// The latent spaces' training pool (methods `pool-nn*`).
-    pool: String,
-    /// ZoomOut schedule.
-    zoomout: ZoomOutOptions,
+    /// The façade's point-map methods (kebab-case names of `PointMapMethod`).
+    methods: Vec<String>,
     /// The paper's protocol (absent: not run).
     paper: Option<PaperConfig>,
+    /// pyFM (absent: not run).
+    pyfm: Option<PyfmConfig>,
     /// Cumulative curves run from 0 to this error.
     curve_max: f64,
-    /// Where pyFM's maps are (relative to the workspace root).
-    pyfm_dir: String,
     /// Function transfer through every map (absent: not scored).
     #[serde(default)]
     transfer: Option<TransferConfig>,
     /// The latent transfer of the same functions (absent: not run).
     #[serde(default)]
     latent: Option<LatentConfig>,
+    /// Pictures of the lowest, median and highest error of the default method.
+    #[serde(default)]
+    pictures: bool,
 }
 
 /// The functions carried through every map (module docs, "Function transfer").
@@ -196,7 +180,8 @@ struct LatentConfig {
 
 /// Row name of the latent transfer in the function-transfer table.
 const LATENT: &str = "latent transfer (modlat::transfer)";
-
+/// Mean error above which a pair counts as failed.
+const FAILED: f64 = 0.1;
 /// Kinds of transferred functions, in table order.
 const KINDS: [&str; 3] = ["bumps", "parts", "coordinates"];
 
@@ -242,7 +227,7 @@ fn relative_l2(mass: &[f64], got: &Mat<f64>, want: &Mat<f64>) -> f64 {
             if den > 0.0 { (num / den).sqrt() } else { f64::NAN }
         })
         .collect();
-    crate::common::mean(&per)
+    mean(&per)
 }
 
 /// Relative error of the target's coordinates carried to the source
@@ -271,7 +256,7 @@ fn coordinate_error(src: &Loaded, tgt: &Loaded, got: &Mat<f64>) -> f64 {
 
 /// The three transfer errors ([`KINDS`]) of the target's functions carried to the source.
 fn transfer_errors(src: &Loaded, tgt: &Loaded, carried: &[Mat<f64>; 3]) -> Option<[f64; 3]> {
-    let (fs, _) = (src.funcs.as_ref()?, tgt.funcs.as_ref()?);
+    let fs = src.funcs.as_ref()?;
     let mass = &src.shape.spectrum().mass.diagonal;
     Some([
         relative_l2(mass, &carried[0], &fs.bumps),
@@ -307,16 +292,58 @@ fn latent_transfer_errors(config: &Config, src: &Loaded, tgt: &Loaded) -> Result
 /// A shape with everything the methods and the evaluation need.
 struct Loaded {
     shape: Shape,
-    fmap_desc: Vec<Mat<f64>>,
-    paper_desc: Mat<f64>,
-    pool: Mat<f64>,
+    /// The paper protocol's training descriptors (min-max normalised).
+    paper_desc: Option<Mat<f64>>,
     landmarks: Vec<usize>,
     flipped: Vec<usize>,
-    preprocess_seconds: f64,
     /// Functions for the transfer scores (config `transfer`).
     funcs: Option<Functions>,
     /// The latent module (config `latent`).
     latent: Option<modlat::ShapeModule>,
+}
+
+/// How a failed pair failed (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "kebab-case")]
+enum Failure {
+    /// Most landmarks (≥ 70 %) land nearer the mirrored truth than the truth.
+    LeftRightFlip,
+    /// A share of them (≥ 10 %) does: a part mapped to its mirror.
+    SwappedPart,
+    /// Far from both the truth and its mirror on ≥ 10 % of the landmarks (a part mapped elsewhere).
+    MisplacedRegion,
+    /// None of the above: errors spread over the shape, none far.
+    LocalDrift,
+}
+
+impl Failure {
+    const ALL: [Failure; 4] =
+        [Failure::LeftRightFlip, Failure::SwappedPart, Failure::MisplacedRegion, Failure::LocalDrift];
+
+    fn name(self) -> &'static str {
+        match self {
+            Failure::LeftRightFlip => "left–right flip",
+            Failure::SwappedPart => "swapped part",
+            Failure::MisplacedRegion => "misplaced region",
+            Failure::LocalDrift => "local drift",
+        }
+    }
+
+    /// The class of a pair from its landmark errors against the truth and the mirror.
+    fn of(errors: &[f64], mirrored: &[f64]) -> Self {
+        let n = errors.len().max(1) as f64;
+        let nearer_mirror = errors.iter().zip(mirrored).filter(|(e, m)| **m + 0.05 < **e).count() as f64 / n;
+        let far = errors.iter().zip(mirrored).filter(|(e, m)| **e > 0.25 && **m > 0.25).count() as f64 / n;
+        if nearer_mirror >= 0.7 {
+            Failure::LeftRightFlip
+        } else if nearer_mirror >= 0.1 {
+            Failure::SwappedPart
+        } else if far >= 0.1 {
+            Failure::MisplacedRegion
+        } else {
+            Failure::LocalDrift
+        }
+    }
 }
 
 /// One method's result on one pair.
@@ -326,39 +353,61 @@ struct PairResult {
     target: String,
     mean: f64,
     flipped: f64,
+    /// Share of the landmarks nearer the mirrored truth than the truth.
+    nearer_mirror: f64,
+    /// The class of a failed pair (`None`: mean ≤ 0.1).
+    failure: Option<Failure>,
     seconds: f64,
+    confidence: Option<Confidence>,
     /// Relative errors of the functions carried through the map ([`KINDS`]).
     transfer: Option<[f64; 3]>,
     #[serde(skip)]
     errors: Vec<f64>,
 }
 
+/// A computed map as cached.
+#[derive(Debug, Serialize, Deserialize)]
+struct Cached {
+    images: Vec<usize>,
+    seconds: f64,
+    confidence: Option<Confidence>,
+}
+
 /// Entry point of `cargo xtask fig7`.
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     let Some(exp) = Experiment::start("fig7", args)? else { return Ok(()) };
     let config: Config = exp.config(args)?;
-    let pyfm_dir = workspace_root().join(&config.pyfm_dir);
+    for m in &config.methods {
+        m.parse::<PointMapMethod>()?;
+    }
     let mut selections = Vec::new();
     for d in &config.datasets {
         let pairs = select_pairs(&exp.data.join(&d.name), d)?;
         selections.push((d.clone(), pairs));
     }
-    write_pair_list(&pyfm_dir, exp.quick, &selections)?;
+    let pyfm_dir = match &config.pyfm {
+        Some(p) => Some(run_pyfm(&exp, p, &selections)?),
+        None => None,
+    };
+    let maps = map_cache(&config)?;
     let mut report = Vec::new();
     for (d, pairs) in &selections {
-        report.push(run_dataset(&exp, &config, d, pairs, &pyfm_dir)?);
+        report.push(run_dataset(&exp, &config, d, pairs, pyfm_dir.as_deref(), &maps)?);
     }
     let markdown = markdown(&exp, &config, &report);
-    let json = json!({ "config": config, "datasets": report.iter().map(|r| r.json()).collect::<Vec<_>>() });
+    let json = json!({
+        "config": config,
+        "datasets": report.iter().map(|r| r.json(&config)).collect::<Vec<_>>(),
+    });
     for r in &report {
-        plot(&exp.out.join(format!("fig7_{}.svg", r.name)), r, config.curve_max)?;
+        plot(&exp.out.join(format!("fig7_{}.svg", r.label)), r, config.curve_max)?;
     }
     exp.write(&markdown, &json)
 }
 
-/// Every `every`-th line of `test_pairs.txt`, at most `limit`.
+/// Every `every`-th line of the dataset's pair list, at most `limit`.
 fn select_pairs(dir: &Path, d: &DatasetConfig) -> Result<Vec<(String, String)>> {
-    let path = dir.join("test_pairs.txt");
+    let path = dir.join(&d.pairs);
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let all: Vec<(String, String)> = text
         .lines()
@@ -374,22 +423,94 @@ fn select_pairs(dir: &Path, d: &DatasetConfig) -> Result<Vec<(String, String)>> 
     Ok(all.into_iter().step_by(d.every.max(1)).take(d.limit).collect())
 }
 
-/// The evaluated pairs as `dataset \t source \t target`, for the pyFM script.
-fn write_pair_list(dir: &Path, quick: bool, selections: &[(DatasetConfig, Vec<(String, String)>)]) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+/// Whether `method` runs on dataset `d`.
+fn runs(config: &Config, d: &DatasetConfig, method: &str) -> bool {
+    match &d.methods {
+        Some(list) => list.iter().any(|m| m == method),
+        None => config.methods.iter().any(|m| m == method) || method == "paper" || method == "pyfm",
+    }
+}
+
+/// The directory of the point-map cache: keyed by every crate's code and the spectrum size.
+fn map_cache(config: &Config) -> Result<PathBuf> {
+    let crates = workspace_root().join("crates");
+    let mut scope: Vec<String> = std::fs::read_dir(&crates)
+        .context("listing crates/")?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .map(|e| format!("crates/{}", e.file_name().to_string_lossy()))
+        .collect();
+    scope.sort();
+    let scope: Vec<&str> = scope.iter().map(String::as_str).collect();
+    cache_dir("fig7", &scope, &json!({ "k_spectrum": config.k_spectrum, "paper": config.paper }))
+}
+
+/// Runs `benches/python/fig7_pyfm.py` on every pair that runs pyFM and has no map yet;
+/// returns the directory of the maps.
+fn run_pyfm(
+    exp: &Experiment,
+    p: &PyfmConfig,
+    selections: &[(DatasetConfig, Vec<(String, String)>)],
+) -> Result<PathBuf> {
+    let root = workspace_root();
+    let dir = cache_dir(
+        "fig7-pyfm",
+        &["benches/python/fig7_pyfm.py", "benches/python/offmesh.py"],
+        &json!({ "w_orient": p.w_orient }),
+    )?;
     let mut text = String::new();
+    let mut missing = 0;
     for (d, pairs) in selections {
+        if d.methods.as_ref().is_some_and(|m| !m.iter().any(|x| x == "pyfm")) {
+            continue;
+        }
         for (a, b) in pairs {
             text.push_str(&format!("{}\t{a}\t{b}\n", d.name));
+            let stem = dir.join(&d.name).join(format!("{a}__{b}"));
+            if !(stem.with_extension("txt").is_file() && stem.with_extension("json").is_file()) {
+                missing += 1;
+            }
         }
     }
-    let path = dir.join(if quick { "pairs-quick.tsv" } else { "pairs-full.tsv" });
-    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+    if missing == 0 {
+        return Ok(dir);
+    }
+    let venv = root.join("target").join("venv-fig7");
+    let python = venv.join("bin").join("python");
+    if !python.is_file() {
+        exp.progress("creating target/venv-fig7 with pyfmaps");
+        let ok = Command::new(&p.python).args(["-m", "venv"]).arg(&venv).status()?.success()
+            && Command::new(&python)
+                .args(["-m", "pip", "install", "-q", "numpy", "scipy", "pyfmaps"])
+                .status()?
+                .success();
+        if !ok {
+            bail!("could not create {} with pyfmaps (pip install numpy scipy pyfmaps)", venv.display());
+        }
+    }
+    let list = dir.join("pairs.tsv");
+    std::fs::write(&list, text).with_context(|| format!("writing {}", list.display()))?;
+    exp.progress(&format!("pyFM on {missing} pairs"));
+    let status = Command::new(&python)
+        .arg(root.join("benches/python/fig7_pyfm.py"))
+        .arg(&list)
+        .arg(&exp.data)
+        .arg(&dir)
+        .arg(format!("--w-orient={}", p.w_orient))
+        .env("OMP_NUM_THREADS", "1")
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .env("MKL_NUM_THREADS", "1")
+        .status()
+        .context("running benches/python/fig7_pyfm.py")?;
+    if !status.success() {
+        bail!("benches/python/fig7_pyfm.py failed ({status})");
+    }
+    Ok(dir)
 }
 
 /// All methods on one dataset.
 struct DatasetReport {
-    name: String,
+    label: String,
     /// Method names in the order they ran.
     order: Vec<String>,
     pairs: usize,
@@ -407,13 +528,53 @@ struct PairTransfer {
     errors: [f64; 3],
 }
 
+/// Summary numbers of one method on one dataset (all printed in the page).
+#[derive(Debug, Clone, Serialize)]
+struct Summary {
+    mean: f64,
+    flipped: f64,
+    median: f64,
+    failed: usize,
+    seconds_per_pair: f64,
+    /// Failed pairs per [`Failure`] class, in [`Failure::ALL`] order.
+    failures: [usize; 4],
+    /// Spearman rank correlation between the confidence and the error (`None`: fewer than 3 pairs).
+    confidence_rank_correlation: Option<f64>,
+    /// Pairs below the warning threshold, of them failed.
+    flagged: usize,
+    flagged_failed: usize,
+}
+
 impl DatasetReport {
-    fn mean_of(&self, method: &str, f: impl Fn(&PairResult) -> f64) -> Option<f64> {
+    fn summary(&self, method: &str) -> Option<Summary> {
         let r = self.results.get(method)?;
         if r.is_empty() {
             return None;
         }
-        Some(r.iter().map(f).sum::<f64>() / r.len() as f64)
+        let mut errors: Vec<f64> = r.iter().map(|p| p.mean).collect();
+        errors.sort_by(f64::total_cmp);
+        let mut failures = [0; 4];
+        for p in r {
+            if let Some(f) = p.failure {
+                failures[Failure::ALL.iter().position(|x| *x == f).unwrap_or(3)] += 1;
+            }
+        }
+        let with_confidence: Vec<(f64, f64)> =
+            r.iter().filter_map(|p| p.confidence.map(|c| (c.value, p.mean))).collect();
+        let threshold = modlat::pointmap::CONFIDENCE_WARNING;
+        let flagged: Vec<&PairResult> =
+            r.iter().filter(|p| p.confidence.is_some_and(|c| c.value < threshold)).collect();
+        Some(Summary {
+            mean: mean(&r.iter().map(|p| p.mean).collect::<Vec<_>>()),
+            flipped: mean(&r.iter().map(|p| p.flipped).collect::<Vec<_>>()),
+            median: errors[errors.len() / 2],
+            failed: r.iter().filter(|p| p.mean > FAILED).count(),
+            seconds_per_pair: mean(&r.iter().map(|p| p.seconds).collect::<Vec<_>>()),
+            failures,
+            confidence_rank_correlation: spearman(&with_confidence),
+            flagged: flagged.len(),
+            flagged_failed: flagged.iter().filter(|p| p.mean > FAILED).count(),
+        })
     }
 
     /// Mean transfer error of kind `k` of a method (`LATENT` for the latent row).
@@ -423,7 +584,7 @@ impl DatasetReport {
         } else {
             self.results.get(method)?.iter().filter_map(|p| p.transfer.map(|t| t[k])).collect()
         };
-        if v.is_empty() { None } else { Some(crate::common::mean(&v)) }
+        if v.is_empty() { None } else { Some(mean(&v)) }
     }
 
     fn curve(&self, method: &str, max: f64) -> Option<Vec<(f64, f64)>> {
@@ -453,7 +614,7 @@ impl DatasetReport {
         serde_json::Value::Object(map)
     }
 
-    fn json(&self) -> serde_json::Value {
+    fn json(&self, config: &Config) -> serde_json::Value {
         let methods: serde_json::Map<String, serde_json::Value> = self
             .results
             .iter()
@@ -461,10 +622,8 @@ impl DatasetReport {
                 (
                     m.clone(),
                     json!({
-                        "mean": self.mean_of(m, |p| p.mean),
-                        "flipped": self.mean_of(m, |p| p.flipped),
-                        "seconds_per_pair": self.mean_of(m, |p| p.seconds),
-                        "curve": self.curve(m, 0.25),
+                        "summary": self.summary(m),
+                        "curve": self.curve(m, config.curve_max),
                         "transfer": self.transfer_json(m),
                         "pairs": r,
                     }),
@@ -472,7 +631,7 @@ impl DatasetReport {
             })
             .collect();
         json!({
-            "dataset": self.name,
+            "dataset": self.label,
             "pairs": self.pairs,
             "preprocess_seconds_per_shape": self.preprocess_seconds,
             "methods": methods,
@@ -481,61 +640,70 @@ impl DatasetReport {
     }
 }
 
+/// Spearman's rank correlation of `(x, y)` pairs (average ranks for ties); `None` for fewer than three.
+fn spearman(pairs: &[(f64, f64)]) -> Option<f64> {
+    if pairs.len() < 3 {
+        return None;
+    }
+    let ranks = |v: Vec<f64>| -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+        let mut r = vec![0.0; v.len()];
+        let mut i = 0;
+        while i < idx.len() {
+            let mut j = i;
+            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+                j += 1;
+            }
+            let avg = (i + j) as f64 / 2.0;
+            for &k in &idx[i..=j] {
+                r[k] = avg;
+            }
+            i = j + 1;
+        }
+        r
+    };
+    let (rx, ry) = (ranks(pairs.iter().map(|p| p.0).collect()), ranks(pairs.iter().map(|p| p.1).collect()));
+    let (mx, my) = (mean(&rx), mean(&ry));
+    let cov: f64 = rx.iter().zip(&ry).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let (vx, vy): (f64, f64) = (rx.iter().map(|a| (a - mx).powi(2)).sum(), ry.iter().map(|b| (b - my).powi(2)).sum());
+    (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
+}
+
 fn run_dataset(
     exp: &Experiment,
     config: &Config,
     d: &DatasetConfig,
     pairs: &[(String, String)],
-    pyfm_dir: &Path,
+    pyfm_dir: Option<&Path>,
+    cache: &Path,
 ) -> Result<DatasetReport> {
     let dir = exp.data.join(&d.name);
+    let label = d.label();
     let mut names: Vec<String> = pairs.iter().flat_map(|(a, b)| [a.clone(), b.clone()]).collect();
     names.sort();
     names.dedup();
-    exp.progress(&format!("{}: {} pairs, {} shapes", d.name, pairs.len(), names.len()));
+    exp.progress(&format!("{label}: {} pairs, {} shapes", pairs.len(), names.len()));
+    let with_paper = config.paper.is_some() && runs(config, d, "paper");
+    let with_transfer = d.methods.is_none();
     let first = Shape::load(dir.join(format!("{}.off", names[0])), config.k_spectrum)?;
     let resolve = |spec: &str| -> Result<ResolvedSpec> {
         let s: DescriptorSpec = spec.parse().with_context(|| format!("descriptor spec {spec:?}"))?;
         Ok(s.resolve(&first.input())?)
     };
-    let paper_spec = config.paper.as_ref().map(|p| resolve(&p.descriptors)).transpose()?;
-    let pool_spec = resolve(&config.pool)?;
-    let fmap_specs: Vec<ResolvedSpec> = config.fmaps.iter().map(|v| resolve(&v.descriptors)).collect::<Result<_>>()?;
-    let latent_spec = config.latent.as_ref().map(|l| resolve(&l.descriptors)).transpose()?;
+    let paper_spec = config.paper.as_ref().filter(|_| with_paper).map(|p| resolve(&p.descriptors)).transpose()?;
+    let latent_spec = config.latent.as_ref().filter(|_| with_transfer).map(|l| resolve(&l.descriptors)).transpose()?;
     let latent_method = config.latent.as_ref().map(|l| check(&l.method)).transpose()?;
     drop(first);
+    let t_load = Instant::now();
     let loaded: Vec<Loaded> = names
         .par_iter()
         .map(|name| -> Result<Loaded> {
-            let t = Instant::now();
             let shape = Shape::load(dir.join(format!("{name}.off")), config.k_spectrum)?;
-            let fmap_desc = fmap_specs
-                .iter()
-                .zip(&config.fmaps)
-                .map(|(spec, v)| match v.scaling {
-                    Scaling::MinMax => Ok(shape.descriptors(spec)?.normalized_min_max()?.values),
-                    Scaling::Mass => {
-                        let raw = spec.compute(&shape.input())?.values;
-                        let m = &shape.spectrum().mass.diagonal;
-                        let norms: Vec<f64> = (0..raw.ncols())
-                            .map(|j| raw.col(j).iter().zip(m).map(|(f, w)| w * f * f).sum::<f64>().sqrt())
-                            .collect();
-                        if let Some(j) = norms.iter().position(|n| !(*n > 0.0 && n.is_finite())) {
-                            bail!("{name}: descriptor column {j} has zero or non-finite norm");
-                        }
-                        Ok(Mat::from_fn(raw.nrows(), raw.ncols(), |i, j| raw[(i, j)] / norms[j]))
-                    }
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let paper_desc = match &paper_spec {
-                Some(spec) => shape.descriptors(spec)?.normalized_min_max()?.values,
-                None => Mat::zeros(0, 0),
-            };
-            let pool = if config.pool_nn {
-                shape.descriptors(&pool_spec)?.normalized_min_max()?.values
-            } else {
-                Mat::zeros(0, 0)
-            };
+            let paper_desc = paper_spec
+                .as_ref()
+                .map(|spec| Ok::<_, anyhow::Error>(shape.descriptors(spec)?.normalized_min_max()?.values))
+                .transpose()?;
             let corres = dir.join("corres");
             let landmarks = modlat_io::read_index_map(&corres.join(format!("{name}.vts")))?;
             let flipped = modlat_io::read_index_map(&corres.join(format!("{name}.sym.vts")))?;
@@ -543,8 +711,12 @@ fn run_dataset(
             if let Some(v) = landmarks.iter().chain(&flipped).find(|&&v| v >= n) {
                 bail!("{name}: landmark {v} beyond {n} vertices");
             }
-            let preprocess_seconds = t.elapsed().as_secs_f64();
-            let funcs = config.transfer.as_ref().map(|tc| Functions::new(&shape, &landmarks, tc)).transpose()?;
+            let funcs = config
+                .transfer
+                .as_ref()
+                .filter(|_| with_transfer)
+                .map(|tc| Functions::new(&shape, &landmarks, tc))
+                .transpose()?;
             let latent = match (&config.latent, &latent_spec, &latent_method) {
                 (Some(lc), Some(spec), Some(method)) => {
                     let train = shape.descriptors(spec)?.normalized_min_max()?.values;
@@ -552,12 +724,18 @@ fn run_dataset(
                 }
                 _ => None,
             };
-            Ok(Loaded { shape, fmap_desc, paper_desc, pool, landmarks, flipped, preprocess_seconds, funcs, latent })
+            Ok(Loaded { shape, paper_desc, landmarks, flipped, funcs, latent })
         })
         .collect::<Result<_>>()?;
+    let preprocess_seconds = t_load.elapsed().as_secs_f64() * rayon::current_num_threads() as f64 / loaded.len() as f64;
     let by_name: HashMap<&str, &Loaded> = names.iter().map(String::as_str).zip(&loaded).collect();
-    let preprocess_seconds = loaded.iter().map(|l| l.preprocess_seconds).sum::<f64>() / loaded.len() as f64;
-    exp.progress(&format!("{}: shapes loaded ({preprocess_seconds:.1} s per shape)", d.name));
+    exp.progress(&format!("{label}: shapes loaded"));
+    let methods: Vec<PointMapMethod> = config
+        .methods
+        .iter()
+        .filter(|m| runs(config, d, m))
+        .map(|m| m.parse::<PointMapMethod>())
+        .collect::<Result<_, _>>()?;
     // Group pairs by target: one set of landmark distances per target shape.
     let mut by_target: BTreeMap<&str, Vec<&(String, String)>> = BTreeMap::new();
     for p in pairs {
@@ -572,12 +750,22 @@ fn run_dataset(
             .par_iter()
             .map(|(s, t)| {
                 let src = by_name[s.as_str()];
-                let mut maps = methods(config, src, tgt).with_context(|| format!("{} {s} -> {t}", d.name))?;
-                if let Some(m) = read_pyfm(pyfm_dir, &d.name, s, t, src, tgt)? {
-                    maps.push(m);
+                let context = || format!("{label} {s} -> {t}");
+                let mut maps = Vec::new();
+                for &m in &methods {
+                    maps.push(cached_map(cache, &d.name, m, src, tgt).with_context(context)?);
                 }
-                let latent = latent_transfer_errors(config, src, tgt)
-                    .with_context(|| format!("{} {s} -> {t} latent", d.name))?;
+                if with_paper && let Some(paper) = &config.paper {
+                    let t0 = Instant::now();
+                    let map = paper_map(paper, src, tgt).with_context(context)?;
+                    let seconds = t0.elapsed().as_secs_f64();
+                    let c = confidence(&src.shape, &tgt.shape, &map)?;
+                    maps.push(("paper".to_string(), map, seconds, Some(c)));
+                }
+                if let Some(dir) = pyfm_dir.filter(|_| runs(config, d, "pyfm")) {
+                    maps.push(read_pyfm(dir, &d.name, s, t, src, tgt)?);
+                }
+                let latent = latent_transfer_errors(config, src, tgt).with_context(context)?;
                 Ok((maps, latent))
             })
             .collect::<Result<_>>()?;
@@ -587,47 +775,73 @@ fn run_dataset(
         for ((s, t), (maps, latent)) in group.iter().zip(maps) {
             let src = by_name[s.as_str()];
             if let Some(e) = latent {
-                exp.progress(&format!("{} {s} -> {t} latent transfer: {e:.3?}", d.name));
                 latent_results.push(PairTransfer { source: s.clone(), target: t.clone(), errors: e });
             }
-            for (method, map, seconds) in maps {
+            for (method, map, seconds, confidence) in maps {
                 let images: Vec<usize> = src.landmarks.iter().map(|&a| map.images()[a]).collect();
                 let errors: Vec<f64> =
                     tgt.landmarks.iter().zip(&images).map(|(&b, &m)| distances.get(b, m) / scale).collect();
-                let flipped: Vec<f64> =
+                let mirrored: Vec<f64> =
                     tgt.flipped.iter().zip(&images).map(|(&b, &m)| distances.get(b, m) / scale).collect();
-                let mean = crate::common::mean(&errors);
-                let flip = crate::common::mean(&flipped);
+                let mean_error = mean(&errors);
+                let nearer_mirror = errors.iter().zip(&mirrored).filter(|(e, m)| **m + 0.05 < **e).count() as f64
+                    / errors.len().max(1) as f64;
+                let failure = (mean_error > FAILED).then(|| Failure::of(&errors, &mirrored));
                 if !order.contains(&method) {
                     order.push(method.clone());
                 }
-                exp.progress(&format!("{} {s} -> {t} {method}: {mean:.4} (flipped {flip:.4}), {seconds:.2} s", d.name));
+                exp.progress(&format!(
+                    "{label} {s} -> {t} {method}: {mean_error:.4}{}, {seconds:.2} s",
+                    confidence.map_or(String::new(), |c| format!(" (confidence {:.2})", c.value))
+                ));
                 let transfer = map_transfer_errors(src, tgt, &map);
                 results.entry(method).or_default().push(PairResult {
                     source: s.clone(),
                     target: t.clone(),
-                    mean,
-                    flipped: flip,
+                    mean: mean_error,
+                    flipped: mean(&mirrored),
+                    nearer_mirror,
+                    failure,
                     seconds,
+                    confidence,
                     transfer,
                     errors,
                 });
             }
         }
-        exp.progress(&format!("{} target {target}: distances {:.1} s", d.name, t0.elapsed().as_secs_f64()));
+        exp.progress(&format!("{label} target {target}: distances {:.1} s", t0.elapsed().as_secs_f64()));
     }
-    Ok(DatasetReport {
-        name: d.name.clone(),
-        order,
-        pairs: pairs.len(),
-        results,
-        latent: latent_results,
-        preprocess_seconds,
-    })
+    let report =
+        DatasetReport { label, order, pairs: pairs.len(), results, latent: latent_results, preprocess_seconds };
+    if config.pictures {
+        pictures(exp, &report, &by_name, &cache.join(&d.name))?;
+    }
+    Ok(report)
 }
 
-/// A method's name, its map source → target and its seconds.
-type NamedMap = (String, PointMap, f64);
+/// A method's name, its map source → target, its seconds and its confidence.
+type NamedMap = (String, PointMap, f64, Option<Confidence>);
+
+/// The façade's map of `method`, from the cache when this code computed it before.
+fn cached_map(cache: &Path, dataset: &str, method: PointMapMethod, src: &Loaded, tgt: &Loaded) -> Result<NamedMap> {
+    let path = cache.join(dataset).join(method.name()).join(format!("{}__{}.json", src.shape.name(), tgt.shape.name()));
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        let c: Cached = serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+        let map = PointMap::new(c.images, tgt.shape.n_vertices())?;
+        return Ok((method.name().to_string(), map, c.seconds, c.confidence));
+    }
+    let options = PointMapOptions { method, ..Default::default() };
+    let t0 = Instant::now();
+    let result = point_map(&src.shape, &tgt.shape, &options)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let confidence = Some(result.confidence);
+    let cached = Cached { images: result.map.images().to_vec(), seconds, confidence };
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    modlat_io::write_bytes_atomic(&path, serde_json::to_string(&cached)?.as_bytes())?;
+    Ok((method.name().to_string(), result.map, seconds, confidence))
+}
 
 /// Edge-graph distances from every true (and flipped) landmark of a target.
 struct LandmarkDistances {
@@ -660,70 +874,14 @@ impl LandmarkDistances {
     }
 }
 
-/// Every method's map source → target with its seconds.
-fn methods(config: &Config, src: &Loaded, tgt: &Loaded) -> Result<Vec<(String, PointMap, f64)>> {
-    let (s, t) = (&src.shape.spectrum(), &tgt.shape.spectrum());
-    let mut out = Vec::new();
-    // (a) The paper's protocol.
-    if let Some(paper) = &config.paper {
-        let t0 = Instant::now();
-        out.push(("paper".to_string(), paper_map(paper, src, tgt)?, t0.elapsed().as_secs_f64()));
-    }
-    // Whole pipelines, source → target.
-    for v in &config.pipelines {
-        let t0 = Instant::now();
-        let mut options = v.options;
-        if !v.refine {
-            options.zoomout = None;
-        }
-        let (map, report) = modlat_fmap::point_map_between((src.shape.mesh(), s), (tgt.shape.mesh(), t), &options)?;
-        let seconds = t0.elapsed().as_secs_f64();
-        out.push((v.name.clone(), report.initial, report.fit_seconds));
-        if options.zoomout.is_some() {
-            out.push((format!("{}+zoomout", v.name), map, seconds));
-        }
-    }
-    // (b, c) Functional maps, fitted target → source so that their
-    // target-to-source point map goes from the source to the target (pyFM's
-    // convention), and ZoomOut from them.
-    for (v, (fs, ft)) in config.fmaps.iter().zip(src.fmap_desc.iter().zip(&tgt.fmap_desc)) {
-        let t0 = Instant::now();
-        let (c, _) = FunctionalMap::fit(t, s, ft.as_ref(), fs.as_ref(), &v.options)?;
-        let map = if v.adjoint {
-            PointMap::new(modlat_fmap::point_map(t, s, &c)?, t.n_vertices())?
-        } else {
-            c.target_to_source(t, s)?
-        };
-        let fit_seconds = t0.elapsed().as_secs_f64();
-        out.push((v.name.clone(), map.clone(), fit_seconds));
-        if v.zoomout {
-            let t0 = Instant::now();
-            let z = zoomout(s, t, &map, &config.zoomout)?;
-            out.push((format!("{}+zoomout", v.name), z.map, fit_seconds + t0.elapsed().as_secs_f64()));
-        }
-    }
-    // (d) The training pool used directly: nearest neighbours in descriptor space.
-    if !config.pool_nn {
-        return Ok(out);
-    }
-    let t0 = Instant::now();
-    let nn = nearest_point_map(src.pool.as_ref(), tgt.pool.as_ref())?;
-    let nn_seconds = t0.elapsed().as_secs_f64();
-    out.push(("pool-nn".to_string(), nn.clone(), nn_seconds));
-    let t0 = Instant::now();
-    let z = zoomout(s, t, &nn, &config.zoomout)?;
-    out.push(("pool-nn+zoomout".to_string(), z.map, nn_seconds + t0.elapsed().as_secs_f64()));
-    Ok(out)
-}
-
 /// The paper's Fig 7 protocol (module docs): source → target.
 fn paper_map(p: &PaperConfig, src: &Loaded, tgt: &Loaded) -> Result<PointMap> {
     let k = p.eigenfunctions;
     let spec = p.descriptors.as_str();
-    let paper_method = check(&p.method)?;
-    let (a, _) = build_module(&paper_method, src.shape.name(), spec, src.paper_desc.as_ref())?;
-    let (b, _) = build_module(&paper_method, tgt.shape.name(), spec, tgt.paper_desc.as_ref())?;
-    let method = paper_method;
+    let method = check(&p.method)?;
+    let (Some(da), Some(db)) = (&src.paper_desc, &tgt.paper_desc) else { bail!("paper descriptors missing") };
+    let (a, _) = build_module(&method, src.shape.name(), spec, da.as_ref())?;
+    let (b, _) = build_module(&method, tgt.shape.name(), spec, db.as_ref())?;
     let phi = src.shape.spectrum().evecs.as_ref().subcols(0, k);
     let nt = tgt.shape.mesh().n_vertices();
     // The seam normalises each eigenfunction as the modules' training
@@ -739,28 +897,91 @@ fn paper_map(p: &PaperConfig, src: &Loaded, tgt: &Loaded) -> Result<PointMap> {
     Ok(fmap.source_to_target(src.shape.spectrum(), tgt.shape.spectrum())?)
 }
 
-/// pyFM's map of a pair (1-based target vertices, one per source vertex) and its seconds, if written.
-fn read_pyfm(
-    dir: &Path,
-    dataset: &str,
-    s: &str,
-    t: &str,
-    src: &Loaded,
-    tgt: &Loaded,
-) -> Result<Option<(String, PointMap, f64)>> {
+/// pyFM's map of a pair (1-based target vertices, one per source vertex), its seconds and
+/// its confidence (`modlat::pointmap::confidence`, so that every method is judged alike).
+fn read_pyfm(dir: &Path, dataset: &str, s: &str, t: &str, src: &Loaded, tgt: &Loaded) -> Result<NamedMap> {
     let stem: PathBuf = dir.join(dataset).join(format!("{s}__{t}"));
     let (txt, js) = (stem.with_extension("txt"), stem.with_extension("json"));
-    if !(txt.is_file() && js.is_file()) {
-        return Ok(None);
-    }
     let images = modlat_io::read_index_map(&txt)?;
     if images.len() != src.shape.mesh().n_vertices() {
         bail!("{}: {} lines for {} source vertices", txt.display(), images.len(), src.shape.mesh().n_vertices());
     }
     let map = PointMap::new(images, tgt.shape.mesh().n_vertices()).with_context(|| txt.display().to_string())?;
-    let timing: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&js)?)?;
-    let seconds = timing["seconds"].as_f64().unwrap_or(f64::NAN);
-    Ok(Some(("pyfm".to_string(), map, seconds)))
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&js).with_context(|| format!("reading {}", js.display()))?)?;
+    let Some(seconds) = timing["seconds"].as_f64() else { bail!("{}: no seconds", js.display()) };
+    let c = confidence(&src.shape, &tgt.shape, &map)?;
+    Ok(("pyfm".to_string(), map, seconds, Some(c)))
+}
+
+/// A smooth colour per vertex: the coordinates along the principal axes, scaled to [40, 255].
+fn coordinate_colours(mesh: &modlat::mesh::TriMesh) -> Vec<[u8; 3]> {
+    let p = mesh.positions();
+    let n = p.len().max(1) as f64;
+    let c = [0, 1, 2].map(|k| p.iter().map(|q| q[k]).sum::<f64>() / n);
+    let cov = Mat::from_fn(3, 3, |a, b| p.iter().map(|q| (q[a] - c[a]) * (q[b] - c[b])).sum::<f64>() / n);
+    let axes: Vec<[f64; 3]> = match cov.self_adjoint_eigen(faer::Side::Lower) {
+        Ok(e) => (0..3).rev().map(|j| [e.U()[(0, j)], e.U()[(1, j)], e.U()[(2, j)]]).collect(),
+        Err(_) => vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    };
+    let coords: Vec<[f64; 3]> =
+        p.iter().map(|q| [0, 1, 2].map(|a| (0..3).map(|k| (q[k] - c[k]) * axes[a][k]).sum::<f64>())).collect();
+    let range =
+        |a: usize| coords.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[a]), hi.max(x[a])));
+    let ranges = [range(0), range(1), range(2)];
+    coords
+        .iter()
+        .map(|x| {
+            [0, 1, 2].map(|a| {
+                let (lo, hi) = ranges[a];
+                let t = if hi > lo { (x[a] - lo) / (hi - lo) } else { 0.5 };
+                (40.0 + 215.0 * t).round().clamp(0.0, 255.0) as u8
+            })
+        })
+        .collect()
+}
+
+/// The default method's lowest, median and highest error pair of a dataset, each as one PNG:
+/// the target by its coordinates, the source through the map, the source through the truth.
+fn pictures(exp: &Experiment, r: &DatasetReport, by_name: &HashMap<&str, &Loaded>, cache: &Path) -> Result<()> {
+    let method = PointMapMethod::default().name();
+    let Some(results) = r.results.get(method) else { return Ok(()) };
+    let mut sorted: Vec<&PairResult> = results.iter().collect();
+    sorted.sort_by(|a, b| a.mean.total_cmp(&b.mean));
+    let picks = [("best", sorted[0]), ("median", sorted[sorted.len() / 2]), ("worst", sorted[sorted.len() - 1])];
+    let size = 260;
+    for (which, p) in picks {
+        let (src, tgt) = (by_name[p.source.as_str()], by_name[p.target.as_str()]);
+        let colours = coordinate_colours(tgt.shape.mesh());
+        let path = cache.join(method).join(format!("{}__{}.json", p.source, p.target));
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let cached = serde_json::from_str::<Cached>(&text)?.images;
+        // The truth: a source vertex takes the colour of the true image of its nearest landmark.
+        let truth_of_landmark: HashMap<usize, usize> =
+            src.landmarks.iter().zip(&tgt.landmarks).map(|(&a, &b)| (a, b)).collect();
+        let nearest_landmark = modlat_fmap::nearest_rows(
+            Mat::from_fn(src.shape.n_vertices(), 3, |i, k| src.shape.mesh().positions()[i][k]).as_ref(),
+            Mat::from_fn(src.landmarks.len(), 3, |i, k| src.shape.mesh().positions()[src.landmarks[i]][k]).as_ref(),
+        )?;
+        let truth: Vec<[u8; 3]> =
+            nearest_landmark.iter().map(|&l| colours[truth_of_landmark[&src.landmarks[l]]]).collect();
+        let through: Vec<[u8; 3]> = cached.iter().map(|&j| colours[j]).collect();
+        let face = |mesh: &modlat::mesh::TriMesh, c: &[[u8; 3]]| -> Vec<[u8; 3]> {
+            mesh.faces()
+                .iter()
+                .map(|f| [0, 1, 2].map(|k| ((c[f[0]][k] as u32 + c[f[1]][k] as u32 + c[f[2]][k] as u32) / 3) as u8))
+                .collect()
+        };
+        let (ft, fs, fg) =
+            (face(tgt.shape.mesh(), &colours), face(src.shape.mesh(), &through), face(src.shape.mesh(), &truth));
+        let panels = vec![
+            crate::render::panel(tgt.shape.mesh(), &|f| ft[f], size),
+            crate::render::panel(src.shape.mesh(), &|f| fs[f], size),
+            crate::render::panel(src.shape.mesh(), &|f| fg[f], size),
+        ];
+        crate::render::write_panels(&exp.out.join(format!("fig7_{}_{which}.png", r.label)), &panels, size)?;
+    }
+    Ok(())
 }
 
 fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> String {
@@ -772,158 +993,137 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
             }
         }
     }
+    let default = PointMapMethod::default().name();
     let mut md = String::new();
     md.push_str("# Figure 7: point-to-point maps, mean geodesic error\n\n");
     md.push_str(&format!(
-        "Generated by `cargo xtask fig7{}` ({:.0} s). Protocol in the module docs of `xtask/src/fig7.rs` and in \
-         [experiments.md](../experiments.md). Error of a landmark: Dijkstra distance on the target between its image \
-         and the true landmark, divided by √area of the target (Kim et al. 2011); cell = mean over the landmarks of \
-         every pair, averaged over pairs; in brackets the same against the left-right flipped truth (`.sym.vts`). \
-         Spectra: {} eigenpairs. Pipelines (`modlat_fmap::point_map_between`): {}. Closed-form functional maps: {}; \
-         pool `{}`; their ZoomOut k {} → {} by {}. The paper's protocol: {}.\n\n",
+        "Generated by `cargo xtask fig7{}` (config `xtask/config/fig7.toml`). Protocol in the module docs of \
+         `xtask/src/fig7.rs` and in [experiments.md](../experiments.md). Error of a landmark: Dijkstra distance on \
+         the target between its image and the true landmark, divided by √area of the target (Kim et al. 2011); \
+         the mean over the landmarks of a pair, then over pairs; in brackets the same against the left-right \
+         flipped truth (`.sym.vts`). Every method runs through `modlat::pointmap::point_map`, the function behind \
+         `modlat pointmap` (`{default}` is its default), except the paper's protocol (`paper`: modules on `{}`, \
+         the first eigenfunctions carried by `modlat::transfer`) and pyFM (`pyfm`: `pyfmaps` with its \
+         orientation term, run by `benches/python/fig7_pyfm.py`). A pair fails above {FAILED} mean error.\n\n",
         if exp.quick { " --quick" } else { "" },
-        exp.elapsed(),
-        config.k_spectrum,
-        or_none(
-            config
-                .pipelines
-                .iter()
-                .map(|v| {
-                    let (o, e) = (&v.options, &v.options.energy);
-                    let fit = match &o.fit {
-                        modlat_fmap::PipelineFit::Energy => format!(
-                            "k = {}, weights descriptor {} / Laplacian {} ({:?} mask) / commutativity {} / \
-                             orientation {} (every {}th descriptor)",
-                            e.k_source,
-                            e.descriptor,
-                            e.laplacian,
-                            e.mask,
-                            e.commutativity,
-                            e.orientation,
-                            o.orientation_every
-                        ),
-                        modlat_fmap::PipelineFit::Coupled(c) if c.coupling == 0.0 => format!(
-                            "the classical functional map (the coupled energy without its coupling: descriptor \
-                             {} / Laplacian {} ({:?} mask)), k = {}",
-                            c.descriptor, c.laplacian, c.mask, c.k_source
-                        ),
-                        modlat_fmap::PipelineFit::Coupled(c) => format!(
-                            "coupled functional maps (Eynard et al. 2016), k = {}, weights descriptor {} / \
-                             Laplacian {} ({:?} mask) / coupling {}, at most {} alternations",
-                            c.k_source, c.descriptor, c.laplacian, c.mask, c.coupling, c.iterations
-                        ),
-                        modlat_fmap::PipelineFit::Adjoint(a) => format!(
-                            "adjoint-regularised functional map (Huang & Ovsjanikov 2017), k = {}, weights \
-                             descriptor {} / adjoint {} / Laplacian {} ({:?} mask)",
-                            a.k_source, a.descriptor, a.adjoint, a.laplacian, a.mask
-                        ),
-                    };
-                    format!(
-                        "`{}` = {} WKS, {fit}{}",
-                        v.name,
-                        o.descriptors,
-                        o.zoomout.filter(|_| v.refine).map_or(String::new(), |z| format!(
-                            ", ZoomOut k {} → {} by {}",
-                            z.k_start, z.k_end, z.step
-                        ))
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("; ")
-        ),
-        or_none(
-            config
-                .fmaps
-                .iter()
-                .map(|v| format!(
-                    "`{}` = `{}`, k = {}, μ = {}, ν = {}{}",
-                    v.name,
-                    v.descriptors,
-                    v.options.k_source,
-                    v.options.laplacian_weight,
-                    v.options.commutativity_weight,
-                    if v.adjoint { ", adjoint recovery" } else { "" }
-                ))
-                .collect::<Vec<_>>()
-                .join("; ")
-        ),
-        config.pool,
-        config.zoomout.k_start,
-        config.zoomout.k_end,
-        config.zoomout.step,
-        match &config.paper {
-            Some(p) => format!(
-                "modules on `{}` (rank cap {}), the first {} eigenfunctions transported",
-                p.descriptors, p.method.module.max_rank, p.eigenfunctions
-            ),
-            None => "not run".to_string(),
-        },
+        config.paper.as_ref().map_or("–".into(), |p| p.descriptors.clone()),
     ));
-    md.push_str("| method |");
-    for r in report {
-        md.push_str(&format!(" {} ({} pairs) |", r.name, r.pairs));
-    }
-    md.push_str("\n|---|");
-    md.push_str(&"---|".repeat(report.len()));
-    md.push('\n');
-    for &m in &methods {
-        md.push_str(&format!("| {m} |"));
+    let table = |md: &mut String, title: &str, cell: &dyn Fn(&DatasetReport, &str) -> Option<String>| {
+        md.push_str(title);
+        md.push_str("\n\n| method |");
         for r in report {
-            match (r.mean_of(m, |p| p.mean), r.mean_of(m, |p| p.flipped)) {
-                (Some(e), Some(f)) => {
-                    let n = r.results.get(m).map_or(0, Vec::len);
-                    let partial = if n < r.pairs { format!(" [{n} of {} pairs]", r.pairs) } else { String::new() };
-                    md.push_str(&format!(" {e:.4} ({f:.3}){partial} |"))
-                }
-                _ => md.push_str(" – |"),
+            md.push_str(&format!(" {} ({} pairs) |", r.label, r.pairs));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|".repeat(report.len()));
+        md.push('\n');
+        for &m in &methods {
+            md.push_str(&format!("| {m} |"));
+            for r in report {
+                md.push_str(&format!(" {} |", cell(r, m).unwrap_or_else(|| "–".into())));
             }
+            md.push('\n');
         }
         md.push('\n');
-    }
-    md.push_str(
-        "\nSeconds per pair (method only; pyFM: its whole run, eigensolve and descriptors included):\n\n| method |",
+    };
+    table(&mut md, "Mean error (against the mirrored truth), median, pairs above the failure threshold:", &|r, m| {
+        r.summary(m).map(|s| format!("{:.4} ({:.3}), median {:.4}, {} failed", s.mean, s.flipped, s.median, s.failed))
+    });
+    table(
+        &mut md,
+        "Seconds per pair (the method alone, spectra excluded, pairs run two at a time on the two cores; pyFM: \
+         its whole run on one core, eigensolve and descriptors included):",
+        &|r, m| r.summary(m).map(|s| format!("{:.2}", s.seconds_per_pair)),
     );
+    md.push_str(&format!(
+        "Per shape, spectrum ({} eigenpairs) and the experiment's descriptors: {} s.\n\n",
+        config.k_spectrum,
+        report.iter().map(|r| format!("{:.2} ({})", r.preprocess_seconds, r.label)).collect::<Vec<_>>().join(", ")
+    ));
+    md.push_str(
+        "## Failed pairs\n\nEvery pair above the threshold, classified from its landmark errors against the truth \
+         and against the mirrored truth: **left–right flip** (at least 70 % of the landmarks nearer the mirror), \
+         **swapped part** (at least 10 %), **misplaced region** (at least 10 % far from both), **local drift** (the \
+         rest).\n\n",
+    );
+    table(&mut md, "Failed pairs by class (flip / swapped part / misplaced / drift):", &|r, m| {
+        r.summary(m).map(|s| format!("{} / {} / {} / {}", s.failures[0], s.failures[1], s.failures[2], s.failures[3]))
+    });
     for r in report {
-        md.push_str(&format!(" {} |", r.name));
-    }
-    md.push_str("\n|---|");
-    md.push_str(&"---|".repeat(report.len()));
-    md.push('\n');
-    for &m in &methods {
-        md.push_str(&format!("| {m} |"));
-        for r in report {
-            match r.mean_of(m, |p| p.seconds) {
-                Some(s) => md.push_str(&format!(" {s:.2} |")),
-                None => md.push_str(" – |"),
-            }
+        let Some(results) = r.results.get(default) else { continue };
+        let failed: Vec<&PairResult> = results.iter().filter(|p| p.failure.is_some()).collect();
+        if failed.is_empty() {
+            md.push_str(&format!("`{default}` on {}: no pair fails.\n\n", r.label));
+            continue;
+        }
+        md.push_str(&format!(
+            "`{default}` on {}, the failed pairs:\n\n| pair | error | class | confidence |\n|---|---|---|---|\n",
+            r.label
+        ));
+        for p in failed {
+            md.push_str(&format!(
+                "| {} → {} | {:.4} | {} | {} |\n",
+                p.source,
+                p.target,
+                p.mean,
+                p.failure.map_or("–", Failure::name),
+                p.confidence.map_or("–".into(), |c| format!("{:.3}", c.value))
+            ));
         }
         md.push('\n');
     }
-    md.push_str("| pre-processing per shape (spectrum, descriptors) |");
-    for r in report {
-        md.push_str(&format!(" {:.2} |", r.preprocess_seconds));
-    }
-    md.push('\n');
+    md.push_str(&format!(
+        "## Confidence\n\nEvery map's confidence (`modlat::pointmap::confidence`: how well a smooth \
+         orientation-preserving deformation explains the map, and how much of it is reversed; no ground truth), \
+         against its true error: Spearman's rank correlation over the evaluated pairs (negative: a higher \
+         confidence goes with a lower error), and the pairs below the warning threshold `{}` with how many of \
+         them failed.\n\n",
+        modlat::pointmap::CONFIDENCE_WARNING
+    ));
+    table(&mut md, "Rank correlation; flagged pairs (of them failed):", &|r, m| {
+        r.summary(m).map(|s| {
+            format!(
+                "{}; {} ({})",
+                s.confidence_rank_correlation.map_or("–".into(), |c| format!("{c:.3}")),
+                s.flagged,
+                s.flagged_failed
+            )
+        })
+    });
     if let Some(t) = &config.transfer {
         md.push_str(&transfer_table(config, t, report, &methods));
     }
     md.push_str("\nCumulative error curves (fraction of landmarks with error ≤ x, x up to ");
     md.push_str(&format!("{}):\n\n", config.curve_max));
     for r in report {
-        md.push_str(&format!("![{}](fig7_{}.svg)\n", r.name, r.name));
+        md.push_str(&format!("![{}](fig7_{}.svg)\n", r.label, r.label));
+    }
+    if config.pictures {
+        md.push_str(&format!(
+            "\nThe lowest, median and highest error of `{default}` per dataset: the target coloured by its own \
+             coordinates (red, green, blue along its principal axes), the source coloured through the map, and \
+             the source coloured through the truth. A flip shows as swapped colours.\n\n"
+        ));
+        for r in report {
+            for which in ["best", "median", "worst"] {
+                md.push_str(&format!("![{} {which}](fig7_{}_{which}.png)\n", r.label, r.label));
+            }
+        }
     }
     md
 }
 
 /// The function-transfer table: methods × datasets × kinds.
 fn transfer_table(config: &Config, t: &TransferConfig, report: &[DatasetReport], methods: &[&str]) -> String {
+    let with: Vec<&DatasetReport> =
+        report.iter().filter(|r| r.results.values().any(|v| v.iter().any(|p| p.transfer.is_some()))).collect();
     let mut md = format!(
-        "\nFunction transfer (module docs): functions on the target carried to the source through each \
-         method's map (`g ∘ π`), against the same function built on the source through the ground truth; relative \
-         L²(M) error on the source, mean over the functions and pairs. Bumps: `exp(−d²/2σ²)` of the Dijkstra \
-         distance to {} landmarks (evenly spaced lines of the `.vts`), σ = {} √area; parts: indicators of their \
-         geodesic Voronoi cells; coordinates: the target's x, y, z, scored at the source landmarks against the \
-         coordinates of the true images (relative to their spread). {}\n\n| method |",
+        "\n## Function transfer\n\nFunctions on the target carried to the source through each method's map \
+         (`g ∘ π`), against the same function built on the source through the ground truth; relative L²(M) error on \
+         the source, mean over the functions and pairs. Bumps: `exp(−d²/2σ²)` of the Dijkstra distance to {} \
+         landmarks (evenly spaced lines of the `.vts`), σ = {} √area; parts: indicators of their geodesic Voronoi \
+         cells; coordinates: the target's x, y, z, scored at the source landmarks against the coordinates of the \
+         true images (relative to their spread). {}\n\n| method |",
         t.landmarks,
         t.sigma,
         match &config.latent {
@@ -935,13 +1135,13 @@ fn transfer_table(config: &Config, t: &TransferConfig, report: &[DatasetReport],
             None => String::new(),
         }
     );
-    for r in report {
+    for r in &with {
         for kind in KINDS {
-            md.push_str(&format!(" {} {kind} |", r.name));
+            md.push_str(&format!(" {} {kind} |", r.label));
         }
     }
     md.push_str("\n|---|");
-    md.push_str(&"---|".repeat(report.len() * KINDS.len()));
+    md.push_str(&"---|".repeat(with.len() * KINDS.len()));
     md.push('\n');
     let mut rows: Vec<&str> = methods.to_vec();
     if config.latent.is_some() {
@@ -949,7 +1149,7 @@ fn transfer_table(config: &Config, t: &TransferConfig, report: &[DatasetReport],
     }
     for m in rows {
         md.push_str(&format!("| {m} |"));
-        for r in report {
+        for r in &with {
             for k in 0..KINDS.len() {
                 match r.transfer_of(m, k) {
                     Some(e) => md.push_str(&format!(" {e:.3} |")),
@@ -962,16 +1162,11 @@ fn transfer_table(config: &Config, t: &TransferConfig, report: &[DatasetReport],
     md
 }
 
-/// `text`, or "none" when it is empty.
-fn or_none(text: String) -> String {
-    if text.is_empty() { "none".to_string() } else { text }
-}
-
 fn plot(path: &Path, r: &DatasetReport, max: f64) -> Result<()> {
     let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("Fig. 7: {} ({} pairs), cumulative geodesic error", r.name, r.pairs), ("sans-serif", 20))
+        .caption(format!("Fig. 7: {} ({} pairs), cumulative geodesic error", r.label, r.pairs), ("sans-serif", 20))
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -1006,8 +1201,41 @@ fn plot(path: &Path, r: &DatasetReport, max: f64) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn both_config_tables_parse() {
         crate::common::assert_config_tables_parse::<super::Config>("fig7");
+    }
+
+    #[test]
+    fn spearman_of_monotone_and_reversed_orders() {
+        let up: Vec<(f64, f64)> = (0..6).map(|i| (i as f64, (i * i) as f64)).collect();
+        assert!((spearman(&up).unwrap() - 1.0).abs() < 1e-12);
+        let down: Vec<(f64, f64)> = (0..6).map(|i| (i as f64, -(i as f64).exp())).collect();
+        assert!((spearman(&down).unwrap() + 1.0).abs() < 1e-12);
+        assert!(spearman(&up[..2]).is_none());
+        // Hand-computed: ranks x = 0 1 2 3, y = 0 2 1 3 → ρ = 1 − 6·2/(4·15) = 0.8.
+        let swap = [(0.0, 0.0), (1.0, 2.0), (2.0, 1.0), (3.0, 3.0)];
+        assert!((spearman(&swap).unwrap() - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn failures_are_classified_by_where_the_landmarks_land() {
+        // Errors against the truth and against the mirror, per landmark.
+        let flip = (vec![0.4; 10], vec![0.01; 10]);
+        assert_eq!(Failure::of(&flip.0, &flip.1), Failure::LeftRightFlip);
+        let mut e = vec![0.02; 10];
+        let mut m = vec![0.4; 10];
+        e[0] = 0.4;
+        e[1] = 0.4;
+        m[0] = 0.02;
+        m[1] = 0.02;
+        assert_eq!(Failure::of(&e, &m), Failure::SwappedPart);
+        let mut far = vec![0.02; 10];
+        far[0] = 0.5;
+        far[1] = 0.5;
+        assert_eq!(Failure::of(&far, &[0.5; 10]), Failure::MisplacedRegion);
+        assert_eq!(Failure::of(&[0.12; 10], &[0.4; 10]), Failure::LocalDrift);
     }
 }

@@ -201,7 +201,8 @@ fn ply_scalar_is_written_as_quality_and_colours() {
     let scalar = [2.0, -1.0, 0.5, 5.0];
     for binary in [false, true] {
         let path = dir.join(format!("s{binary}.ply"));
-        let options = PlyOptions { binary, scalar: Some(&scalar), colormap: Colormap::Coolwarm, range: None, rgb: None };
+        let options =
+            PlyOptions { binary, scalar: Some(&scalar), colormap: Colormap::Coolwarm, range: None, rgb: None };
         write_ply(&path, &mesh, &options).unwrap();
         let props = scalar_properties(&path);
         let expected: Vec<(f32, [u8; 3])> =

@@ -6,14 +6,15 @@
 //! * `reversed`: the share of the source's area whose image triangles turn against the
 //!   target's normals ([`reversed_fraction`]): 0 for an orientation-preserving map, 1 for a
 //!   mirror image, the flipped share for a map with a flipped part;
-//! * `agreement`: the share of the source's area that the winner and the runner-up send
-//!   to within 5 % of √area of each other (1 when only one hypothesis was refined): two
-//!   different starts ending on the same map make it likelier to be right;
-//! * `margin`: the runner-up's final objective over the winner's (≥ 1).
+//! * `coverage`: the share of the target's vertices that are some source vertex's image: a
+//!   map that folds a part onto another leaves the rest of the target uncovered.
 //!
-//! `value = exp(−fit / 0.03) · (1 − min(1, 4 · reversed))`, in `[0, 1]`; the constants and
-//! how well `value` ranks the true errors are measured in `docs/experiments/fig7.md`. Below
-//! [`CONFIDENCE_WARNING`] a map is likely to hold a flipped or misplaced part.
+//! `value = exp(−fit / 0.08) · clamp((coverage − 0.3) / 0.25, 0, 1)`, in `[0, 1]`. The
+//! constants were chosen on the maps of `docs/experiments/fig7.md` (FAUST_r, TOSCA and TOSCA
+//! non-isometric, 81 pairs): `fit` and `coverage` each rank the true errors with a Spearman
+//! correlation near 0.9, `reversed` near 0.8 and adds nothing to them, so it is reported and
+//! left out of `value`. Below [`CONFIDENCE_WARNING`] a map is likely to hold a flipped or
+//! misplaced part; how well that holds on every evaluated pair is in the same page.
 
 use faer::Mat;
 use modlat_laplace::Spectrum;
@@ -27,7 +28,7 @@ use crate::shell::{Side, vertex_normals};
 pub const CONFIDENCE_WARNING: f64 = 0.3;
 
 /// The confidence of a map (module docs).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Confidence {
     /// In `[0, 1]`: higher is better.
     pub value: f64,
@@ -40,9 +41,11 @@ pub struct Confidence {
 }
 
 /// The fit at which [`Confidence::value`] has fallen to 1/e.
-const FIT_SCALE: f64 = 0.05;
-/// `value` is zero once this many times the reversed share reaches 1.
-const REVERSED_SCALE: f64 = 4.0;
+const FIT_SCALE: f64 = 0.08;
+/// [`Confidence::value`] is zero at or below this coverage …
+const COVERAGE_ZERO: f64 = 0.3;
+/// … and stops growing with it this much above.
+const COVERAGE_RAMP: f64 = 0.25;
 
 impl Confidence {
     fn from_parts(src: &TriMesh, dst: &TriMesh, images: &[usize], fit: f64) -> Self {
@@ -52,7 +55,7 @@ impl Confidence {
             hit[j] = true;
         }
         let coverage = hit.iter().filter(|&&h| h).count() as f64 / dst.n_vertices().max(1) as f64;
-        let value = (-fit / FIT_SCALE).exp() * (1.0 - (REVERSED_SCALE * reversed).min(1.0));
+        let value = (-fit / FIT_SCALE).exp() * ((coverage - COVERAGE_ZERO) / COVERAGE_RAMP).clamp(0.0, 1.0);
         Confidence { value: if value.is_finite() { value } else { 0.0 }, fit, reversed, coverage }
     }
 }
@@ -77,7 +80,12 @@ pub fn assess(
     if images.len() != side_s.n() || images.iter().any(|&j| j >= side_d.n()) {
         return Err(MatchError::BadInput {
             which: "source",
-            why: format!("the map has {} entries for {} vertices, or an image beyond {}", images.len(), side_s.n(), side_d.n()),
+            why: format!(
+                "the map has {} entries for {} vertices, or an image beyond {}",
+                images.len(),
+                side_s.n(),
+                side_d.n()
+            ),
         });
     }
     let k = k.min(side_s.phi.ncols()).min(side_d.phi.ncols());
@@ -101,7 +109,9 @@ pub fn assess(
         .map(|i| {
             let j = images[i];
             let d: f64 = (0..3)
-                .map(|c| (morph[(i, c)] - sy[(j, c)]).powi(2) + (normal_weight * scale * (nx[(i, c)] - ny[(j, c)])).powi(2))
+                .map(|c| {
+                    (morph[(i, c)] - sy[(j, c)]).powi(2) + (normal_weight * scale * (nx[(i, c)] - ny[(j, c)])).powi(2)
+                })
                 .sum();
             side_s.weights[i] * d.sqrt()
         })

@@ -65,7 +65,13 @@ pub(crate) fn intrinsic(
         return Ok(Vec::new());
     }
     let k_big = o.intrinsic.iter().map(|v| v.k).max().unwrap_or(1);
-    let (ws, wd) = rayon::join(|| wks_unit(src.1, o.descriptors), || wks_unit(dst.1, o.descriptors));
+    // The WKS bands span the first `wks_eigenpairs` eigenvalues, whatever else the spectra hold,
+    // so that the descriptors (and the maps) do not depend on how many eigenpairs were computed.
+    let first = |s: &Spectrum| {
+        let k = o.wks_eigenpairs.min(s.len());
+        Spectrum { evals: s.evals[..k].to_vec(), evecs: s.evecs.as_ref().subcols(0, k).to_owned(), ..s.clone() }
+    };
+    let (ws, wd) = rayon::join(|| wks_unit(&first(src.1), o.descriptors), || wks_unit(&first(dst.1), o.descriptors));
     let (ws, wd) = (ws?, wd?);
     let every = o.orientation_every.max(1);
     let pick = |d: &Mat<f64>| {

@@ -78,6 +78,8 @@ pub struct MatchOptions {
     pub extrinsic: bool,
     /// WKS descriptors of the intrinsic fits.
     pub descriptors: usize,
+    /// The WKS energies span the first this many eigenvalues (fewer when a spectrum has fewer).
+    pub wks_eigenpairs: usize,
     /// Every `orientation_every`-th descriptor gets an orientation operator.
     pub orientation_every: usize,
 }
@@ -97,6 +99,7 @@ impl Default for MatchOptions {
             intrinsic: vec![IntrinsicVariant { k: 50, orientation: 0.5 }, IntrinsicVariant { k: 20, orientation: 0.1 }],
             extrinsic: true,
             descriptors: 100,
+            wks_eigenpairs: 128,
             orientation_every: 4,
         }
     }
@@ -130,11 +133,19 @@ impl MatchOptions {
         }
         for v in &self.intrinsic {
             if v.k < 2 || !(v.orientation.is_finite() && v.orientation >= 0.0) {
-                return bad("intrinsic", format!("variant k = {}, orientation = {} (need k ≥ 2, orientation ≥ 0)", v.k, v.orientation));
+                return bad(
+                    "intrinsic",
+                    format!("variant k = {}, orientation = {} (need k ≥ 2, orientation ≥ 0)", v.k, v.orientation),
+                );
             }
         }
-        if !self.intrinsic.is_empty() && (self.descriptors == 0 || self.orientation_every == 0) {
-            return bad("descriptors", "the intrinsic fits need descriptors and orientation_every > 0".into());
+        if !self.intrinsic.is_empty()
+            && (self.descriptors == 0 || self.orientation_every == 0 || self.wks_eigenpairs < 3)
+        {
+            return bad(
+                "descriptors",
+                "the intrinsic fits need descriptors, orientation_every > 0 and wks_eigenpairs ≥ 3".into(),
+            );
         }
         Ok(())
     }
@@ -145,9 +156,10 @@ impl MatchOptions {
     }
 
     /// Eigenpairs worth computing: the last shells use up to `k_max + 9` (their sigmoid's
-    /// tail); with fewer the tail is cut.
+    /// tail; with fewer the tail is cut) and the WKS bands `wks_eigenpairs`.
     pub fn eigenpairs_wanted(&self) -> usize {
-        self.eigenpairs_needed().max(self.k_max + 9)
+        let wks = if self.intrinsic.is_empty() { 0 } else { self.wks_eigenpairs };
+        self.eigenpairs_needed().max(self.k_max + 9).max(wks)
     }
 
     /// The shell sizes: 6 … 20, then `fine_layers` sizes up to `k_max` spaced as
@@ -220,8 +232,10 @@ pub fn match_pair(
     }
     let t1 = std::time::Instant::now();
     let (coarse, fine) = options.schedule();
-    let (ss, sd) =
-        (farthest_points(side_s.x.as_ref(), options.coarse_samples), farthest_points(side_d.x.as_ref(), options.coarse_samples));
+    let (ss, sd) = (
+        farthest_points(side_s.x.as_ref(), options.coarse_samples),
+        farthest_points(side_d.x.as_ref(), options.coarse_samples),
+    );
     let coarse_runs: Vec<Alignment> = hyps
         .par_iter()
         .map(|h| {
@@ -238,8 +252,10 @@ pub fn match_pair(
         family.sort_by(|&a, &b| coarse_runs[a].objective.total_cmp(&coarse_runs[b].objective).then(a.cmp(&b)));
         order.extend(family.into_iter().take(options.refine));
     }
-    let (fs, fd) =
-        (farthest_points(side_s.x.as_ref(), options.fine_samples), farthest_points(side_d.x.as_ref(), options.fine_samples));
+    let (fs, fd) = (
+        farthest_points(side_s.x.as_ref(), options.fine_samples),
+        farthest_points(side_d.x.as_ref(), options.fine_samples),
+    );
     let fine_runs: Vec<(usize, Alignment)> = order
         .par_iter()
         .map(|&i| {

@@ -161,7 +161,14 @@ pub(crate) fn align(
         let back = (0..sd.len()).map(|q| dist(bwd[q], q)).sum::<f64>() / sd.len() as f64;
         let objective = 0.5 * (there + back) / l.scale;
         if std::env::var_os("MATCH_DEBUG").is_some() {
-            eprintln!("k {k} there {there:.5} back {back:.5} scale {:.5} feats {} tau {} norm_sx {:.4} norm_sy {:.4}", l.scale, l.features, a.tau.nrows(), l.shell_x.norm_l2(), l.shell_y.norm_l2());
+            eprintln!(
+                "k {k} there {there:.5} back {back:.5} scale {:.5} feats {} tau {} norm_sx {:.4} norm_sy {:.4}",
+                l.scale,
+                l.features,
+                a.tau.nrows(),
+                l.shell_x.norm_l2(),
+                l.shell_y.norm_l2()
+            );
         }
         // Both directions' matches as (source vertex, target vertex) pairs.
         let ps: Vec<usize> = ss.iter().copied().chain(bwd.iter().map(|&p| ss[p])).collect();

@@ -149,7 +149,13 @@ pub struct PointMapOptions {
 
 impl Default for PointMapOptions {
     fn default() -> Self {
-        PointMapOptions { method: PointMapMethod::default(), k: 50, k_max: 100, step: 5, matching: MatchOptions::default() }
+        PointMapOptions {
+            method: PointMapMethod::default(),
+            k: 50,
+            k_max: 100,
+            step: 5,
+            matching: MatchOptions::default(),
+        }
     }
 }
 

@@ -140,8 +140,13 @@ fn transfer_demo(
             [("source", src.mesh(), &f[..]), ("transported", dst.mesh(), moved), ("truth", dst.mesh(), &truth[..])]
         {
             let path = args.out.join(format!("{label}_{suffix}.ply"));
-            let options =
-                PlyOptions { binary: true, scalar: Some(values), colormap: Colormap::Viridis, range: Some(range), rgb: None };
+            let options = PlyOptions {
+                binary: true,
+                scalar: Some(values),
+                colormap: Colormap::Viridis,
+                range: Some(range),
+                rgb: None,
+            };
             write_ply(&path, mesh, &options)?;
         }
         lines.push((label, 100.0 * err, 100.0 * a.dictionary().projection_loss(f)?, out.reports[0].clone()));

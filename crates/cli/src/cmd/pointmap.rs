@@ -69,7 +69,8 @@ struct Summary {
 
 /// Runs `modlat pointmap`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let options = PointMapOptions { method: args.method, k: args.k, k_max: args.k_max, step: args.step, ..Default::default() };
+    let options =
+        PointMapOptions { method: args.method, k: args.k, k_max: args.k_max, step: args.step, ..Default::default() };
     if args.k == 0 || args.k > args.k_max || args.step == 0 {
         bail!("need 0 < --k <= --k-max and --step > 0 (got k {}, k-max {}, step {})", args.k, args.k_max, args.step);
     }
@@ -144,7 +145,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "modlat: warning: low confidence ({:.2} < {CONFIDENCE_WARNING}): the map probably holds a flipped or \
              misplaced part{}",
             confidence.value,
-            if args.ply.is_some() { "; look at the PLYs" } else { "; --ply DIR writes both meshes coloured through it" }
+            if args.ply.is_some() {
+                "; look at the PLYs"
+            } else {
+                "; --ply DIR writes both meshes coloured through it"
+            }
         );
     }
     Ok(())
@@ -163,7 +168,8 @@ fn coordinate_colours(shape: &Shape) -> Vec<[u8; 3]> {
     };
     let coords: Vec<[f64; 3]> =
         p.iter().map(|q| [0, 1, 2].map(|a| (0..3).map(|k| (q[k] - c[k]) * axes[a][k]).sum::<f64>())).collect();
-    let range = |a: usize| coords.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[a]), hi.max(x[a])));
+    let range =
+        |a: usize| coords.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[a]), hi.max(x[a])));
     let ranges = [range(0), range(1), range(2)];
     coords
         .iter()
