@@ -156,10 +156,10 @@ pub fn load_shapes(exp: &Experiment, paths: &[PathBuf], k: usize) -> Result<Vec<
 }
 
 /// The files whose contents decide what the experiments compute, within
-/// `scope` (crate directories such as `crates/descriptors`, or xtask files
-/// such as `xtask/src/table2.rs`; empty: every crate and all of xtask): each
-/// crate's manifest and sources, the workspace manifest and the lock file
-/// (relative paths, sorted).
+/// `scope` (crate directories such as `crates/descriptors`, `crates` for every
+/// crate, or xtask files such as `xtask/src/table2.rs`; empty: every crate and
+/// all of xtask): each crate's manifest and sources, the workspace manifest
+/// and the lock file (relative paths, sorted).
 fn code_files(scope: &[&str]) -> Result<Vec<PathBuf>> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
@@ -173,17 +173,25 @@ fn code_files(scope: &[&str]) -> Result<Vec<PathBuf>> {
         Ok(())
     }
     let root = workspace_root();
-    let mut units: Vec<PathBuf> = if scope.is_empty() {
-        let mut crates: Vec<PathBuf> = std::fs::read_dir(root.join("crates"))
+    let crates = || -> Result<Vec<PathBuf>> {
+        Ok(std::fs::read_dir(root.join("crates"))
             .context("listing crates/")?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.is_dir())
-            .collect();
-        crates.push(root.join("xtask"));
-        crates
-    } else {
-        scope.iter().map(|s| root.join(s)).collect()
+            .collect())
     };
+    let mut units: Vec<PathBuf> = Vec::new();
+    if scope.is_empty() {
+        units.extend(crates()?);
+        units.push(root.join("xtask"));
+    }
+    for s in scope {
+        if *s == "crates" {
+            units.extend(crates()?);
+        } else {
+            units.push(root.join(s));
+        }
+    }
     units.sort();
     let mut files = vec![root.join("Cargo.toml"), root.join("Cargo.lock")];
     for unit in units {
@@ -273,6 +281,9 @@ mod tests {
         for f in ["Cargo.lock", "crates/align/src/rigid.rs", "crates/modlat/src/segmentation.rs", "xtask/src/fig8.rs"] {
             assert!(all.iter().any(|p| p.to_str() == Some(f)), "{f} is not in the fingerprint");
         }
+        let crates = super::code_files(&["crates", "xtask/src/fig8.rs"]).expect("readable");
+        assert!(crates.iter().any(|p| p.to_str() == Some("crates/align/src/lib.rs")));
+        assert!(crates.iter().all(|p| p.to_str() != Some("xtask/src/fig8/page.rs")));
         let some = super::code_files(&["crates/descriptors", "xtask/src/table2.rs"]).expect("readable");
         assert!(some.iter().any(|p| p.to_str() == Some("crates/descriptors/src/lib.rs")));
         assert!(some.iter().all(|p| !p.starts_with("crates/align")));

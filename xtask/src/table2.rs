@@ -39,12 +39,11 @@
 //! descriptor computed on mesh 1.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use anyhow::{Context, Result};
 use faer::{Mat, MatRef};
 use modlat::{MethodConfig, Transfer};
-use modlat_descriptors::{DescriptorSpec, ResolvedSpec};
+use modlat_descriptors::DescriptorSpec;
 use modlat_eval::column_errors_percent;
 use modlat_fmap::{FmapOptions, FmapTransfer, FunctionalMap};
 use modlat_latent::ShapeModule;
@@ -54,10 +53,13 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::ExperimentArgs;
-use crate::common::{Experiment, cache_dir, mean};
+use crate::common::{Experiment, mean};
 use crate::fig8::{Member, categories_of, load_member, mesh_ids};
 use crate::method::{build_module, check};
 use crate::render;
+
+mod cache;
+use cache::cached_descriptors;
 
 /// Parameters (`xtask/config/table2.toml`).
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -343,104 +345,6 @@ fn nearest_atom_error(test: MatRef<'_, f64>, train: MatRef<'_, f64>) -> f64 {
         })
         .collect();
     mean(&errs)
-}
-
-/// A stable file name for a cache key (FNV-1a 64).
-fn fnv1a(text: &str) -> u64 {
-    modlat_latent::fnv1a(&[text.as_bytes()])
-}
-
-/// A cache file: the key's length and bytes, then the values column by
-/// column (f64, little-endian).
-fn encode_block(key: &str, block: MatRef<'_, f64>) -> Vec<u8> {
-    let mut bytes = Vec::with_capacity(8 + key.len() + 8 * block.nrows() * block.ncols());
-    bytes.extend_from_slice(&(key.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(key.as_bytes());
-    for j in 0..block.ncols() {
-        for v in block.col(j).iter() {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    bytes
-}
-
-/// The block of an [`encode_block`] file, if it holds `key` with `n × cols` values.
-fn decode_block(key: &str, bytes: &[u8], n: usize, cols: usize) -> Option<Mat<f64>> {
-    let head = 8 + key.len();
-    let stored = u64::from_le_bytes(bytes.get(..8)?.try_into().ok()?) as usize;
-    if stored != key.len() || bytes.get(8..head)? != key.as_bytes() || bytes.len() != head + 8 * n * cols {
-        return None;
-    }
-    let v: Vec<f64> =
-        bytes[head..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or_default())).collect();
-    Some(Mat::from_fn(n, cols, |i, j| v[j * n + i]))
-}
-
-/// The code the training descriptors depend on (reading, scaling and the
-/// spectrum of a mesh, the descriptor families, this file's normalisation):
-/// their cache is keyed by its fingerprint.
-const DESCRIPTOR_CODE: &[&str] = &[
-    "crates/mesh",
-    "crates/io",
-    "crates/laplace",
-    "crates/descriptors",
-    "crates/geodesic",
-    "crates/observe",
-    "crates/modlat",
-    "xtask/src/common.rs",
-    "xtask/src/fig8.rs",
-    "xtask/src/table2.rs",
-];
-
-/// The training descriptors of one mesh, family by family through a cache
-/// under `target/table2-cache/<hash>/`, the hash of the code they depend on
-/// ([`DESCRIPTOR_CODE`]) and of the data directory (file key: category,
-/// mesh, eigenpairs and the resolved family, stored in the file and checked
-/// on reading), so that runs which change the method or add families
-/// recompute only what is new, and a code change recomputes everything.
-fn cached_descriptors(
-    config: &Config,
-    data: &Path,
-    category: &str,
-    id: &str,
-    member: &Member,
-    spec: &ResolvedSpec,
-) -> Result<Mat<f64>> {
-    let dir = cache_dir("table2", DESCRIPTOR_CODE, &json!({ "data": data }))?;
-    let n = member.shape.mesh().n_vertices();
-    let keys: Vec<String> = spec
-        .families
-        .iter()
-        .map(|f| Ok(format!("{category}/{id}/k={}/{}", config.k_spectrum, serde_json::to_string(f)?)))
-        .collect::<Result<_>>()?;
-    let path = |key: &str| dir.join(format!("{:016x}.bin", fnv1a(key)));
-    let read = |key: &str, cols: usize| decode_block(key, &std::fs::read(path(key)).ok()?, n, cols);
-    let mut parts: Vec<Option<Mat<f64>>> =
-        spec.families.iter().zip(&keys).map(|(f, k)| read(k, f.n_columns())).collect();
-    let missing: Vec<usize> = (0..parts.len()).filter(|&i| parts[i].is_none()).collect();
-    if !missing.is_empty() {
-        let todo = ResolvedSpec { families: missing.iter().map(|&i| spec.families[i].clone()).collect() };
-        let values = member.shape.descriptors(&todo)?.normalized_min_max()?.values;
-        let mut c0 = 0;
-        for &i in &missing {
-            let cols = spec.families[i].n_columns();
-            let block = values.subcols(c0, cols).to_owned();
-            c0 += cols;
-            let p = path(&keys[i]);
-            std::fs::write(&p, encode_block(&keys[i], block.as_ref()))
-                .with_context(|| format!("writing {}", p.display()))?;
-            parts[i] = Some(block);
-        }
-    }
-    let blocks: Vec<Mat<f64>> = parts.into_iter().flatten().collect();
-    let total: usize = blocks.iter().map(|b| b.ncols()).sum();
-    let mut out = Mat::zeros(n, total);
-    let mut c0 = 0;
-    for b in &blocks {
-        out.subcols_mut(c0, b.ncols()).copy_from(b);
-        c0 += b.ncols();
-    }
-    Ok(out)
 }
 
 /// A category loaded: its members, the training descriptors (raw for the
@@ -760,6 +664,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let json = json!({
         "config": config, "categories": results, "means": means_of(&ok), "sweep": sweep, "paper": PAPER,
         "paper_training_features": PAPER_TRAINING_FEATURES,
+        "clip_quantiles": [config.method.module.clip_quantile, 1.0 - config.method.module.clip_quantile],
         "seconds": seconds,
     });
     exp.write(&markdown, &json)
@@ -1005,7 +910,8 @@ fn markdown(config: &Config, results: &[CategoryResult], sweep: &[VariantResult]
 mod tests {
     use faer::Mat;
 
-    use super::{decode_block, encode_block, min_max, nearest_atom_error};
+    use super::cache::{decode_block, encode_block};
+    use super::{min_max, nearest_atom_error};
 
     #[test]
     fn both_config_tables_parse() {
