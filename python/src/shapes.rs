@@ -167,6 +167,9 @@ fn shape(m: TriMesh, k: usize, what: &str) -> PyResult<Shape> {
 /// confidence `(value, fit, reversed, coverage)`. Methods: `shells` (default),
 /// `fmap-orient-zoomout`, `fmap-energy-zoomout`, `pool-fmap-zoomout`, `fmap`,
 /// `fmap-zoomout`, `descriptor-nn`, `descriptor-nn-zoomout`.
+/// A map's confidence as Python receives it: (value, fit, reversed, coverage).
+type ConfidenceTuple = (f64, f64, f64, f64);
+
 #[pyfunction]
 #[pyo3(signature = (v1, f1, v2, f2, method="shells", k=50, k_max=100, step=5))]
 #[allow(clippy::too_many_arguments)]
@@ -180,7 +183,7 @@ pub fn point_map<'py>(
     k: usize,
     k_max: usize,
     step: usize,
-) -> PyResult<(Bound<'py, PyArray1<i64>>, (f64, f64, f64, f64))> {
+) -> PyResult<(Bound<'py, PyArray1<i64>>, ConfidenceTuple)> {
     let (m1, m2) = (mesh(&v1, &f1)?, mesh(&v2, &f2)?);
     let method: PointMapMethod = method.parse().map_err(to_py)?;
     let options = PointMapOptions { method, k, k_max, step, ..Default::default() };

@@ -31,18 +31,32 @@ fn identity_error(images: &[usize]) -> f64 {
 #[test]
 fn the_default_method_maps_wolf0_onto_wolf1_near_the_identity() {
     let out_path = scratch("wolf0_wolf1.vts");
+    let ply_dir = scratch("ply");
     let out = modlat(&[
         "pointmap",
         &fixture("wolf0.off"),
         &fixture("wolf1.off"),
         "--out",
         out_path.to_str().unwrap(),
+        "--ply",
+        ply_dir.to_str().unwrap(),
         "--json",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(summary["method"], "fmap-orient-zoomout");
-    assert_eq!(summary["zoomout_sizes"].as_array().unwrap().len(), 11);
+    assert_eq!(summary["method"], "shells");
+    // A correct map of two poses of one shape is trusted, and says so.
+    let confidence = summary["confidence"]["value"].as_f64().unwrap();
+    assert!(confidence > 0.5 && confidence <= 1.0, "confidence {confidence}");
+    assert_eq!(summary["low_confidence"], false);
+    // Both pictures exist, are PLYs of the two meshes, and carry per-vertex colours.
+    for (name, vertices) in [("wolf0.src.ply", 4344), ("wolf1.dst.ply", 4344)] {
+        let path = ply_dir.join(name);
+        let head = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let head = String::from_utf8_lossy(&head[..400.min(head.len())]).to_string();
+        assert!(head.contains(&format!("element vertex {vertices}")), "{head}");
+        assert!(head.contains("property uchar red"), "{head}");
+    }
     // The file is the .vts convention: 1-based, one line per source vertex.
     let images = modlat_io::read_index_map(&out_path).unwrap();
     assert_eq!(images.len(), 4344);
@@ -60,7 +74,7 @@ fn a_method_typo_lists_the_choices() {
     let out = modlat(&["pointmap", &fixture("wolf0.off"), &fixture("wolf1.off"), "--out", "x", "--method", "zoomot"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    for choice in ["pool-fmap-zoomout", "fmap", "fmap-zoomout", "descriptor-nn", "descriptor-nn-zoomout"] {
+    for choice in ["shells", "fmap-orient-zoomout", "pool-fmap-zoomout", "fmap", "fmap-zoomout", "descriptor-nn", "descriptor-nn-zoomout"] {
         assert!(err.contains(choice), "{choice} missing from: {err}");
     }
 }

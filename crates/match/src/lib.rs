@@ -240,7 +240,7 @@ pub fn match_pair(
         .par_iter()
         .map(|h| {
             let mut a = Alignment::start(h);
-            align(&side_s, &side_d, h, &mut a, &coarse, &ss, &sd, options).map(|()| a)
+            align(&side_s, &side_d, h, &mut a, &coarse, (&ss, &sd), options).map(|()| a)
         })
         .collect::<Result<_, _>>()?;
     let t2 = std::time::Instant::now();
@@ -261,7 +261,7 @@ pub fn match_pair(
         .map(|&i| {
             let mut a = coarse_runs[i].clone();
             a.fixed_c = false;
-            align(&side_s, &side_d, &hyps[i], &mut a, &fine, &fs, &fd, options).map(|()| (i, a))
+            align(&side_s, &side_d, &hyps[i], &mut a, &fine, (&fs, &fd), options).map(|()| (i, a))
         })
         .collect::<Result<_, _>>()?;
     let t3 = std::time::Instant::now();

@@ -139,18 +139,18 @@ fn layer<'s>(src: &Side, dst: &Side, h: &Hypothesis, a: &'s Alignment, k: usize,
     }
 }
 
-/// Runs the layers `ks` of one hypothesis on the sampled vertices `ss` (source) and `sd`
-/// (target), updating `a`.
+/// Runs the layers `ks` of one hypothesis on the sampled vertices `samples` (source, target),
+/// updating `a`.
 pub(crate) fn align(
     src: &Side,
     dst: &Side,
     h: &Hypothesis,
     a: &mut Alignment,
     ks: &[usize],
-    ss: &[usize],
-    sd: &[usize],
+    samples: (&[usize], &[usize]),
     o: &MatchOptions,
 ) -> Result<(), MatchError> {
+    let (ss, sd) = samples;
     for &k in ks {
         let l = layer(src, dst, h, a, k, o);
         let (es, ed) = (l.source(src, ss), l.target(dst, sd));
@@ -160,16 +160,6 @@ pub(crate) fn align(
         let there = (0..ss.len()).map(|p| dist(p, fwd[p])).sum::<f64>() / ss.len() as f64;
         let back = (0..sd.len()).map(|q| dist(bwd[q], q)).sum::<f64>() / sd.len() as f64;
         let objective = 0.5 * (there + back) / l.scale;
-        if std::env::var_os("MATCH_DEBUG").is_some() {
-            eprintln!(
-                "k {k} there {there:.5} back {back:.5} scale {:.5} feats {} tau {} norm_sx {:.4} norm_sy {:.4}",
-                l.scale,
-                l.features,
-                a.tau.nrows(),
-                l.shell_x.norm_l2(),
-                l.shell_y.norm_l2()
-            );
-        }
         // Both directions' matches as (source vertex, target vertex) pairs.
         let ps: Vec<usize> = ss.iter().copied().chain(bwd.iter().map(|&p| ss[p])).collect();
         let pd: Vec<usize> = fwd.iter().map(|&q| sd[q]).chain(sd.iter().copied()).collect();
