@@ -1073,8 +1073,9 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
         md.push('\n');
     }
     md.push_str(&format!(
-        "## Confidence\n\nEvery map's confidence (`modlat::pointmap::confidence`: how well a smooth \
-         orientation-preserving deformation explains the map, and how much of it is reversed; no ground truth), \
+        "## Confidence\n\nEvery map's confidence (`modlat::pointmap::confidence`: how well a rigid motion \
+         and a smooth deformation of the source explain the map, and how much of the target it covers; no \
+         ground truth, docs/method.md §11), \
          against its true error: Spearman's rank correlation over the evaluated pairs (negative: a higher \
          confidence goes with a lower error), and the pairs below the warning threshold `{}` with how many of \
          them failed.\n\n",
