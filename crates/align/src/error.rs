@@ -36,3 +36,15 @@ pub enum AlignError {
     #[error(transparent)]
     Map(#[from] modlat_transfer::TransferError),
 }
+
+impl AlignError {
+    /// Whether this is a numerical failure ([`AlignError::Numerical`], or one
+    /// of the nearest-neighbour search or of the point map), not a bad option or input.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            AlignError::Numerical { .. } => true,
+            AlignError::Search(e) => e.is_numerical(),
+            AlignError::Map(_) | AlignError::Options { .. } | AlignError::Input { .. } => false,
+        }
+    }
+}

@@ -41,3 +41,16 @@ pub enum DeembedError {
         what: String,
     },
 }
+
+impl DeembedError {
+    /// Whether this is a numerical failure (the solver library failed, or the
+    /// embedding's own numerical failure), not a bad input or option. A solve
+    /// that stops at its iteration cap is not an error: its report says so.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            DeembedError::Solver { .. } => true,
+            DeembedError::Embedding(e) => e.is_numerical(),
+            _ => false,
+        }
+    }
+}

@@ -107,3 +107,16 @@ pub enum DescriptorError {
     #[error("geodesic distances: {0}")]
     Geodesic(#[from] modlat_geodesic::GeodesicError),
 }
+
+impl DescriptorError {
+    /// Whether this is a numerical failure (a factorisation, the eigensolver
+    /// or the heat method failed on valid input), not a bad spec, parameter or input.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            DescriptorError::Factorization { .. } => true,
+            DescriptorError::Laplace(e) => e.is_numerical(),
+            DescriptorError::Geodesic(e) => e.is_numerical(),
+            _ => false,
+        }
+    }
+}

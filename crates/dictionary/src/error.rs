@@ -56,3 +56,11 @@ pub enum DictionaryError {
     #[error("the thin SVD of the descriptor matrix did not converge")]
     SvdFailed,
 }
+
+impl DictionaryError {
+    /// Whether this is a numerical failure (the SVD of valid input did not
+    /// converge), not a bad input or option.
+    pub fn is_numerical(&self) -> bool {
+        matches!(self, DictionaryError::SvdFailed)
+    }
+}

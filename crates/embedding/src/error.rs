@@ -48,10 +48,28 @@ pub enum EmbeddingError {
         /// Which option and why.
         what: String,
     },
+    /// A decomposition failed on valid input and options (an eigensolver or
+    /// SVD that did not converge, a Gram matrix that is not positive definite
+    /// at run time): a numerical failure, not a bad option.
+    #[error("numerical failure in {step}: {why}")]
+    Numerical {
+        /// The step (`PCA of the atoms (SVD)`, `LLE weights of atom 7 (Cholesky)`, ...).
+        step: String,
+        /// What went wrong.
+        why: String,
+    },
     /// A stored embedding state cannot be turned back into an embedding.
     #[error("bad stored embedding state: {what}")]
     BadState {
         /// What is wrong.
         what: String,
     },
+}
+
+impl EmbeddingError {
+    /// Whether this is a numerical failure ([`EmbeddingError::Numerical`]):
+    /// valid input and options, but a decomposition that failed at run time.
+    pub fn is_numerical(&self) -> bool {
+        matches!(self, EmbeddingError::Numerical { .. })
+    }
 }

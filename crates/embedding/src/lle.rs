@@ -98,17 +98,27 @@ impl LleEmbedding {
             for j in 0..k {
                 g[(j, j)] += options.reg * trace / k as f64;
             }
-            let u = solve_ones(&g)?;
+            let u = solve_ones(&g).map_err(|why| EmbeddingError::Numerical {
+                step: format!("LLE reconstruction weights of atom {i} (Cholesky)"),
+                why,
+            })?;
             let s: f64 = u.iter().sum();
+            if !(s.is_finite() && s != 0.0) {
+                return Err(EmbeddingError::Numerical {
+                    step: format!("LLE reconstruction weights of atom {i}"),
+                    why: format!("the weights sum to {s}, which cannot be normalised"),
+                });
+            }
             for j in 0..k {
                 w[(i, nb[j])] = u[j] / s;
             }
         }
         let iw = Mat::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } - w[(i, j)]);
         let m = iw.transpose() * &iw;
-        let eig = m
-            .self_adjoint_eigen(Side::Lower)
-            .map_err(|_| EmbeddingError::InvalidOption { what: "eigendecomposition did not converge".into() })?;
+        let eig = m.self_adjoint_eigen(Side::Lower).map_err(|e| EmbeddingError::Numerical {
+            step: format!("LLE embedding of the {n} atoms (eigendecomposition of (I - W)ᵀ(I - W))"),
+            why: format!("no convergence ({e:?})"),
+        })?;
         let u = eig.U();
         let y = Mat::from_fn(n, dim, |i, c| u[(i, c + 1)]);
         let rho = options.reg * traces.iter().sum::<f64>() / n as f64;
@@ -150,13 +160,19 @@ impl LleEmbedding {
         for j in 0..self.k {
             g[(j, j)] += self.rho;
         }
-        let llt = g.llt(Side::Lower).map_err(|_| EmbeddingError::NonFinite { what: "local Gram matrix", index: 0 })?;
+        let llt = g.llt(Side::Lower).map_err(|e| EmbeddingError::Numerical {
+            step: "LLE weights of a query (Cholesky)".into(),
+            why: format!("the regularised local Gram matrix is not positive definite ({e:?})"),
+        })?;
         let ones = Mat::from_fn(self.k, 1, |_, _| 1.0);
         let u = llt.solve(ones.as_ref());
         let u: Vec<f64> = (0..self.k).map(|j| u[(j, 0)]).collect();
         let s: f64 = u.iter().sum();
         if !(s.is_finite() && s != 0.0) {
-            return Err(EmbeddingError::NonFinite { what: "reconstruction weights", index: 0 });
+            return Err(EmbeddingError::Numerical {
+                step: "LLE weights of a query".into(),
+                why: format!("the weights sum to {s}, which cannot be normalised"),
+            });
         }
         Ok(Ok(Local { nb, z, llt, u, s }))
     }
@@ -171,9 +187,11 @@ struct Local {
     s: f64,
 }
 
-/// `G⁻¹ 1` for a symmetric positive definite `G`.
-fn solve_ones(g: &Mat<f64>) -> Result<Vec<f64>, EmbeddingError> {
-    let llt = g.llt(Side::Lower).map_err(|_| EmbeddingError::NonFinite { what: "local Gram matrix", index: 0 })?;
+/// `G⁻¹ 1` for a symmetric positive definite `G`; `Err` says why `G` could not be factored.
+fn solve_ones(g: &Mat<f64>) -> Result<Vec<f64>, String> {
+    let llt = g
+        .llt(Side::Lower)
+        .map_err(|e| format!("the regularised local Gram matrix is not positive definite ({e:?})"))?;
     let ones = Mat::from_fn(g.nrows(), 1, |_, _| 1.0);
     let u = llt.solve(ones.as_ref());
     Ok((0..g.nrows()).map(|j| u[(j, 0)]).collect())

@@ -71,9 +71,10 @@ impl MdsEmbedding {
         let row_means: Vec<f64> = (0..n).map(|i| (0..n).map(|j| d2[(i, j)]).sum::<f64>() / n as f64).collect();
         let grand = row_means.iter().sum::<f64>() / n as f64;
         let b = Mat::from_fn(n, n, |i, j| -0.5 * (d2[(i, j)] - row_means[i] - row_means[j] + grand));
-        let eig = b
-            .self_adjoint_eigen(Side::Lower)
-            .map_err(|_| EmbeddingError::InvalidOption { what: "eigendecomposition did not converge".into() })?;
+        let eig = b.self_adjoint_eigen(Side::Lower).map_err(|e| EmbeddingError::Numerical {
+            step: format!("classical MDS of the {n} atoms (eigendecomposition)"),
+            why: format!("no convergence ({e:?})"),
+        })?;
         let evals = eig.S().column_vector();
         // Ascending order: take from the top.
         let lmax = evals[n - 1].max(0.0);

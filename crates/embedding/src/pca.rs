@@ -65,6 +65,13 @@ pub(crate) fn checked_distances(atoms: MatRef<'_, f64>, min_atoms: usize) -> Res
             if d2[(i, j)] == 0.0 {
                 return Err(EmbeddingError::DuplicateAtoms { first: i, second: j, distance: 0.0 });
             }
+            if !d2[(i, j)].is_finite() {
+                // Finite coordinates whose squared distance overflows.
+                return Err(EmbeddingError::NonFinite {
+                    what: "squared distance between training atoms (coordinates too large)",
+                    index: i * n + j,
+                });
+            }
         }
     }
     Ok(d2)
@@ -155,8 +162,10 @@ impl PcaEmbedding {
         let (r, n) = (atoms.nrows(), atoms.ncols());
         let mean: Vec<f64> = (0..r).map(|i| (0..n).map(|j| atoms[(i, j)]).sum::<f64>() / n as f64).collect();
         let centred = Mat::from_fn(r, n, |i, j| atoms[(i, j)] - mean[i]);
-        let svd =
-            centred.thin_svd().map_err(|_| EmbeddingError::InvalidOption { what: "SVD did not converge".into() })?;
+        let svd = centred.thin_svd().map_err(|e| EmbeddingError::Numerical {
+            step: format!("PCA of the {n} atoms (thin SVD)"),
+            why: format!("no convergence ({e:?})"),
+        })?;
         let s = svd.S().column_vector();
         let s_max = if s.nrows() > 0 { s[0] } else { 0.0 };
         let mut dim = (0..s.nrows()).filter(|&i| s[i] > options.rank_tolerance * s_max && s[i] > 0.0).count();

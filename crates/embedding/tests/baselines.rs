@@ -185,3 +185,40 @@ proptest! {
         prop_assert!(counts.len() >= 3, "{:?}", counts);
     }
 }
+
+#[test]
+fn overflowing_distances_are_refused_not_turned_into_nan() {
+    // Finite coordinates whose squared distances overflow f64: every baseline
+    // names the input, none reports a bad option or a numerical failure.
+    let mut a = atoms(3, 8, 5);
+    for j in 0..8 {
+        for k in 0..3 {
+            a[(k, j)] *= 1e160;
+        }
+    }
+    let fits: [Result<Box<dyn Embedding>, EmbeddingError>; 3] = [
+        PcaEmbedding::fit(a.as_ref(), &PcaOptions::default()).map(|e| Box::new(e) as Box<dyn Embedding>),
+        MdsEmbedding::fit(a.as_ref(), &MdsOptions::default()).map(|e| Box::new(e) as Box<dyn Embedding>),
+        LleEmbedding::fit(a.as_ref(), &LleOptions::default()).map(|e| Box::new(e) as Box<dyn Embedding>),
+    ];
+    for fit in fits {
+        let Err(err) = fit else { panic!("overflowing distances must be refused") };
+        assert!(matches!(err, EmbeddingError::NonFinite { .. }), "{err}");
+        assert!(err.to_string().contains("too large"), "{err}");
+        assert!(!err.is_numerical(), "{err}");
+    }
+}
+
+#[test]
+fn numerical_failures_are_not_option_errors() {
+    let numerical =
+        EmbeddingError::Numerical { step: "PCA of the 8 atoms (thin SVD)".into(), why: "no convergence".into() };
+    assert!(numerical.is_numerical());
+    assert_eq!(numerical.to_string(), "numerical failure in PCA of the 8 atoms (thin SVD): no convergence");
+    let Err(option) = LleEmbedding::fit(atoms(3, 8, 4).as_ref(), &LleOptions { reg: -1.0, ..Default::default() })
+    else {
+        panic!("a negative regularisation is refused")
+    };
+    assert!(matches!(option, EmbeddingError::InvalidOption { .. }), "{option}");
+    assert!(!option.is_numerical());
+}

@@ -89,3 +89,13 @@ pub enum FmapError {
         k: usize,
     },
 }
+
+impl FmapError {
+    /// Whether this is a numerical failure: valid input and options, but a
+    /// system that is singular at run time ([`FmapError::SingularRow`],
+    /// [`FmapError::Numerical`]) or an iterative solver that stopped short
+    /// ([`FmapError::NotConverged`]). Sizes, parameters and indices are not.
+    pub fn is_numerical(&self) -> bool {
+        matches!(self, FmapError::SingularRow { .. } | FmapError::Numerical { .. } | FmapError::NotConverged { .. })
+    }
+}

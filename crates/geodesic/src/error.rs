@@ -42,3 +42,16 @@ pub enum GeodesicError {
         vertex: usize,
     },
 }
+
+impl GeodesicError {
+    /// Whether this is a numerical failure (a factorisation failed, the heat
+    /// method produced a non-finite distance, or the operators' own numerical
+    /// failure), not a bad source vertex or parameter.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            GeodesicError::Factorisation { .. } | GeodesicError::NonFinite { .. } => true,
+            GeodesicError::Operators(e) => e.is_numerical(),
+            _ => false,
+        }
+    }
+}

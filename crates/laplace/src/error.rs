@@ -148,3 +148,23 @@ pub enum LaplaceError {
         what: String,
     },
 }
+
+impl LaplaceError {
+    /// Whether this is a numerical failure: valid mesh and options, but a
+    /// factorisation or the eigensolver failed at run time (did not converge,
+    /// missed eigenvalues, a pencil that could not be factored). A degenerate
+    /// face, a zero mass, a bad option or size is not one.
+    pub fn is_numerical(&self) -> bool {
+        matches!(
+            self,
+            LaplaceError::NotPositiveDefinite { .. }
+                | LaplaceError::NotConverged { .. }
+                | LaplaceError::IncompleteSpectrum { .. }
+                | LaplaceError::MissedEigenvalues { .. }
+                | LaplaceError::RayleighRitz { .. }
+                | LaplaceError::HeatNotPositiveDefinite { .. }
+                | LaplaceError::NotFactorable { .. }
+                | LaplaceError::Dense(_)
+        )
+    }
+}

@@ -130,3 +130,19 @@ fn short(spec: &str) -> String {
         format!("{head}… ({} chars)", spec.chars().count())
     }
 }
+
+impl LatentError {
+    /// Whether this is a numerical failure: valid input and options, but an
+    /// SVD, an embedding's decomposition or the de-embedding solver failed at
+    /// run time, or a transport produced a non-finite value. A mismatched
+    /// spec, size or file is not one.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            LatentError::Dictionary(e) => e.is_numerical(),
+            LatentError::Embedding(e) => e.is_numerical(),
+            LatentError::Deembed(e) => e.is_numerical(),
+            LatentError::SvdFailed { .. } | LatentError::NonFiniteResult { .. } => true,
+            _ => false,
+        }
+    }
+}

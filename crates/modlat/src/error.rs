@@ -71,15 +71,41 @@ impl Error {
     /// Whether the failure is numerical: valid input and options, but a
     /// decomposition that failed at run time or an iterative solver that
     /// stopped short (as opposed to a bad file, mesh or option, which
-    /// [`Error::Config`] and the component errors name).
+    /// [`Error::Config`] and the component errors name). Each component error
+    /// says the same of itself (`is_numerical` on `FmapError`, `LaplaceError`,
+    /// `AlignError`, ...); a transfer method's own error is looked through.
     pub fn is_numerical(&self) -> bool {
-        use modlat_fmap::FmapError;
-        matches!(
-            self,
-            Error::Align(modlat_align::AlignError::Numerical { .. })
-                | Error::Fmap(FmapError::Numerical { .. } | FmapError::NotConverged { .. })
-                | Error::Dictionary(modlat_dictionary::DictionaryError::SvdFailed)
-        )
+        match self {
+            Error::Laplace(e) => e.is_numerical(),
+            Error::Descriptors(e) => e.is_numerical(),
+            Error::Latent(e) | Error::Module { source: e, .. } => e.is_numerical(),
+            Error::Collection(modlat_collection::CollectionError::Latent(e)) => e.is_numerical(),
+            Error::Transfer(e) => transfer_is_numerical(e),
+            Error::Fmap(e) => e.is_numerical(),
+            Error::Dictionary(e) => e.is_numerical(),
+            Error::Segment(modlat_segment::SegmentError::Transfer(e)) => transfer_is_numerical(e),
+            Error::Segment(e) => e.is_numerical(),
+            Error::Align(e) => e.is_numerical(),
+            Error::Io(_)
+            | Error::Mesh(_)
+            | Error::Collection(_)
+            | Error::Eval(_)
+            | Error::Config { .. }
+            | Error::SpecKey { .. } => false,
+        }
+    }
+}
+
+/// Whether a transfer failed numerically: the method's own error (the
+/// latent transport's, the functional map's), looked up by its type.
+fn transfer_is_numerical(e: &modlat_transfer::TransferError) -> bool {
+    let modlat_transfer::TransferError::Method { source, .. } = e else { return false };
+    if let Some(e) = source.downcast_ref::<modlat_latent::LatentError>() {
+        e.is_numerical()
+    } else if let Some(e) = source.downcast_ref::<modlat_fmap::FmapError>() {
+        e.is_numerical()
+    } else {
+        false
     }
 }
 
@@ -103,6 +129,22 @@ mod tests {
         });
         assert!(cg.is_numerical());
         assert!(cg.to_string().contains("stopped after 300 iterations"), "{cg}");
+        let lanczos = Error::from(modlat_laplace::LaplaceError::NotConverged { converged: 3, k: 10, restarts: 25 });
+        assert!(lanczos.is_numerical());
+        let degenerate = Error::from(modlat_laplace::LaplaceError::ZeroMass { vertex: 4 });
+        assert!(!degenerate.is_numerical());
+        let pca =
+            modlat_embedding::EmbeddingError::Numerical { step: "PCA (thin SVD)".into(), why: "no convergence".into() };
+        let module = Error::Module { shape: "wolf0".into(), source: modlat_latent::LatentError::Embedding(pca) };
+        assert!(module.is_numerical(), "{module}");
+        // A method's own error inside the transfer seam is looked through.
+        let singular = modlat_transfer::TransferError::method("fmap", modlat_fmap::FmapError::SingularRow { row: 7 });
+        assert!(Error::from(singular).is_numerical());
+        let sizes = modlat_transfer::TransferError::method(
+            "fmap",
+            modlat_fmap::FmapError::ShapeMismatch { what: "3 rows, 4 expected".into() },
+        );
+        assert!(!Error::from(sizes).is_numerical());
         let config = Error::Config { field: "route".into(), why: "unknown".into() };
         assert!(!config.is_numerical());
         let option =

@@ -63,3 +63,11 @@ pub enum SegmentError {
     #[error("transferring the part indicators: {0}")]
     Transfer(#[from] TransferError),
 }
+
+impl SegmentError {
+    /// Whether this is a numerical failure (the refinement's factorisation
+    /// failed on valid input), not bad labels, sizes or parameters.
+    pub fn is_numerical(&self) -> bool {
+        matches!(self, SegmentError::Factorisation { .. })
+    }
+}

@@ -76,3 +76,11 @@ pub enum SyncError {
         iteration: usize,
     },
 }
+
+impl SyncError {
+    /// Whether this is a numerical failure (the PSD projection's
+    /// eigendecomposition failed or went non-finite), not a bad input or option.
+    pub fn is_numerical(&self) -> bool {
+        matches!(self, SyncError::Eigen { .. })
+    }
+}

@@ -272,6 +272,11 @@ impl SyncProblem {
     }
 
     /// Solves the relaxation (module docs) and returns the rounded maps.
+    ///
+    /// Stopping at `max_iterations` with a residual above `tolerance` is not
+    /// an error: the maps are rounded from the last iterate, and the report
+    /// says so (`converged` false, the two residuals where it stopped), which
+    /// callers check. A failed eigendecomposition is [`SyncError::Eigen`].
     pub fn solve(&self, options: &SyncOptions) -> Result<Synchronized, SyncError> {
         self.solve_observed(options, &Silent)
     }
