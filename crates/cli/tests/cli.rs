@@ -67,6 +67,17 @@ fn spectrum_writes_an_npz_with_the_documented_arrays() {
     assert_eq!(shape("evecs"), Some(vec![4344, 12]));
     assert_eq!(shape("mass"), Some(vec![4344]));
     assert_eq!(shape("residuals"), Some(vec![12]));
+    assert!(summary.get("robust").is_none(), "the cotangent Laplacian has no flip report");
+    // The robust Laplacian reports its flips; the report is the library's.
+    let robust_path = scratch("wolf0-robust.npz");
+    let args = ["spectrum", &fixture("wolf0.off"), "--eigs", "12", "--laplacian", "robust", "--json", "--out"];
+    let out = modlat(&[&args[..], &[robust_path.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", stderr_line(&out));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mesh = modlat_io::read_mesh(std::path::Path::new(&fixture("wolf0.off"))).unwrap();
+    let want = modlat_laplace::robust_laplacian(&mesh, &modlat_laplace::RobustOptions::default()).unwrap().report();
+    assert_eq!(summary["robust"]["flips"].as_u64(), Some(want.flips as u64), "{}", summary["robust"]);
+    assert_eq!(summary["robust"]["non_delaunay_edges"].as_u64(), Some(want.non_delaunay_edges as u64));
 }
 
 #[test]

@@ -149,9 +149,9 @@ pub struct CoupledReport {
 /// The relative residual [`solve_sylvester_masked`] aims for, `‖R − A(X)‖ / ‖R‖`.
 pub const SYLVESTER_TOLERANCE: f64 = 1e-12;
 
-/// The relative residual [`solve_sylvester_masked`] still accepts when it
-/// reaches its iteration cap first (reported as not converged); above it the
-/// solve is an error, [`FmapError::NotConverged`].
+/// The largest recomputed relative residual [`solve_sylvester_masked`]
+/// accepts (when it reaches its iteration cap first, reported as not
+/// converged); above it the solve is an error, [`FmapError::NotConverged`].
 pub const SYLVESTER_ACCEPTED: f64 = 1e-8;
 
 /// What one [`solve_sylvester_masked`] did.
@@ -215,10 +215,11 @@ fn dot(x: MatRef<'_, f64>, y: MatRef<'_, f64>) -> f64 {
 /// Solves `X P + Q X + V∘X = R` (X r × c, P c × c and Q r × r symmetric
 /// positive semi-definite, V ≥ 0) by block-Jacobi-preconditioned conjugate
 /// gradients from `x0`, to a relative residual of [`SYLVESTER_TOLERANCE`]
-/// (module docs), with the report of the iteration. At the iteration cap the
-/// residual is recomputed: within [`SYLVESTER_ACCEPTED`] the solution is
-/// returned with `converged: false`, beyond it the solve fails
-/// ([`FmapError::NotConverged`]).
+/// (module docs), with the report of the iteration. At the end the residual
+/// is recomputed: beyond [`SYLVESTER_ACCEPTED`] the solve fails
+/// ([`FmapError::NotConverged`]), whether it stopped at its iteration cap or
+/// the recursion's residual claimed the tolerance; a solution stopped at the
+/// cap within it is returned with `converged: false`.
 pub fn solve_sylvester_masked(
     p: MatRef<'_, f64>,
     q: MatRef<'_, f64>,
@@ -314,7 +315,9 @@ pub fn solve_sylvester_masked(
     // acceptance use the recomputed residual.
     let residual = (rhs.to_owned() - apply(x.as_ref(), p, q, v)).norm_l2() / norm;
     converged = converged || res.norm_l2() <= target;
-    if !converged && (residual.is_nan() || residual > SYLVESTER_ACCEPTED) {
+    // Whatever the recursion says: a true residual beyond the accepted one is
+    // a failed solve (the recursion can report convergence it drifted away from).
+    if residual.is_nan() || residual > SYLVESTER_ACCEPTED {
         return Err(FmapError::NotConverged {
             solver: "masked Sylvester conjugate gradients",
             iterations,

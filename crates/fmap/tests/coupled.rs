@@ -1,5 +1,6 @@
 //! The coupled and adjoint-regularised fits on analytic cases: the masked
-//! Sylvester solver against the dense Kronecker system, exact recovery of a
+//! Sylvester solver against the dense Kronecker system (and its failure on a
+//! system it cannot solve to its tolerance), exact recovery of a
 //! known orthogonal map, the alternation's monotone energy, the adjoint fit's
 //! stationarity and its difference from the one-sided fit on a non-orthogonal
 //! map, and the pipeline recovering a known vertex permutation of the wolf.
@@ -302,5 +303,28 @@ fn the_pipeline_with_either_fit_recovers_a_known_permutation() {
             let r = report.coupled.unwrap();
             assert!(r.energies.windows(2).all(|p| p[1] <= p[0] * (1.0 + 1e-10)), "{:?}", r.energies);
         }
+    }
+}
+
+#[test]
+fn the_masked_sylvester_solver_fails_when_its_cap_leaves_a_large_residual() {
+    // Q of condition 1e15 with eigenvectors that mix every row: the row-block
+    // preconditioner cannot undo it, and conjugate gradients in floating point
+    // cannot reach the tolerance within the cap (10 r c + 100 iterations).
+    let r = 20;
+    let u = orthogonal(11, r);
+    let lambda: Vec<f64> = (0..r).map(|i| 10f64.powf(-15.0 * i as f64 / (r - 1) as f64)).collect();
+    let q = Mat::from_fn(r, r, |i, j| (0..r).map(|k| u[(i, k)] * lambda[k] * u[(j, k)]).sum::<f64>());
+    let p = Mat::<f64>::zeros(1, 1);
+    let v = Mat::<f64>::zeros(r, 1);
+    let rhs = noise(12, r, 1);
+    match solve_sylvester_masked(p.as_ref(), q.as_ref(), v.as_ref(), rhs.as_ref(), None) {
+        Err(FmapError::NotConverged { solver, iterations, residual, accepted }) => {
+            assert!(solver.contains("conjugate gradients"), "{solver}");
+            assert_eq!(iterations, 10 * r + 100);
+            assert!(residual.is_finite() && residual > accepted, "{residual} ≤ {accepted}");
+        }
+        Err(e) => panic!("expected NotConverged, got {e}"),
+        Ok((_, report)) => panic!("expected a failure at condition 1e15, got {report:?}"),
     }
 }

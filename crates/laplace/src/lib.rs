@@ -49,7 +49,9 @@ pub use error::LaplaceError;
 pub use mass::{Mass, MassKind, mass_matrix};
 pub use options::{DENSE_MAX_BYTES, EigsMethod, EigsOptions, EigsReport};
 pub use pencil::{Cholesky, FactorStructure, Pencil, PencilFactor};
-pub use robust::{LaplacianKind, RobustOperators, RobustOptions, point_cloud_laplacian, robust_laplacian};
+pub use robust::{
+    LaplacianKind, RobustOperators, RobustOptions, RobustReport, point_cloud_laplacian, robust_laplacian,
+};
 pub use spectrum::{Spectrum, SpectrumOptions, SpectrumTimings};
 
 /// Sparse matrices of this crate: compressed sparse column, `usize` indices.

@@ -116,6 +116,43 @@ impl RobustOperators {
     pub fn is_delaunay(&self) -> bool {
         self.non_delaunay_edges == 0
     }
+
+    /// What the construction did, without the operators.
+    pub fn report(&self) -> RobustReport {
+        RobustReport {
+            flips: self.flips,
+            skipped_flips: self.skipped_flips,
+            passes: self.passes,
+            non_delaunay_edges: self.non_delaunay_edges,
+            budget_exhausted: self.budget_exhausted,
+            mollify_epsilon: self.mollify_epsilon,
+        }
+    }
+}
+
+/// What a robust Laplacian's construction did (the counters of
+/// [`RobustOperators`]), for callers that keep it beside their shape.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RobustReport {
+    /// Intrinsic edge flips performed.
+    pub flips: usize,
+    /// Flips skipped, summed over all passes.
+    pub skipped_flips: usize,
+    /// Passes over the edges.
+    pub passes: usize,
+    /// Edges left non-Delaunay (0: intrinsic Delaunay, no negative weight).
+    pub non_delaunay_edges: usize,
+    /// Whether the flip budget ran out.
+    pub budget_exhausted: bool,
+    /// The mollification's `ε` (0 when none was needed).
+    pub mollify_epsilon: f64,
+}
+
+impl RobustReport {
+    /// Whether the intrinsic triangulation ended Delaunay.
+    pub fn is_delaunay(&self) -> bool {
+        self.non_delaunay_edges == 0
+    }
 }
 
 /// What the intrinsic Delaunay flips did.

@@ -6,8 +6,8 @@ use std::path::Path;
 use faer::Mat;
 use modlat_descriptors::{DescriptorInput, DescriptorSpec, Descriptors, HeatSolver, Operators, ResolvedSpec};
 use modlat_laplace::{
-    EigsOptions, LaplacianKind, MassKind, RobustOperators, RobustOptions, Spectrum, SpectrumOptions, SpectrumTimings,
-    eigs_observed, point_cloud_laplacian, robust_laplacian,
+    EigsOptions, LaplacianKind, MassKind, RobustOperators, RobustOptions, RobustReport, Spectrum, SpectrumOptions,
+    SpectrumTimings, eigs_observed, point_cloud_laplacian, robust_laplacian,
 };
 use modlat_latent::{BuildReport, ShapeModule};
 use modlat_mesh::TriMesh;
@@ -22,6 +22,7 @@ pub struct Shape {
     mesh: TriMesh,
     spectrum: Spectrum,
     operators: Operators,
+    robust: Option<RobustReport>,
 }
 
 impl Shape {
@@ -103,6 +104,7 @@ impl Shape {
         t0: std::time::Instant,
         observer: &dyn Observer,
     ) -> Result<(Self, SpectrumTimings), Error> {
+        let robust = Some(operators.report());
         let RobustOperators { stiffness, mass, .. } = operators;
         let assemble = t0.elapsed().as_secs_f64();
         let t1 = std::time::Instant::now();
@@ -111,7 +113,7 @@ impl Shape {
         let heat = HeatSolver::new(&stiffness, &mass)?;
         let spectrum = Spectrum { evals, evecs, mass: mass.clone(), report };
         let operators = Operators { stiffness, mass, heat };
-        let shape = Self { name: name.to_string(), mesh, spectrum, operators };
+        let shape = Self { name: name.to_string(), mesh, spectrum, operators, robust };
         Ok((shape, SpectrumTimings { assemble, eigensolve }))
     }
 
@@ -142,7 +144,16 @@ impl Shape {
     /// `modlat spectrum` file); the operators reuse the spectrum's mass.
     pub fn from_parts(name: &str, mesh: TriMesh, spectrum: Spectrum) -> Result<Self, Error> {
         let operators = Operators::with_mass(&mesh, spectrum.mass.clone())?;
-        Ok(Self { name: name.to_string(), mesh, spectrum, operators })
+        Ok(Self { name: name.to_string(), mesh, spectrum, operators, robust: None })
+    }
+
+    /// What the robust Laplacian's construction did, for a shape built with
+    /// it (`None` for the cotangent Laplacian): flips, flips skipped, and the
+    /// edges left non-Delaunay when the flip budget ran out (not an error:
+    /// the operators then have a few negative weights; callers that care check
+    /// [`RobustReport::is_delaunay`], `modlat spectrum` warns).
+    pub fn robust_report(&self) -> Option<&RobustReport> {
+        self.robust.as_ref()
     }
 
     /// The shape's name.
@@ -228,4 +239,34 @@ pub fn spec_key(spec: &ResolvedSpec) -> String {
 pub fn module_spec(module: &ShapeModule) -> Result<ResolvedSpec, Error> {
     serde_json::from_str(module.spec())
         .map_err(|e| Error::SpecKey { module: module.name().to_string(), why: e.to_string() })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests: a panic is the failure report
+
+    use modlat_laplace::{LaplacianKind, RobustOptions, robust_laplacian};
+    use modlat_mesh::primitives::grid;
+    use modlat_observe::Silent;
+
+    use super::Shape;
+    use crate::ShapeConfig;
+
+    #[test]
+    fn a_robust_shape_keeps_the_report_of_its_laplacian() {
+        // A grid pushed out of Delaunay: the robust Laplacian flips edges.
+        let pi = std::f64::consts::PI;
+        let bad = grid(12, 12, 1.0, 1.0)
+            .map_positions(|[x, y, z]| [x + 0.12 * (pi * x).sin() * (2.0 * pi * y).sin(), y, z])
+            .unwrap();
+        let direct = robust_laplacian(&bad, &RobustOptions::default()).unwrap().report();
+        assert!(direct.flips > 0 && direct.is_delaunay(), "{direct:?}");
+        let robust = ShapeConfig { laplacian: LaplacianKind::Robust };
+        let (shape, _) = Shape::from_mesh_config_observed("grid", bad.clone(), 8, &robust, &Silent).unwrap();
+        assert_eq!(shape.robust_report(), Some(&direct));
+        let (cotan, _) =
+            Shape::from_mesh_config_observed("grid", bad, 8, &ShapeConfig { laplacian: LaplacianKind::Cotan }, &Silent)
+                .unwrap();
+        assert_eq!(cotan.robust_report(), None);
+    }
 }

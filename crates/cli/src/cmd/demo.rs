@@ -64,6 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             max_residual: spectrum.report.max_residual(),
             eval_range: (spectrum.evals[0], spectrum.evals[spectrum.len() - 1]),
             seconds: Seconds { ..seconds },
+            robust: None,
         };
         print_summary(&summary, &out);
         spectra.push((mesh, spectrum));

@@ -63,6 +63,9 @@ pub struct Summary {
     pub eval_range: (f64, f64),
     /// Seconds per phase.
     pub seconds: Seconds,
+    /// What the robust Laplacian's construction did (flips, edges left non-Delaunay); absent for cotan.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<modlat_laplace::RobustReport>,
 }
 
 /// Seconds per phase of `modlat spectrum`.
@@ -122,7 +125,7 @@ pub fn compute(
 }
 
 /// The robust spectrum (Sharp & Crane 2020) of a mesh or point cloud file, through the façade.
-fn compute_robust(args: &Args, quiet: bool) -> anyhow::Result<(TriMesh, Option<Vec<usize>>, Spectrum, Seconds)> {
+fn compute_robust(args: &Args, quiet: bool) -> anyhow::Result<Computed> {
     anyhow::ensure!(
         args.mass == MassKind::Barycentric,
         "--laplacian robust comes with its own lumped mass: drop --mass {}",
@@ -137,14 +140,16 @@ fn compute_robust(args: &Args, quiet: bool) -> anyhow::Result<(TriMesh, Option<V
         let (shape, t) = modlat::Shape::from_mesh_config_observed(&name, mesh, args.eigs, &args.shape, silent)
             .context("computing the robust spectrum")?;
         phase.done();
+        let robust = shape.robust_report().copied();
         let (_, mesh, spectrum, _) = shape.into_parts();
         let seconds = Seconds { assemble: t.assemble, iterate: t.eigensolve, ..Default::default() };
-        return Ok((mesh, map, spectrum, seconds));
+        return Ok((mesh, map, spectrum, seconds, robust));
     } else {
         modlat::Shape::load_config_observed(&args.mesh, args.eigs, &args.shape, &modlat::observe::Silent)
             .context("computing the robust spectrum")?
     };
     phase.done();
+    let robust = shape.robust_report().copied();
     let (_, mesh, spectrum, _) = shape.into_parts();
     let seconds = Seconds {
         read: (t0.elapsed().as_secs_f64() - timings.assemble - timings.eigensolve).max(0.0),
@@ -153,21 +158,32 @@ fn compute_robust(args: &Args, quiet: bool) -> anyhow::Result<(TriMesh, Option<V
         iterate: spectrum.report.iterate_seconds,
         ..Default::default()
     };
-    Ok((mesh, None, spectrum, seconds))
+    Ok((mesh, None, spectrum, seconds, robust))
 }
+
+/// A computed spectrum: the mesh it is on, the repair's vertex map, the
+/// spectrum, the seconds per phase and the robust Laplacian's report.
+type Computed = (TriMesh, Option<Vec<usize>>, Spectrum, Seconds, Option<modlat_laplace::RobustReport>);
 
 /// Runs `modlat spectrum`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let quiet = false;
-    let (mesh, map, spectrum, mut seconds) = if args.shape.laplacian == modlat_laplace::LaplacianKind::Robust {
+    let (mesh, map, spectrum, mut seconds, robust) = if args.shape.laplacian == modlat_laplace::LaplacianKind::Robust {
         compute_robust(&args, quiet)?
     } else {
         let (mesh, map, read) = load_mesh(&args.mesh, args.repair, quiet)?;
         let options = SpectrumOptions { mass: args.mass, eigs: EigsOptions { tol: args.tol, ..Default::default() } };
         let (spectrum, mut seconds) = compute(&mesh, args.eigs, &options, quiet)?;
         seconds.read = read;
-        (mesh, map, spectrum, seconds)
+        (mesh, map, spectrum, seconds, None)
     };
+    if let Some(r) = robust.filter(|r| !r.is_delaunay()) {
+        eprintln!(
+            "modlat: warning: the robust Laplacian's flip budget ran out with {} edges not intrinsic Delaunay \
+             ({} flips, {} skipped over {} passes): a few cotangent weights are negative",
+            r.non_delaunay_edges, r.flips, r.skipped_flips, r.passes
+        );
+    }
     let phase = Phase::start(format!("writing {}", args.out.display()), quiet);
     write_spectrum(&args.out, &spectrum, map.as_deref())?;
     seconds.write = phase.done();
@@ -183,6 +199,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_residual: spectrum.report.max_residual(),
         eval_range: (spectrum.evals[0], spectrum.evals[spectrum.len() - 1]),
         seconds,
+        robust,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
