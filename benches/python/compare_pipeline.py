@@ -1,7 +1,7 @@
 """Side-by-side comparison of whole commands, modlat against the Python
 stack, alternating the two sides in one run (docs/benchmarks.md, "Per-shape
 pipeline"). Each run is its own process; the script records its wall time
-and its CPU time (user + sys of the child, which the other agents' load on a
+and its CPU time (user + sys of the child, which other processes' load on a
 shared machine inflates much less than the wall time), plus the stage
 seconds a side prints as JSON.
 

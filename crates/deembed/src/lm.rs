@@ -10,7 +10,7 @@ use crate::{DeembedError, Deembedder, SolveStats, SolverOptions, Termination};
 /// Levenberg–Marquardt with isotropic damping `(JᵀJ + μ·max diag(JᵀJ)·I) δ = −Jᵀr`
 /// and Nielsen's damping update, on the analytic Jacobian of the embedding.
 ///
-/// Method-notes §9: with local scaling the objective has kinks where the
+/// Why damping: with local scaling the objective has kinks where the
 /// neighbour set changes; plain Gauss–Newton stalls there, the damped step
 /// does not. Each accepted point forms `JᵀJ` once, over the m rows of J that
 /// are not zero ([`Embedding::embed_jacobian_rows`]: an r × m by m × r

@@ -16,7 +16,7 @@ fn spec_error(spec: &str) -> (usize, String, String) {
 }
 
 #[test]
-fn parses_the_issue_examples() {
+fn parses_the_documented_examples() {
     let s = DescriptorSpec::parse("hks:50,wks:50,curv:50").unwrap();
     assert_eq!(s.families.len(), 3);
     assert_eq!(s.families[1], FamilySpec::new(FamilyKind::Wks, 50));

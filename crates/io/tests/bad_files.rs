@@ -51,7 +51,7 @@ fn off_errors_name_the_line() {
         4,
         r#"expected 3 vertex coordinates, found "1.0 abc 0""#,
     );
-    // The example of the issue: a short line does not swallow the next vertex in the message.
+    // A short line does not swallow the next vertex in the message.
     assert_parse_error(
         "short.off",
         "OFF\n3 1 0\n0 0 0\n1.0 abc\n0 1 0\n3 0 1 2\n",

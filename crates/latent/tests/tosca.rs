@@ -91,7 +91,7 @@ fn fixture_wolves_beat_the_identity_map() {
         "wolf0 -> wolf1: in-pool SE {:.5} %, held-out SE {:.4} %, CE {:.4} % (L-BFGS {:.4} %), identity {:.4} %",
         e.in_pool_se, e.held_out_se, e.held_out_ce, e.held_out_ce_lbfgs, e.identity
     );
-    // The accuracy target, reached with the L-BFGS de-embedding.
+    // Accuracy target: the L-BFGS de-embedding's cross-error is under a fifth of the identity map's.
     assert!(e.held_out_ce_lbfgs < e.identity / 5.0, "L-BFGS CE {} vs identity {}", e.held_out_ce_lbfgs, e.identity);
     assert!(e.in_pool_se < 0.01, "in-pool SE {}", e.in_pool_se);
     // The default proximal term holds a de-embedding near its start: it costs
