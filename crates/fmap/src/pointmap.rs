@@ -26,7 +26,7 @@ const POINT_TILE: usize = 1024;
 ///
 /// Exact, and the same for any number of threads. Distances are compared as
 /// `Σ_c (q_c − p_c)²` summed in coordinate order, as a plain loop over the
-/// points would. In up to [`TREE_DIMS`] dimensions a k-d tree answers the
+/// points would. In up to 8 dimensions a k-d tree answers the
 /// queries (the `kdtree` module); in more (spectral embeddings, where a tree
 /// degenerates to visiting most leaves when the two point sets do not lie on
 /// one surface) an exhaustive search by matrix products: for a block of
