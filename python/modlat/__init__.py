@@ -18,7 +18,9 @@ callable ``progress(task, done, total, detail)`` (``total`` may be
 when the call returns.
 
 Errors of the core raise :class:`ModlatError` (a ``ValueError``) carrying
-the Rust message with its causes; unreadable or unwritable files raise
+the Rust message with its causes; numerical failures (valid input, but an
+eigensolver that did not converge or a system singular at run time) raise
+its subclass :class:`NumericalError`; unreadable or unwritable files raise
 ``OSError``.
 
 Main entry points: :func:`read_mesh`, :func:`write_mesh`, :func:`spectrum`,
@@ -38,9 +40,11 @@ import numpy as _np
 from . import _modlat
 
 ModlatError = _modlat.ModlatError
+NumericalError = _modlat.NumericalError
 
 __all__ = [
     "ModlatError",
+    "NumericalError",
     "read_mesh",
     "write_mesh",
     "spectrum",

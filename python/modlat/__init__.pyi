@@ -17,6 +17,9 @@ I64 = npt.NDArray[np.int64]
 class ModlatError(ValueError):
     """An error of the Rust core, with its message and causes."""
 
+class NumericalError(ModlatError):
+    """A numerical failure: valid input, but a decomposition or iterative solver failed at run time."""
+
 def read_mesh(path: PathLike) -> Tuple[F64, I64]: ...
 def write_mesh(path: PathLike, V: npt.ArrayLike, F: npt.ArrayLike, scalars: Optional[npt.ArrayLike] = None) -> None: ...
 def spectrum(

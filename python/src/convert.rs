@@ -8,7 +8,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2}
 use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 
-use crate::ModlatError;
+use crate::{ModlatError, NumericalError};
 
 /// The message of an error with its chain of causes (`a: b: c`), without
 /// repeating a cause that the message already spells.
@@ -28,7 +28,8 @@ pub fn message(e: &(dyn std::error::Error + 'static)) -> String {
 
 /// A façade error as a Python exception: `OSError` when a file could not be
 /// opened or written (or a collection directory holds no collection, or its
-/// lock cannot be taken), `ModlatError` (a `ValueError`) otherwise.
+/// lock cannot be taken), `NumericalError` (a `ModlatError`) for a numerical
+/// failure ([`modlat::Error::is_numerical`]), `ModlatError` (a `ValueError`) otherwise.
 pub fn err(e: modlat::Error) -> PyErr {
     use modlat::collection::CollectionError;
     use modlat::io::IoError;
@@ -38,6 +39,7 @@ pub fn err(e: modlat::Error) -> PyErr {
         | modlat::Error::Collection(
             CollectionError::Io { .. } | CollectionError::Lock { .. } | CollectionError::NotACollection { .. },
         ) => PyOSError::new_err(text),
+        _ if e.is_numerical() => NumericalError::new_err(text),
         _ => ModlatError::new_err(text),
     }
 }

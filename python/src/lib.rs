@@ -26,10 +26,19 @@ pyo3::create_exception!(
     "An error of the Rust core (bad input, failed solve, ...), with its message and causes."
 );
 
+pyo3::create_exception!(
+    _modlat,
+    NumericalError,
+    ModlatError,
+    "A numerical failure of the Rust core: valid input and options, but a decomposition or an iterative \
+     solver that failed at run time (an eigensolver that did not converge, a system singular at run time)."
+);
+
 /// The extension module.
 #[pymodule]
 fn _modlat(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ModlatError", m.py().get_type::<ModlatError>())?;
+    m.add("NumericalError", m.py().get_type::<NumericalError>())?;
     m.add_function(wrap_pyfunction!(shapes::read_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(shapes::write_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(shapes::spectrum, m)?)?;

@@ -1,5 +1,6 @@
 """Bad input raises a clear Python exception (never a crash): the Rust
-message comes through as modlat.ModlatError, a ValueError."""
+message comes through as modlat.ModlatError, a ValueError (its subclass
+modlat.NumericalError for a numerical failure)."""
 
 import numpy as np
 import pytest
@@ -17,6 +18,19 @@ def tet():
 
 def test_error_type_is_a_value_error():
     assert issubclass(modlat.ModlatError, ValueError)
+    assert issubclass(modlat.NumericalError, modlat.ModlatError)
+
+
+def test_a_solver_that_stops_short_is_a_numerical_error(wolves, tet):
+    # Valid mesh and options, a tolerance no Lanczos run can meet: the
+    # eigensolver's failure is a NumericalError; a bad option is not.
+    v0, f0, _, _ = wolves
+    with pytest.raises(modlat.NumericalError, match=r"eigensolver did not converge: \d+ of 10 pairs after 25 restarts"):
+        modlat.spectrum(v0, f0, 10, tol=1e-300)
+    v, f = tet
+    with pytest.raises(modlat.ModlatError) as bad:
+        modlat.spectrum(v, f, 3, mass="lumped")
+    assert not isinstance(bad.value, modlat.NumericalError)
 
 
 def test_nan_coordinates_name_the_vertex(tet):
