@@ -424,8 +424,12 @@ impl<'a> SegmentationPair<'a> {
         Ok(match route {
             SegmentationRoute::Orient => {
                 let k_max = o.pointmap.k_max.min(self.eigenpairs());
-                let capped =
-                    PointMapOptions { method: Default::default(), k: o.pointmap.k.min(k_max), k_max, ..o.pointmap };
+                let capped = PointMapOptions {
+                    method: crate::pointmap::PointMapMethod::FmapOrientZoomout,
+                    k: o.pointmap.k.min(k_max),
+                    k_max,
+                    ..o.pointmap.clone()
+                };
                 // From the target to the source: its pull-back carries the source's indicators.
                 point_map(dst, src, &capped)?.map
             }
