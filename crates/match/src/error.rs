@@ -32,3 +32,15 @@ pub enum MatchError {
     #[error(transparent)]
     Transfer(#[from] modlat_transfer::TransferError),
 }
+
+impl MatchError {
+    /// Whether this is a numerical failure ([`MatchError::Numerical`], or a
+    /// functional-map step's own), not a bad option or input.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            MatchError::Numerical { .. } => true,
+            MatchError::Fmap(e) => e.is_numerical(),
+            MatchError::BadOption { .. } | MatchError::BadInput { .. } | MatchError::Transfer(_) => false,
+        }
+    }
+}

@@ -85,6 +85,7 @@ impl Error {
             Error::Collection(modlat_collection::CollectionError::Latent(e)) => e.is_numerical(),
             Error::Transfer(e) => transfer_is_numerical(e),
             Error::Fmap(e) => e.is_numerical(),
+            Error::Match(e) => e.is_numerical(),
             Error::Dictionary(e) => e.is_numerical(),
             Error::Segment(modlat_segment::SegmentError::Transfer(e)) => transfer_is_numerical(e),
             Error::Segment(e) => e.is_numerical(),
@@ -148,6 +149,9 @@ mod tests {
             modlat_fmap::FmapError::ShapeMismatch { what: "3 rows, 4 expected".into() },
         );
         assert!(!Error::from(sizes).is_numerical());
+        assert!(Error::from(modlat_match::MatchError::Numerical { what: "shell fit (Cholesky)" }).is_numerical());
+        let option = modlat_match::MatchError::BadOption { name: "shells", why: "must be at least 1".into() };
+        assert!(!Error::from(option).is_numerical());
         let config = Error::Config { field: "route".into(), why: "unknown".into() };
         assert!(!config.is_numerical());
         let option =
