@@ -1,0 +1,139 @@
+//! Consistency-based edge weights: the 3-cycles of the map graph and the
+//! inconsistency of each edge (docs/method.md §11).
+//!
+//! A 3-cycle `(x, y, z)` composes the functional maps around it,
+//! `G(x←y) G(y←z) G(z←x)`, where `G(u←v) : F(v) → F(u)` is `C_e` for an
+//! edge `e = u → v` and `C_eᵀ` for `e = v → u` (near-isometric maps are
+//! close to orthogonal); its cost is `‖G G G − I‖_F / √k`. An edge's
+//! inconsistency is the median cost of the cycles through it: a failed map
+//! makes most of its cycles inconsistent, a correct one only those that
+//! also hold a failed map. Weights are `exp(−(x/σ)²/2)` with σ the median
+//! inconsistency (Consistent ZoomOut's normalisation), 1 for an edge in no
+//! cycle. [`residual_weights`] is the same kernel on the residuals of the
+//! latent basis (iteratively reweighted least squares).
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use faer::Mat;
+
+use crate::linalg::{frob, mul};
+
+/// The undirected 3-cycles of the graph of `edges`, each as its three nodes ascending.
+pub fn three_cycles(n: usize, edges: &[(usize, usize)]) -> Vec<[usize; 3]> {
+    let mut adj: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
+    for &(a, b) in edges {
+        if a != b && a < n && b < n {
+            adj[a].insert(b);
+            adj[b].insert(a);
+        }
+    }
+    let mut cycles = Vec::new();
+    for u in 0..n {
+        for &v in adj[u].range(u + 1..) {
+            for &w in adj[v].range(v + 1..) {
+                if adj[u].contains(&w) {
+                    cycles.push([u, v, w]);
+                }
+            }
+        }
+    }
+    cycles
+}
+
+/// The cost of every 3-cycle (module docs) and, per edge, the indices of the cycles through it.
+pub fn cycle_costs(
+    n: usize,
+    edges: &[(usize, usize)],
+    fmaps: &[Mat<f64>],
+) -> (Vec<[usize; 3]>, Vec<f64>, Vec<Vec<usize>>) {
+    let cycles = three_cycles(n, edges);
+    // The first edge of each ordered pair, either direction.
+    let mut lookup: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+    for (e, &(a, b)) in edges.iter().enumerate() {
+        lookup.entry((a, b)).or_insert(e);
+    }
+    let hop = |u: usize, v: usize| -> Option<Mat<f64>> {
+        if let Some(&e) = lookup.get(&(u, v)) {
+            Some(fmaps[e].clone())
+        } else {
+            lookup.get(&(v, u)).map(|&e| fmaps[e].transpose().to_owned())
+        }
+    };
+    let mut costs = Vec::with_capacity(cycles.len());
+    let mut through: Vec<Vec<usize>> = vec![Vec::new(); edges.len()];
+    for (t, &[x, y, z]) in cycles.iter().enumerate() {
+        let (Some(xy), Some(yz), Some(zx)) = (hop(x, y), hop(y, z), hop(z, x)) else {
+            costs.push(f64::NAN);
+            continue;
+        };
+        let k = xy.nrows();
+        let mut g = mul(mul(xy.as_ref(), yz.as_ref()).as_ref(), zx.as_ref());
+        for i in 0..k {
+            g[(i, i)] -= 1.0;
+        }
+        costs.push(frob(g.as_ref()) / (k as f64).sqrt());
+        for (e, &(a, b)) in edges.iter().enumerate() {
+            let (p, q) = (a.min(b), a.max(b));
+            if (p == x && q == y) || (p == y && q == z) || (p == x && q == z) {
+                through[e].push(t);
+            }
+        }
+    }
+    (cycles, costs, through)
+}
+
+/// The median of a non-empty slice (mean of the middle two for an even count).
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let h = v.len() / 2;
+    Some(if v.len() % 2 == 1 { v[h] } else { 0.5 * (v[h - 1] + v[h]) })
+}
+
+/// Smallest σ of the weight kernels (residuals and costs are relative).
+const MIN_SCALE: f64 = 1e-3;
+
+/// Per-edge inconsistency (median cost of its cycles; `None` in no cycle) and the weights.
+pub fn cycle_weights(n: usize, edges: &[(usize, usize)], fmaps: &[Mat<f64>]) -> (Vec<Option<f64>>, Vec<f64>) {
+    let (_, costs, through) = cycle_costs(n, edges, fmaps);
+    let x: Vec<Option<f64>> =
+        through.iter().map(|ts| median(&ts.iter().map(|&t| costs[t]).collect::<Vec<_>>())).collect();
+    let present: Vec<f64> = x.iter().flatten().copied().collect();
+    let sigma = median(&present).unwrap_or(1.0).max(MIN_SCALE);
+    let w = x.iter().map(|v| v.map_or(1.0, |v| (-(v / sigma).powi(2) / 2.0).exp())).collect();
+    (x, w)
+}
+
+/// Weights `exp(−(r/σ)²/2)` of residuals `r`, σ = max(median r, 1e-3).
+pub fn residual_weights(residuals: &[f64]) -> Vec<f64> {
+    let sigma = median(residuals).unwrap_or(1.0).max(MIN_SCALE);
+    residuals.iter().map(|r| if r.is_finite() { (-(r / sigma).powi(2) / 2.0).exp() } else { 0.0 }).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_square_with_one_diagonal_has_two_triangles() {
+        let edges = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)];
+        assert_eq!(three_cycles(4, &edges), vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    #[test]
+    fn a_flipped_edge_is_the_inconsistent_one() {
+        // Four members, all pairs, maps are ±1 (k = 1): the edge 0 -> 1 is flipped.
+        let edges: Vec<(usize, usize)> = vec![(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+        let fmaps: Vec<Mat<f64>> =
+            edges.iter().map(|&e| Mat::from_fn(1, 1, |_, _| if e == (0, 1) { -1.0 } else { 1.0 })).collect();
+        let (x, w) = cycle_weights(4, &edges, &fmaps);
+        // Edge 0-1 lies in two cycles, both broken (cost 2); every other edge in one broken of two.
+        assert_eq!(x[0], Some(2.0));
+        assert!(w[0] < 0.2 && w[1..].iter().all(|&v| v > w[0]), "{w:?}");
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+    }
+}
