@@ -12,8 +12,8 @@ use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use modlat_latent::{
-    Change, Collection, JOURNAL, Journal, MANIFEST, Member, ModuleOptions, Record, ShapeModule, checksum, module_file,
-    replacement_file,
+    Change, Collection, JOURNAL, Journal, MANIFEST, Member, MemberFile, ModuleOptions, Record, ShapeModule, checksum,
+    module_file, replacement_file,
 };
 
 use crate::fsx::{self, DirLock, Temp};
@@ -56,6 +56,18 @@ pub struct Added {
     /// Problems after the add was committed (a failed compaction, an old
     /// module file that could not be removed): the add stands.
     pub warnings: Vec<String>,
+}
+
+/// A further file of a member to write with it: its role, the name it
+/// should have, and its bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewFile {
+    /// What it holds (e.g. `basis`).
+    pub role: String,
+    /// Its file name (one a member of another name cannot have: it starts with the member's name and a dot).
+    pub file: String,
+    /// Its bytes.
+    pub bytes: Vec<u8>,
 }
 
 /// The state of a directory as read under its lock.
@@ -275,18 +287,54 @@ impl CollectionDir {
     /// file is written and again under the lock (another writer may have
     /// added the name meanwhile).
     pub fn add(&self, module: &ShapeModule, source: &str, replace: bool) -> Result<Added, CollectionError> {
+        self.add_with_files(module, source, replace, &[], None)
+    }
+
+    /// [`CollectionDir::add`] with further files of the new member (e.g. its
+    /// functional basis), written completely before the record that lists
+    /// them; a file whose name another member of the collection uses gets
+    /// `+<seq>` after the member's name. With `seen = Some(state)` the add
+    /// was computed from that state of the collection (its other members'
+    /// files): it is refused with [`CollectionError::Stale`] when, under the
+    /// lock, the generation differs or members were added, replaced or
+    /// dropped since.
+    pub fn add_with_files(
+        &self,
+        module: &ShapeModule,
+        source: &str,
+        replace: bool,
+        files: &[NewFile],
+        seen: Option<&Collection>,
+    ) -> Result<Added, CollectionError> {
         let current = self.read()?;
         let name = module.name().to_string();
         if !replace && current.member(&name).is_ok() {
             return Err(CollectionError::NameTaken { dir: self.dir.clone(), name });
         }
+        for f in files {
+            if !f.file.starts_with(&format!("{name}.")) {
+                return Err(CollectionError::Member {
+                    path: self.dir.join(&f.file),
+                    what: format!("a file of member '{name}' must be named '{name}.…'"),
+                });
+            }
+        }
         let (member, bytes) = current.member_of(module, source, "")?;
         let mut temp = Temp::create_guarded(&self.dir, &module_file(&name))?;
         self.fault(Step::TempCreated)?;
         temp.write(&bytes)?;
+        let mut temps = Vec::with_capacity(files.len());
+        for f in files {
+            let mut t = Temp::create_guarded(&self.dir, &f.file)?;
+            t.write(&f.bytes)?;
+            temps.push(t);
+        }
         self.fault(Step::TempWritten)?;
         let (_lock, mut state) = self.lock_for_write()?;
         self.fault(Step::Locked)?;
+        if let Some(seen) = seen {
+            self.check_unchanged(seen, &state.collection)?;
+        }
         let existing = state.collection.member(&name).ok().cloned();
         if existing.is_some() && !replace {
             return Err(CollectionError::NameTaken { dir: self.dir.clone(), name });
@@ -297,7 +345,18 @@ impl CollectionDir {
         } else {
             module_file(&name)
         };
-        let member = Member { file: file.clone(), ..member };
+        let extra: Vec<MemberFile> = files
+            .iter()
+            .map(|f| {
+                let file = if state.collection.references(&f.file) {
+                    format!("{name}+{}{}", record.seq, &f.file[name.len()..])
+                } else {
+                    f.file.clone()
+                };
+                MemberFile { role: f.role.clone(), file, bytes: f.bytes.len() as u64, checksum: checksum(&f.bytes) }
+            })
+            .collect();
+        let member = Member { file: file.clone(), files: extra.clone(), ..member };
         record.change = match existing {
             Some(_) => Change::Replace(member.clone()),
             None => Change::Add(member.clone()),
@@ -305,14 +364,22 @@ impl CollectionDir {
         let (mut journal, at) = self.open_journal(&mut state)?;
         let target = self.dir.join(&file);
         let committed = (|| {
+            for (t, f) in temps.iter_mut().zip(&extra) {
+                t.persist(&self.dir.join(&f.file))?;
+            }
             temp.persist(&target)?;
             self.fault(Step::Renamed)?;
             self.append(&mut journal, at, &record)
         })();
         if let Err(e) = committed {
-            // Nothing lists the file: take it away again.
+            // Nothing lists the files: take them away again.
             if temp.is_persisted() {
                 let _ = std::fs::remove_file(&target);
+            }
+            for (t, f) in temps.iter().zip(&extra) {
+                if t.is_persisted() {
+                    let _ = std::fs::remove_file(self.dir.join(&f.file));
+                }
             }
             return Err(e);
         }
@@ -337,6 +404,126 @@ impl CollectionDir {
             }
         }
         Ok(Added { member, replaced: existing, collection: state.collection, warnings })
+    }
+
+    /// Refuses a write computed from `seen` when the collection is now another
+    /// one: another generation, or members added, replaced or dropped.
+    fn check_unchanged(&self, seen: &Collection, now: &Collection) -> Result<(), CollectionError> {
+        if seen.generation() != now.generation() {
+            return Err(CollectionError::Stale {
+                dir: self.dir.clone(),
+                what: format!(
+                    "a re-solve committed generation {} after this write read generation {}",
+                    now.generation(),
+                    seen.generation()
+                ),
+            });
+        }
+        if seen.members() != now.members() {
+            return Err(CollectionError::Stale {
+                dir: self.dir.clone(),
+                what: format!(
+                    "the members changed while this write was computed ({} then, {} now)",
+                    seen.members().len(),
+                    now.members().len()
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The bytes of member `name`'s file of role `role`, checked against its
+    /// record (size and checksum). A member without such a file is
+    /// [`CollectionError::NoFile`].
+    pub fn member_file(&self, collection: &Collection, name: &str, role: &str) -> Result<Vec<u8>, CollectionError> {
+        let member = collection.member(name)?;
+        let Some(f) = member.files.iter().find(|f| f.role == role) else {
+            return Err(CollectionError::NoFile {
+                dir: self.dir.clone(),
+                name: name.to_string(),
+                role: role.to_string(),
+                hint: String::new(),
+            });
+        };
+        let path = self.dir.join(&f.file);
+        let bytes = std::fs::read(&path).map_err(CollectionError::io(&path))?;
+        if bytes.len() as u64 != f.bytes || checksum(&bytes) != f.checksum {
+            return Err(CollectionError::Member {
+                path,
+                what: format!(
+                    "{} bytes with checksum {}, but the manifest records {} bytes with {}",
+                    bytes.len(),
+                    checksum(&bytes),
+                    f.bytes,
+                    f.checksum
+                ),
+            });
+        }
+        Ok(bytes)
+    }
+
+    /// A whole-collection rewrite computed from `seen` (e.g. a joint
+    /// re-solve): every `(member, file)` is written first (temporary files,
+    /// no lock held), then under the exclusive lock — refused with
+    /// [`CollectionError::Stale`] when the collection is no longer `seen` —
+    /// renamed into place and committed by one snapshot of generation
+    /// `seen.generation() + 1` listing them in place of the member's files of
+    /// the same roles (the journal emptied into it); the files they replace
+    /// are removed last. A crash before the snapshot's rename leaves the old
+    /// generation whole (the new files are files no record lists); after it,
+    /// the new one.
+    pub fn rewrite(&self, seen: &Collection, files: &[(String, NewFile)]) -> Result<Collection, CollectionError> {
+        let next_generation = seen.generation() + 1;
+        let mut temps = Vec::with_capacity(files.len());
+        for (name, f) in files {
+            if !f.file.starts_with(&format!("{name}.")) {
+                return Err(CollectionError::Member {
+                    path: self.dir.join(&f.file),
+                    what: format!("a file of member '{name}' must be named '{name}.…'"),
+                });
+            }
+            let mut t = Temp::create_guarded(&self.dir, &f.file)?;
+            t.write(&f.bytes)?;
+            temps.push(t);
+        }
+        self.fault(Step::TempWritten)?;
+        let (_lock, mut state) = self.lock_for_write()?;
+        self.fault(Step::Locked)?;
+        self.check_unchanged(seen, &state.collection)?;
+        let records: Vec<(String, MemberFile)> = files
+            .iter()
+            .map(|(name, f)| {
+                let record = MemberFile {
+                    role: f.role.clone(),
+                    file: f.file.clone(),
+                    bytes: f.bytes.len() as u64,
+                    checksum: checksum(&f.bytes),
+                };
+                (name.clone(), record)
+            })
+            .collect();
+        if let Some((_, f)) = records.iter().find(|(_, f)| state.collection.references(&f.file)) {
+            return Err(CollectionError::Member {
+                path: self.dir.join(&f.file),
+                what: "the rewrite would overwrite a file the current generation lists".into(),
+            });
+        }
+        let next = state.collection.rewritten(next_generation, &records)?;
+        let (mut journal, _) = self.open_journal(&mut state)?;
+        for (t, (_, f)) in temps.iter_mut().zip(&records) {
+            t.persist(&self.dir.join(&f.file))?;
+        }
+        self.fault(Step::Renamed)?;
+        self.compact_locked(&next, &mut journal)?;
+        self.fault(Step::Recorded)?;
+        for m in state.collection.members() {
+            for f in &m.files {
+                if !next.references(&f.file) {
+                    let _ = std::fs::remove_file(self.dir.join(&f.file));
+                }
+            }
+        }
+        Ok(next)
     }
 
     /// Folds the journal into the snapshot now, under the exclusive lock.

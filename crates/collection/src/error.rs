@@ -67,6 +67,28 @@ pub enum CollectionError {
         /// What is wrong.
         what: String,
     },
+    /// The collection changed between the start of a write computed from it
+    /// and its commit (another writer added a member, or a re-solve committed
+    /// a new generation): the write is refused, nothing changed.
+    #[error("{}: {what}; nothing was written: run it again", dir.display())]
+    Stale {
+        /// The directory.
+        dir: PathBuf,
+        /// What changed.
+        what: String,
+    },
+    /// A member has no file of a role (e.g. no functional basis).
+    #[error("member '{name}' of {} has no {role} file{hint}", dir.display())]
+    NoFile {
+        /// The directory.
+        dir: PathBuf,
+        /// The member.
+        name: String,
+        /// The role.
+        role: String,
+        /// What to do.
+        hint: String,
+    },
     /// A module or manifest problem (spec mismatch, bad name, bad module file).
     #[error(transparent)]
     Latent(#[from] LatentError),

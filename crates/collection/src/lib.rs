@@ -57,7 +57,7 @@ mod fault;
 mod fsx;
 
 pub use check::{Finding, Kind, Report};
-pub use dir::{Added, CollectionDir, DEFAULT_COMPACT_AFTER};
+pub use dir::{Added, CollectionDir, DEFAULT_COMPACT_AFTER, NewFile};
 pub use error::CollectionError;
 pub use fault::{FaultHook, Step};
 pub use fsx::LOCK;

@@ -70,7 +70,8 @@ pub struct Member {
     /// [`checksum`] of the module file (empty: not recorded, a v1 manifest).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub checksum: String,
-    /// Further files of this member, if any (none yet in this version).
+    /// Further files of this member (e.g. the `shape`, `edges` and `basis`
+    /// files of a collection's functional bases).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub files: Vec<MemberFile>,
 }
@@ -559,6 +560,23 @@ impl Collection {
             });
         }
         Ok(())
+    }
+
+    /// The collection with generation `generation` and, for every member
+    /// named in `files`, those further files in place of its files of the
+    /// same roles (a whole-collection rewrite; `modlat-collection` commits
+    /// it as one snapshot). A name that is not a member is an error.
+    pub fn rewritten(&self, generation: u64, files: &[(String, MemberFile)]) -> Result<Self, LatentError> {
+        let mut next = self.clone();
+        next.manifest.generation = generation;
+        for (name, file) in files {
+            let member = next.manifest.members.iter_mut().find(|m| &m.name == name).ok_or_else(|| {
+                LatentError::Collection { what: format!("no shape named '{name}' in the collection") }
+            })?;
+            member.files.retain(|f| f.role != file.role);
+            member.files.push(file.clone());
+        }
+        Ok(next)
     }
 
     /// The member record of a built module stored as `file` (its spec
