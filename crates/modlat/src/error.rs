@@ -34,6 +34,9 @@ pub enum Error {
     /// Labels, indicators and the segmentation cleanups.
     #[error(transparent)]
     Segment(#[from] modlat_segment::SegmentError),
+    /// Latent functional bases and maps across a collection.
+    #[error(transparent)]
+    Network(#[from] modlat_network::NetworkError),
     /// Error metrics.
     #[error(transparent)]
     Eval(#[from] modlat_eval::EvalError),

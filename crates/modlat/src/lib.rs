@@ -36,6 +36,7 @@
 
 mod config;
 mod error;
+pub mod network;
 pub mod pointmap;
 pub mod segmentation;
 mod shape;
@@ -51,6 +52,7 @@ pub use modlat_io as io;
 pub use modlat_laplace as laplace;
 pub use modlat_latent as latent;
 pub use modlat_mesh as mesh;
+pub use modlat_network as consistent;
 pub use modlat_observe as observe;
 pub use modlat_segment as segment;
 

@@ -1,9 +1,14 @@
-//! `modlat collection add|list|check`: a directory of shape modules sharing
-//! one descriptor spec, kept by `modlat-collection` (the snapshot
-//! `collection.json`, the journal `collection.journal`, the lock file
-//! `collection.lock`, one `<name>.mlsm` per member). Any number of `add`s may
-//! run at once, from any number of processes; a killed one leaves a
-//! collection that opens, and `check --repair` tidies what it left.
+//! `modlat collection add|list|check|sync|map|transfer`: a directory of shape
+//! modules sharing one descriptor spec, kept by `modlat-collection` (the
+//! snapshot `collection.json`, the journal `collection.journal`, the lock file
+//! `collection.lock`, one `<name>.mlsm` per member) and, beside each module,
+//! the member's functional basis (`<name>.shape.mlnb`, `<name>.edges.mlnb`,
+//! `<name>.g<G>.basis.mlnb`: docs/method.md §11). `add` computes a new
+//! member's pairwise maps to a few members and its basis with the others
+//! fixed; `sync` re-solves every basis jointly as the next generation; `map`
+//! and `transfer` read two members' bases. Any number of `add`s may run at
+//! once, from any number of processes; a killed one leaves a collection that
+//! opens, and `check --repair` tidies what it left.
 //!
 //! Two environment variables exist for the crash tests (docs/hardening.md):
 //! `MODLAT_COLLECTION_FAULT=STEP[@N][:pause|:error]` stops the N-th pass
@@ -44,10 +49,63 @@ enum Action {
         /// Replace a member of the same name instead of refusing the name.
         #[arg(long)]
         replace: bool,
+        /// Neighbours of a new member nearest by shape signature (new collection only).
+        #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().near)]
+        near: usize,
+        /// Further neighbours spread along the order of addition (new collection only).
+        #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().spread)]
+        spread: usize,
+        /// Last basis size K of the functional bases (new collection only).
+        #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().k_end)]
+        k_end: usize,
+        /// The pairwise point maps of a new member's edges (default: `modlat pointmap`'s).
+        #[arg(long, value_enum, default_value_t = modlat::pointmap::PointMapMethod::default())]
+        pairwise: modlat::pointmap::PointMapMethod,
         #[command(flatten)]
         method: Box<ModuleArgs>,
         #[command(flatten)]
         shape: modlat::ShapeConfig,
+    },
+    /// Re-solve every member's functional basis jointly from the stored
+    /// pairwise maps (the next generation).
+    Sync {
+        /// The collection directory.
+        dir: PathBuf,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The point map SRC → DST through the collection (one 1-based DST vertex per SRC vertex, as `modlat pointmap`).
+    Map {
+        /// The collection directory.
+        dir: PathBuf,
+        /// Source member.
+        src: String,
+        /// Target member.
+        dst: String,
+        /// Output file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Its cycle consistency and confidence as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Carry functions (the columns of a |V_FROM| x m .npy) from one member to another.
+    Transfer {
+        /// The collection directory.
+        dir: PathBuf,
+        /// Source member.
+        #[arg(long)]
+        from: String,
+        /// Target member.
+        #[arg(long)]
+        to: String,
+        /// Functions on the source, |V| rows (a 1-D array is one function).
+        #[arg(long)]
+        input: PathBuf,
+        /// Output .npy, |V_TO| rows.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// List the members.
     List {
@@ -72,6 +130,10 @@ enum Action {
         json: bool,
     },
 }
+
+/// A batch of adds that brings a collection with fewer members than this to
+/// two or more ends with a joint solve.
+const CORE: usize = 10;
 
 /// The fault hook of `MODLAT_COLLECTION_FAULT`, if set.
 fn fault_hook() -> anyhow::Result<Option<FaultHook>> {
@@ -141,8 +203,25 @@ fn print_report(report: &Report, json: bool) -> anyhow::Result<()> {
 /// Runs `modlat collection`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.action {
-        Action::Add { dir, meshes, spec, replace, method, shape } => {
+        Action::Add { dir, meshes, spec, replace, near, spread, k_end, pairwise, method, shape } => {
             let store = collection_dir(dir.clone())?;
+            let network = modlat::consistent::NetworkOptions {
+                near,
+                spread,
+                k_end,
+                ..modlat::consistent::NetworkOptions::default()
+            };
+            network.check()?;
+            let basis_options = modlat::network::BasisOptions {
+                network,
+                pairwise: modlat::pointmap::PointMapOptions { method: pairwise, ..Default::default() },
+            };
+            anyhow::ensure!(
+                method.eigs >= basis_options.stored_eigenpairs(),
+                "--eigs {} is below the {} eigenpairs a member's functional basis needs",
+                method.eigs,
+                basis_options.stored_eigenpairs()
+            );
             let checked = method.module.check()?;
             anyhow::ensure!(
                 checked.embedding() == modlat::EmbeddingKind::Diffusion,
@@ -191,6 +270,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             };
             let resolved = resolved_of(collection.spec())?;
             let options = *collection.options();
+            let members_before = collection.members().len();
             for (i, path) in meshes.iter().enumerate() {
                 let shape = match (i, first.take()) {
                     (0, Some(s)) => s,
@@ -204,12 +284,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 // The module file first, then its record in the journal,
                 // under the directory lock: an interrupted add leaves at
                 // most an unrecorded, complete module file.
-                let added = store.add(&module, &path.display().to_string(), replace)?;
+                let result = modlat::network::add_member(
+                    &store,
+                    &shape,
+                    &module,
+                    &path.display().to_string(),
+                    replace,
+                    &basis_options,
+                    &modlat::observe::Silent,
+                )?;
+                let added = &result.added;
                 for w in &added.warnings {
                     eprintln!("modlat: warning: {w}");
                 }
                 println!(
-                    "{} {}: {} vertices, rank {}, cond(E) {:.3e} ({:.3} s build)",
+                    "{} {}: {} vertices, rank {}, cond(E) {:.3e} ({:.3} s build); basis from {} pairwise maps ({} agreeing: {}; {:.1} s maps, {:.2} s solve)",
                     if added.replaced.is_some() { "replaced" } else { "added" },
                     module.name(),
                     report.n_vertices,
@@ -218,9 +307,88 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     report.timings.normalize
                         + report.timings.dictionary
                         + report.timings.embedding
-                        + report.timings.factorize
+                        + report.timings.factorize,
+                    result.neighbours.len(),
+                    result.agreeing,
+                    result.neighbours.join(", "),
+                    result.seconds.0,
+                    result.seconds.1
                 );
             }
+            // The first members of a collection are solved jointly: a batch
+            // that brings a young collection (under CORE members before it) to
+            // two or more members ends with a sync.
+            if members_before < CORE && members_before + meshes.len() >= 2 {
+                let s = modlat::network::sync_dir(&store)?;
+                println!(
+                    "synced {} members jointly (generation {}, {} edges, {} outvoted, {:.2} s)",
+                    s.members, s.generation, s.edges, s.outvoted, s.seconds
+                );
+            }
+            Ok(())
+        }
+        Action::Sync { dir, json } => {
+            let store = collection_dir(dir)?;
+            let s = modlat::network::sync_dir(&store)?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "generation": s.generation, "members": s.members, "edges": s.edges,
+                        "stale_edges": s.stale_edges, "outvoted": s.outvoted, "seconds": s.seconds })
+                );
+            } else {
+                println!(
+                    "synced {} members (generation {}): {} edges, {} outvoted, {} left out (their target was replaced), {:.2} s",
+                    s.members, s.generation, s.edges, s.outvoted, s.stale_edges, s.seconds
+                );
+            }
+            Ok(())
+        }
+        Action::Map { dir, src, dst, out, json } => {
+            let store = collection_dir(dir)?;
+            let t0 = std::time::Instant::now();
+            let pair = modlat::network::DirPair::read(&store, &src, &dst)?;
+            let m = pair.map()?;
+            let mut text = String::with_capacity(m.map.from_vertices() * 6);
+            for &image in m.map.images() {
+                text.push_str(&(image + 1).to_string());
+                text.push('\n');
+            }
+            modlat_io::write_bytes_atomic(&out, text.as_bytes())?;
+            let seconds = t0.elapsed().as_secs_f64();
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({ "src": src, "dst": dst, "src_vertices": m.map.from_vertices(),
+                        "dst_vertices": m.map.to_vertices(), "cycle_error": m.cycle_error,
+                        "embedding_gap": m.embedding_gap, "member_residuals": m.member_residuals,
+                        "confidence": m.confidence, "seconds": seconds })
+                );
+            } else {
+                eprintln!(
+                    "modlat: wrote {} ({} vertices of {src} mapped to {dst}; round trip {:.4}, confidence {:.3}, {:.2} s)",
+                    out.display(),
+                    m.map.from_vertices(),
+                    m.cycle_error,
+                    m.confidence,
+                    seconds
+                );
+            }
+            Ok(())
+        }
+        Action::Transfer { dir, from, to, input, out } => {
+            use modlat::Transfer;
+            let store = collection_dir(dir)?;
+            let array = modlat_io::read_npy(&input)?;
+            let (rows, cols) = (array.rows(), array.cols());
+            let functions = faer::Mat::from_fn(rows, cols, |i, j| array.data[i * cols + j]);
+            let pair = modlat::network::DirPair::read(&store, &from, &to)?;
+            let moved = pair.transfer()?.transfer(functions.as_ref())?.values;
+            let (r, c) = (moved.nrows(), moved.ncols());
+            let data: Vec<f64> = (0..r).flat_map(|i| (0..c).map(move |j| (i, j))).map(|(i, j)| moved[(i, j)]).collect();
+            let shape = if array.shape.len() == 1 { vec![r] } else { vec![r, c] };
+            modlat_io::write_npy(&out, &modlat_io::NpyArray::new(shape, data)?)?;
+            eprintln!("modlat: wrote {} ({r} x {c}: {cols} function(s) of {from} carried to {to})", out.display());
             Ok(())
         }
         Action::List { dir, json } => {
