@@ -16,9 +16,11 @@
 //! cargo xtask fig8   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask fig7   [--data DIR] [--config FILE] [--quick]
 //! cargo xtask table2 [--data DIR] [--config FILE] [--quick]
+//! cargo xtask collection [--data DIR] [--config FILE] [--quick]
 //! cargo xtask test   [--rust-only | --python-only]   (cargo tests, then pytest in target/venv)
 //! ```
 
+mod collection;
 mod common;
 mod fig10;
 mod fig2;
@@ -80,6 +82,8 @@ enum Command {
     Fig7(ExperimentArgs),
     /// Table 2: HKS / WKS transported on latent spaces of contextual features (PSB), SE and CE; Figs 4 and 6.
     Table2(ExperimentArgs),
+    /// Maps across a collection: pairwise, added one at a time, after sync, HG13; confidence and function transfer.
+    Collection(ExperimentArgs),
     /// The whole test suite: `cargo test --release --workspace --locked`, then the Python package's pytest in target/venv.
     Test(test::TestArgs),
 }
@@ -95,6 +99,7 @@ fn main() {
         Command::Fig8(args) => fig8::run(&args),
         Command::Fig7(args) => fig7::run(&args),
         Command::Table2(args) => table2::run(&args),
+        Command::Collection(args) => collection::run(&args),
         Command::Test(args) => test::run_tests(&args),
     };
     if let Err(error) = result {
