@@ -14,7 +14,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const SPEC: &str = "hks:4,wks:4";
-const EIGS: &str = "20";
+/// 20 eigenpairs, and functional bases and pairwise maps that fit in them.
+const SMALL: [&str; 10] =
+    ["--eigs", "20", "--k-start", "6", "--k-end", "12", "--pairwise-k", "10", "--pairwise-k-max", "20"];
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_modlat"))
@@ -73,7 +75,7 @@ struct Add {
 impl Add {
     fn spawn(dir: &Path, meshes: &[String], env: &[(&str, String)]) -> Self {
         let mut cmd = bin();
-        cmd.args(["collection", "add", dir.to_str().unwrap()]).args(meshes).args(["--eigs", EIGS]);
+        cmd.args(["collection", "add", dir.to_str().unwrap()]).args(meshes).args(SMALL);
         for (k, v) in env {
             cmd.env(k, v);
         }
@@ -123,7 +125,9 @@ impl Add {
 }
 
 fn create(dir: &Path, first: &str) {
-    let out = modlat(&["collection", "add", dir.to_str().unwrap(), first, "--spec", SPEC, "--eigs", EIGS]);
+    let mut args = vec!["collection", "add", dir.to_str().unwrap(), first, "--spec", SPEC];
+    args.extend(SMALL);
+    let out = modlat(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
@@ -290,11 +294,14 @@ fn replace_swaps_a_member_and_check_json_names_problems() {
     std::fs::create_dir_all(&other).unwrap();
     let same_name = other.join("p00.off");
     std::fs::copy(&m[1], &same_name).unwrap();
-    let out = modlat(&["collection", "add", d, same_name.to_str().unwrap(), "--eigs", EIGS]);
+    let mut add = vec!["collection", "add", d, same_name.to_str().unwrap()];
+    add.extend(SMALL);
+    let out = modlat(&add);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("'p00' is already in the collection") && err.contains("--replace"), "{err}");
-    let out = modlat(&["collection", "add", d, same_name.to_str().unwrap(), "--eigs", EIGS, "--replace"]);
+    add.push("--replace");
+    let out = modlat(&add);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("replaced p00:"));
     assert_eq!(listed(&coll), ["p00"]);

@@ -296,8 +296,9 @@ impl CollectionDir {
     /// `+<seq>` after the member's name. With `seen = Some(state)` the add
     /// was computed from that state of the collection (its other members'
     /// files): it is refused with [`CollectionError::Stale`] when, under the
-    /// lock, the generation differs or members were added, replaced or
-    /// dropped since.
+    /// lock, the generation differs or a member of `state` was replaced or
+    /// dropped since (members other writers added meanwhile are no conflict:
+    /// the add read none of their files).
     pub fn add_with_files(
         &self,
         module: &ShapeModule,
@@ -333,7 +334,7 @@ impl CollectionDir {
         let (_lock, mut state) = self.lock_for_write()?;
         self.fault(Step::Locked)?;
         if let Some(seen) = seen {
-            self.check_unchanged(seen, &state.collection)?;
+            self.check_unchanged(seen, &state.collection, true)?;
         }
         let existing = state.collection.member(&name).ok().cloned();
         if existing.is_some() && !replace {
@@ -407,8 +408,9 @@ impl CollectionDir {
     }
 
     /// Refuses a write computed from `seen` when the collection is now another
-    /// one: another generation, or members added, replaced or dropped.
-    fn check_unchanged(&self, seen: &Collection, now: &Collection) -> Result<(), CollectionError> {
+    /// one: another generation, or members replaced or dropped, or (unless
+    /// `additions` are allowed) members added.
+    fn check_unchanged(&self, seen: &Collection, now: &Collection, additions: bool) -> Result<(), CollectionError> {
         if seen.generation() != now.generation() {
             return Err(CollectionError::Stale {
                 dir: self.dir.clone(),
@@ -419,7 +421,14 @@ impl CollectionDir {
                 ),
             });
         }
-        if seen.members() != now.members() {
+        if additions {
+            if let Some(m) = seen.members().iter().find(|m| now.member(&m.name).ok() != Some(*m)) {
+                return Err(CollectionError::Stale {
+                    dir: self.dir.clone(),
+                    what: format!("member '{}' was replaced or dropped while this write was computed", m.name),
+                });
+            }
+        } else if seen.members() != now.members() {
             return Err(CollectionError::Stale {
                 dir: self.dir.clone(),
                 what: format!(
@@ -489,7 +498,7 @@ impl CollectionDir {
         self.fault(Step::TempWritten)?;
         let (_lock, mut state) = self.lock_for_write()?;
         self.fault(Step::Locked)?;
-        self.check_unchanged(seen, &state.collection)?;
+        self.check_unchanged(seen, &state.collection, false)?;
         let records: Vec<(String, MemberFile)> = files
             .iter()
             .map(|(name, f)| {

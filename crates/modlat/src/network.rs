@@ -134,7 +134,34 @@ pub const EDGES_ROLE: &str = "edges";
 pub const BASIS_ROLE: &str = "basis";
 
 /// How many attempts an add or a sync makes when another writer commits first.
-const ATTEMPTS: usize = 4;
+const ATTEMPTS: usize = 12;
+
+/// A pause before attempt `attempt` (1-based) of a write another writer
+/// overtook: growing, and spread by the process and the time so that writers
+/// that collided do not collide again.
+fn back_off(attempt: usize) {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.subsec_nanos());
+    let spread = u64::from(nanos ^ std::process::id().wrapping_mul(2_654_435_761)) % 50;
+    std::thread::sleep(std::time::Duration::from_millis(20 * attempt as u64 + spread));
+}
+
+/// Whether member `m` has a functional basis (its shape and basis files): a
+/// module a repair adopted, or one added without a basis, has none and is
+/// left out of the map graph.
+fn has_basis(m: &modlat_latent::Member) -> bool {
+    [SHAPE_ROLE, BASIS_ROLE, EDGES_ROLE].iter().all(|r| m.files.iter().any(|f| f.role == *r))
+}
+
+fn left_out_warning(store: &CollectionDir, names: &[String]) -> Option<String> {
+    (!names.is_empty()).then(|| {
+        format!(
+            "{} member(s) without a functional basis left out of the map graph ({}): `modlat collection add {} MESH --replace` re-adds one with its basis",
+            names.len(),
+            names.join(", "),
+            store.path().display()
+        )
+    })
+}
 
 /// The options of a collection's functional bases: the network's and the
 /// pairwise method's (the façade's default point map unless told otherwise).
@@ -262,7 +289,9 @@ pub fn add_member(
         attempt += 1;
         let c = store.read()?;
         let name = shape.name();
-        let others: Vec<&modlat_latent::Member> = c.members().iter().filter(|m| m.name != name).collect();
+        let (others, without): (Vec<&modlat_latent::Member>, Vec<&modlat_latent::Member>) =
+            c.members().iter().filter(|m| m.name != name).partition(|m| has_basis(m));
+        let left_out: Vec<String> = without.iter().map(|m| m.name.clone()).collect();
         let bases: Vec<BasisFile> = others
             .iter()
             .map(|m| read_role(store, &c, &m.name, BASIS_ROLE, BasisFile::from_bytes))
@@ -346,9 +375,10 @@ pub fn add_member(
             NewFile { role: BASIS_ROLE.into(), file: basis_file(name, c.generation()), bytes: basis_bytes },
         ];
         match store.add_with_files(module, source, replace, &new_files, Some(&c)) {
-            Err(modlat_collection::CollectionError::Stale { .. }) if attempt < ATTEMPTS => continue,
+            Err(modlat_collection::CollectionError::Stale { .. }) if attempt < ATTEMPTS => back_off(attempt),
             Err(e) => return Err(e.into()),
-            Ok(added) => {
+            Ok(mut added) => {
+                added.warnings.extend(left_out_warning(store, &left_out));
                 return Ok(MemberAdded {
                     added,
                     neighbours,
@@ -376,6 +406,8 @@ pub struct DirSynced {
     pub outvoted: usize,
     /// Seconds of the joint solve.
     pub seconds: f64,
+    /// Members left out (no functional basis), if any.
+    pub warning: Option<String>,
 }
 
 /// Re-solves every member's basis jointly ([`modlat_network::sync`]) from the
@@ -387,9 +419,15 @@ pub fn sync_dir(store: &CollectionDir) -> Result<DirSynced, Error> {
     loop {
         attempt += 1;
         let c = store.read()?;
-        let names: Vec<String> = c.members().iter().map(|m| m.name.clone()).collect();
+        let (with, without): (Vec<&modlat_latent::Member>, Vec<&modlat_latent::Member>) =
+            c.members().iter().partition(|m| has_basis(m));
+        let names: Vec<String> = with.iter().map(|m| m.name.clone()).collect();
+        let left_out: Vec<String> = without.iter().map(|m| m.name.clone()).collect();
         if names.is_empty() {
-            return Err(Error::Config { field: "collection".into(), why: "no members to solve".into() });
+            return Err(Error::Config {
+                field: "collection".into(),
+                why: format!("no members with a functional basis to solve ({} without)", left_out.len()),
+            });
         }
         let bases: Vec<BasisFile> = names
             .iter()
@@ -443,7 +481,7 @@ pub fn sync_dir(store: &CollectionDir) -> Result<DirSynced, Error> {
             })
             .collect();
         match store.rewrite(&c, &files) {
-            Err(modlat_collection::CollectionError::Stale { .. }) if attempt < ATTEMPTS => continue,
+            Err(modlat_collection::CollectionError::Stale { .. }) if attempt < ATTEMPTS => back_off(attempt),
             Err(e) => return Err(e.into()),
             Ok(_) => {
                 return Ok(DirSynced {
@@ -453,6 +491,7 @@ pub fn sync_dir(store: &CollectionDir) -> Result<DirSynced, Error> {
                     stale_edges: stale,
                     outvoted: synced.input_weights.iter().filter(|&&w| w < 0.5).count(),
                     seconds: synced.seconds,
+                    warning: left_out_warning(store, &left_out),
                 });
             }
         }

@@ -96,6 +96,11 @@ pub fn median(values: &[f64]) -> Option<f64> {
 /// Smallest σ of the weight kernels (residuals and costs are relative).
 const MIN_SCALE: f64 = 1e-3;
 
+/// Smallest weight of an edge with a finite cost: an outvoted edge counts for
+/// nothing next to its member's other edges, but a member's only edge still
+/// ties it to the graph (a weight that underflowed to 0 would disconnect it).
+pub const MIN_WEIGHT: f64 = 1e-6;
+
 /// Per-edge inconsistency (median cost of its cycles; `None` in no cycle) and the weights.
 pub fn cycle_weights(n: usize, edges: &[(usize, usize)], fmaps: &[Mat<f64>]) -> (Vec<Option<f64>>, Vec<f64>) {
     let (_, costs, through) = cycle_costs(n, edges, fmaps);
@@ -103,14 +108,18 @@ pub fn cycle_weights(n: usize, edges: &[(usize, usize)], fmaps: &[Mat<f64>]) -> 
         through.iter().map(|ts| median(&ts.iter().map(|&t| costs[t]).collect::<Vec<_>>())).collect();
     let present: Vec<f64> = x.iter().flatten().copied().collect();
     let sigma = median(&present).unwrap_or(1.0).max(MIN_SCALE);
-    let w = x.iter().map(|v| v.map_or(1.0, |v| (-(v / sigma).powi(2) / 2.0).exp())).collect();
+    let w = x.iter().map(|v| v.map_or(1.0, |v| (-(v / sigma).powi(2) / 2.0).exp().max(MIN_WEIGHT))).collect();
     (x, w)
 }
 
-/// Weights `exp(−(r/σ)²/2)` of residuals `r`, σ = max(median r, 1e-3).
+/// Weights `max(exp(−(r/σ)²/2), MIN_WEIGHT)` of residuals `r`, σ = max(median r, 1e-3)
+/// (0 for a non-finite residual).
 pub fn residual_weights(residuals: &[f64]) -> Vec<f64> {
     let sigma = median(residuals).unwrap_or(1.0).max(MIN_SCALE);
-    residuals.iter().map(|r| if r.is_finite() { (-(r / sigma).powi(2) / 2.0).exp() } else { 0.0 }).collect()
+    residuals
+        .iter()
+        .map(|r| if r.is_finite() { (-(r / sigma).powi(2) / 2.0).exp().max(MIN_WEIGHT) } else { 0.0 })
+        .collect()
 }
 
 #[cfg(test)]
@@ -134,6 +143,9 @@ mod tests {
         assert_eq!(x[0], Some(2.0));
         assert!(w[0] < 0.2 && w[1..].iter().all(|&v| v > w[0]), "{w:?}");
         assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        // A residual far above the others is outvoted but keeps its edge in the graph.
+        let w = residual_weights(&[0.01, 0.01, 0.01, 10.0]);
+        assert!(w[3] == MIN_WEIGHT && w[0] > 0.5, "{w:?}");
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
     }
 }

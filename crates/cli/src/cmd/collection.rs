@@ -55,12 +55,21 @@ enum Action {
         /// Further neighbours spread along the order of addition (new collection only).
         #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().spread)]
         spread: usize,
+        /// First basis size k of the functional bases' upsampling (new collection only).
+        #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().k_start)]
+        k_start: usize,
         /// Last basis size K of the functional bases (new collection only).
         #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().k_end)]
         k_end: usize,
         /// The pairwise point maps of a new member's edges (default: `modlat pointmap`'s).
         #[arg(long, value_enum, default_value_t = modlat::pointmap::PointMapMethod::default())]
         pairwise: modlat::pointmap::PointMapMethod,
+        /// Size of the pairwise functional maps (ZoomOut's first k), as `modlat pointmap --k`.
+        #[arg(long, default_value_t = modlat::pointmap::PointMapOptions::default().k)]
+        pairwise_k: usize,
+        /// ZoomOut's last basis size of the pairwise maps, as `modlat pointmap --k-max`.
+        #[arg(long, default_value_t = modlat::pointmap::PointMapOptions::default().k_max)]
+        pairwise_k_max: usize,
         #[command(flatten)]
         method: Box<ModuleArgs>,
         #[command(flatten)]
@@ -203,18 +212,39 @@ fn print_report(report: &Report, json: bool) -> anyhow::Result<()> {
 /// Runs `modlat collection`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.action {
-        Action::Add { dir, meshes, spec, replace, near, spread, k_end, pairwise, method, shape } => {
+        Action::Add {
+            dir,
+            meshes,
+            spec,
+            replace,
+            near,
+            spread,
+            k_start,
+            k_end,
+            pairwise,
+            pairwise_k,
+            pairwise_k_max,
+            method,
+            shape,
+        } => {
             let store = collection_dir(dir.clone())?;
             let network = modlat::consistent::NetworkOptions {
                 near,
                 spread,
+                k_start,
                 k_end,
+                samples: modlat::consistent::NetworkOptions::default().samples.max(k_end),
                 ..modlat::consistent::NetworkOptions::default()
             };
             network.check()?;
             let basis_options = modlat::network::BasisOptions {
                 network,
-                pairwise: modlat::pointmap::PointMapOptions { method: pairwise, ..Default::default() },
+                pairwise: modlat::pointmap::PointMapOptions {
+                    method: pairwise,
+                    k: pairwise_k,
+                    k_max: pairwise_k_max,
+                    ..Default::default()
+                },
             };
             anyhow::ensure!(
                 method.eigs >= basis_options.stored_eigenpairs(),
@@ -318,18 +348,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             // The first members of a collection are solved jointly: a batch
             // that brings a young collection (under CORE members before it) to
             // two or more members ends with a sync.
+            // Writers that keep committing meanwhile may overtake it every
+            // time: the adds stand, and the warning says how to re-solve.
             if members_before < CORE && members_before + meshes.len() >= 2 {
-                let s = modlat::network::sync_dir(&store)?;
-                println!(
-                    "synced {} members jointly (generation {}, {} edges, {} outvoted, {:.2} s)",
-                    s.members, s.generation, s.edges, s.outvoted, s.seconds
-                );
+                match modlat::network::sync_dir(&store) {
+                    Ok(s) => {
+                        if let Some(w) = &s.warning {
+                            eprintln!("modlat: warning: {w}");
+                        }
+                        println!(
+                            "synced {} members jointly (generation {}, {} edges, {} outvoted, {:.2} s)",
+                            s.members, s.generation, s.edges, s.outvoted, s.seconds
+                        );
+                    }
+                    Err(modlat::Error::Collection(e @ CollectionError::Stale { .. })) => eprintln!(
+                        "modlat: warning: the joint solve after the adds did not commit ({e}); `modlat collection sync {}` re-solves the collection",
+                        dir.display()
+                    ),
+                    Err(e) => return Err(e.into()),
+                }
             }
             Ok(())
         }
         Action::Sync { dir, json } => {
             let store = collection_dir(dir)?;
             let s = modlat::network::sync_dir(&store)?;
+            if let Some(w) = &s.warning {
+                eprintln!("modlat: warning: {w}");
+            }
             if json {
                 println!(
                     "{}",
