@@ -299,6 +299,38 @@ class Collection:
         self.add(module, source, replace)
         return module
 
+    def add_with_basis(self, V, F, name, source="", k=200, progress=None, replace=False):
+        """Build a mesh's module and add it with its functional basis, as
+        ``modlat collection add`` does: its pairwise maps to a few members
+        (the default point map), its basis solved with every other member's
+        fixed, all its files committed together; a collection of at most 10
+        members is then re-solved jointly. ``k`` eigenpairs (at least 100).
+        Members added by :meth:`add` or :meth:`add_mesh` have no basis and
+        are left out of :meth:`point_map`, :meth:`transfer` and :meth:`sync`.
+        Returns a dict: neighbours, agreeing, maps_seconds, solve_seconds,
+        replaced, synced."""
+        v, f = _mesh(V, F)
+        return self._inner._add_mesh_with_basis(v, f, name, source, int(k), progress, bool(replace))
+
+    def sync(self):
+        """Re-solve every member's functional basis jointly from the stored
+        pairwise maps (``modlat collection sync``), the next generation. A
+        dict: generation, members, edges, stale_edges, outvoted, seconds."""
+        return self._inner.sync()
+
+    def point_map(self, src, dst):
+        """The point map from member ``src`` to member ``dst`` through the
+        collection (``modlat collection map``): the 0-based image on ``dst``
+        of each vertex of ``src`` (int64), and a dict with its round trip
+        ``cycle_error`` and ``confidence`` (in (0, 1], higher is better)."""
+        return self._inner.point_map(src, dst)
+
+    def transfer(self, src, dst, functions):
+        """Carry functions (|V_src| × m, or one |V_src| vector) from member
+        ``src`` to member ``dst`` through the collection (``modlat collection
+        transfer``): |V_dst| × m (or |V_dst|)."""
+        return self._inner.transfer(src, dst, _np.ascontiguousarray(functions, dtype=_np.float64))
+
     def check(self):
         """Check every member's module file (it exists, has the recorded size
         and checksum, holds that shape with the collection's spec) and list the

@@ -235,6 +235,10 @@ pub struct PyCollection {
     inner: Collection,
 }
 
+/// A collection of up to this many members is re-solved jointly after each
+/// add (as `modlat collection add` does for its first members).
+const YOUNG: usize = 10;
+
 /// A `check` / `repair` report as JSON text (the Python layer parses it).
 fn report_json(report: &modlat::collection::Report) -> PyResult<String> {
     serde_json::to_string(report).map_err(|e| bad(format!("report: {e}")))
@@ -343,6 +347,152 @@ impl PyCollection {
         }
         self.inner = added.collection;
         Ok(added.replaced.is_some())
+    }
+
+    /// Builds a mesh's module and adds it with its functional basis
+    /// (`modlat collection add` of one mesh): its pairwise maps to a few
+    /// members, its basis solved with every other basis fixed, its module,
+    /// shape, edges and basis files committed together. A collection of
+    /// fewer than 10 members is then re-solved jointly, as the CLI does.
+    /// `k` eigenpairs (at least the basis's 100). Returns a dict (neighbours,
+    /// agreeing, seconds of the maps and of the solve, whether it replaced a
+    /// member, synced).
+    #[pyo3(signature = (v, f, name, source="", k=200, progress=None, replace=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn _add_mesh_with_basis<'py>(
+        &mut self,
+        py: Python<'py>,
+        v: PyReadonlyArray2<'py, f64>,
+        f: PyReadonlyArray2<'py, i64>,
+        name: &str,
+        source: &str,
+        k: usize,
+        progress: Option<Py<PyAny>>,
+        replace: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let m = mesh(&v, &f)?;
+        if replace {
+            Collection::check_name(name).map_err(to_py)?;
+        } else {
+            self.inner.check_new_name(name).map_err(to_py)?;
+        }
+        let options = modlat::network::BasisOptions::default();
+        if k < options.stored_eigenpairs() {
+            return Err(bad(format!(
+                "k = {k} is below the {} eigenpairs a member's functional basis needs",
+                options.stored_eigenpairs()
+            )));
+        }
+        let resolved: modlat::ResolvedSpec =
+            serde_json::from_str(self.inner.spec()).map_err(|e| bad(format!("collection spec: {e}")))?;
+        let (spec, module_options, name) = (self.inner.spec().to_string(), *self.inner.options(), name.to_string());
+        let observer = PyObserver::new(progress);
+        let store = &self.store;
+        let result = py.detach(|| -> PyResult<(modlat::network::MemberAdded, Option<modlat::network::DirSynced>)> {
+            let shape = Shape::from_mesh_observed(&name, m, k, &observer).map_err(to_py)?.0;
+            let d = shape.descriptors(&resolved).map_err(err)?;
+            let names = d.columns.iter().map(|c| c.name.clone()).collect();
+            let module = ShapeModule::build(shape.name(), &spec, names, d.values.as_ref(), &module_options)
+                .map(|(m, _)| m)
+                .map_err(|e| bad(format!("building the module of {name}: {}", crate::convert::message(&e))))?;
+            let added = modlat::network::add_member(store, &shape, &module, source, replace, &options, &observer)
+                .map_err(err)?;
+            let members = added.added.collection.members().len();
+            let synced = if (2..=YOUNG).contains(&members) {
+                Some(modlat::network::sync_dir(store).map_err(err)?)
+            } else {
+                None
+            };
+            Ok((added, synced))
+        });
+        let (added, synced) = observer.wrap(result)?;
+        let mut warnings = added.added.warnings.clone();
+        warnings.extend(synced.as_ref().and_then(|s| s.warning.clone()));
+        for w in &warnings {
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
+                &std::ffi::CString::new(w.as_str()).unwrap_or_default(),
+                1,
+            )?;
+        }
+        self.inner = py.detach(|| self.store.read()).map_err(to_py)?;
+        let d = PyDict::new(py);
+        d.set_item("neighbours", added.neighbours.clone())?;
+        d.set_item("agreeing", added.agreeing)?;
+        d.set_item("maps_seconds", added.seconds.0)?;
+        d.set_item("solve_seconds", added.seconds.1)?;
+        d.set_item("replaced", added.added.replaced.is_some())?;
+        d.set_item("synced", synced.is_some())?;
+        Ok(d)
+    }
+
+    /// Re-solves every member's functional basis jointly from the stored
+    /// pairwise maps (`modlat collection sync`); a dict (generation, members,
+    /// edges, stale_edges, outvoted, seconds).
+    fn sync<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = py.detach(|| modlat::network::sync_dir(&self.store)).map_err(err)?;
+        if let Some(w) = &s.warning {
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyRuntimeWarning>(),
+                &std::ffi::CString::new(w.as_str()).unwrap_or_default(),
+                1,
+            )?;
+        }
+        self.inner = py.detach(|| self.store.read()).map_err(to_py)?;
+        let d = PyDict::new(py);
+        d.set_item("generation", s.generation)?;
+        d.set_item("members", s.members)?;
+        d.set_item("edges", s.edges)?;
+        d.set_item("stale_edges", s.stale_edges)?;
+        d.set_item("outvoted", s.outvoted)?;
+        d.set_item("seconds", s.seconds)?;
+        Ok(d)
+    }
+
+    /// The point map `src → dst` through the collection (`modlat collection
+    /// map`): for each vertex of `src` its 0-based image on `dst` (int64),
+    /// and a dict with its round trip (`cycle_error`) and `confidence`.
+    fn point_map<'py>(
+        &self,
+        py: Python<'py>,
+        src: &str,
+        dst: &str,
+    ) -> PyResult<(Bound<'py, numpy::PyArray1<i64>>, Bound<'py, PyDict>)> {
+        let m =
+            py.detach(|| modlat::network::DirPair::read(&self.store, src, dst).and_then(|p| p.map())).map_err(err)?;
+        let d = PyDict::new(py);
+        d.set_item("cycle_error", m.cycle_error)?;
+        d.set_item("confidence", m.confidence)?;
+        d.set_item("embedding_gap", m.embedding_gap)?;
+        d.set_item("member_residuals", m.member_residuals.to_vec())?;
+        Ok((crate::convert::indices(py, m.map.images()), d))
+    }
+
+    /// Functions (|V_src| × m, or one |V_src| vector) carried from member
+    /// `src` to member `dst` through the collection (`modlat collection
+    /// transfer`): |V_dst| × m (or |V_dst|).
+    fn transfer<'py>(
+        &self,
+        py: Python<'py>,
+        src: &str,
+        dst: &str,
+        functions: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        use modlat::Transfer;
+        let (f, one) = crate::convert::functions(functions)?;
+        let g = py
+            .detach(|| -> Result<faer::Mat<f64>, modlat::Error> {
+                let pair = modlat::network::DirPair::read(&self.store, src, dst)?;
+                Ok(pair.transfer()?.transfer(f.as_ref())?.values)
+            })
+            .map_err(err)?;
+        if one {
+            Ok(array1(py, g.col(0).iter().copied().collect()).into_any())
+        } else {
+            Ok(array2(py, g.as_ref()).into_any())
+        }
     }
 
     /// Checks every member's module file and lists unrecorded files
