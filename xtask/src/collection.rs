@@ -6,9 +6,9 @@
 //! all 100 shapes, one collection; each TOSCA 5k category its own), the
 //! shapes in a fixed shuffled order; member t's neighbours are chosen among
 //! members `0..t` by signature (`near` nearest, `spread` more along the
-//! order), and its pairwise maps to them (the façade's default point map)
+//! order), and its pairwise maps to them (`pairwise_method`)
 //! are the edges of the map graph. Rows:
-//! * pairwise: the default point map of every evaluated pair;
+//! * pairwise: the configured pairwise point map (`pairwise_method`) of every evaluated pair;
 //! * one at a time: the first `core` members solved jointly, then every
 //!   other added with the earlier members' bases fixed ([`modlat::consistent::add`]);
 //! * after sync: the whole graph solved jointly ([`modlat::consistent::sync`]);
@@ -62,6 +62,10 @@ pub struct CollectionConfig {
     pub first: usize,
     /// Pair lists evaluated (files of the dataset), only pairs of members.
     pub pairs: Vec<String>,
+    /// Pair lists (files of the dataset) whose pairs among the evaluated
+    /// ones, in either direction, are also reported on their own.
+    #[serde(default)]
+    pub subsets: Vec<String>,
     /// Members solved jointly before the one-at-a-time adds.
     pub core: usize,
     /// HG13 samples per shape (0: HG13 not run).
@@ -75,6 +79,10 @@ pub struct CollectionConfig {
 pub struct Config {
     /// Eigenpairs per shape (the pairwise method's k-max at the least).
     pub k_spectrum: usize,
+    /// The pairwise method of the graph's edges and of the pairwise row
+    /// (a `modlat pointmap --method` name), explicit so that the page does
+    /// not change with the façade's default.
+    pub pairwise_method: String,
     /// Seed of the order of addition.
     pub seed: u64,
     /// The latent bases and the neighbour choice.
@@ -147,6 +155,8 @@ pub struct CollectionResult {
     /// Edges of the graph whose pairwise map is above 0.1 (on the landmarks), and how many the vote downweighted.
     pub failed_edges: usize,
     pub failed_edges_downweighted: usize,
+    /// The subsets: list file and the indices of its pairs in every row's `pairs`.
+    pub subsets: Vec<(String, Vec<usize>)>,
 }
 
 /// HG13's row.
@@ -167,7 +177,9 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let Some(exp) = Experiment::start("collection", args)? else { return Ok(()) };
     let config: Config = exp.config(args)?;
     config.network.check()?;
-    let pairwise = PointMapOptions::default();
+    let method: modlat::pointmap::PointMapMethod =
+        config.pairwise_method.parse().with_context(|| format!("pairwise_method {:?}", config.pairwise_method))?;
+    let pairwise = PointMapOptions { method, ..PointMapOptions::default() };
     let spectrum_code = cache::code_hash("spectrum")?;
     let pairwise_code = cache::code_hash("pairwise")?;
     let mut results = Vec::new();
@@ -301,6 +313,18 @@ fn run_collection(
             tests.push((ia, ib));
         }
     }
+    let mut subsets = Vec::new();
+    for list in &c.subsets {
+        let wanted = data::read_pairs(&dir.join(list), &names)?;
+        let picked: Vec<usize> = (0..tests.len())
+            .filter(|&p| {
+                let (a, b) = (&names[tests[p].0], &names[tests[p].1]);
+                wanted.iter().any(|(x, y)| (x == a && y == b) || (x == b && y == a))
+            })
+            .collect();
+        anyhow::ensure!(!picked.is_empty(), "{}: no pair of {list} is evaluated", c.label);
+        subsets.push((list.clone(), picked));
+    }
     let mut all = graph.clone();
     all.extend(tests.iter().copied());
     exp.progress(&format!("{}: {} edges, {} evaluated pairs", c.label, graph.len(), tests.len()));
@@ -391,7 +415,8 @@ fn run_collection(
     };
     let rows_maps: [&dyn Fn(usize) -> Vec<usize>; 3] =
         [&|p| maps[&tests[p]].0.clone(), &|p| grown_maps[p].0.clone(), &|p| sync_maps[p].0.clone()];
-    let names_rows = ["pairwise (default point map)", "collection, one at a time", "collection after sync"];
+    let pairwise_row = format!("pairwise ({})", config.pairwise_method);
+    let names_rows = [pairwise_row.as_str(), "collection, one at a time", "collection after sync"];
     let mut rows = Vec::new();
     for (r, name) in names_rows.iter().enumerate() {
         let images = |p: usize| rows_maps[r](p);
@@ -492,6 +517,7 @@ fn run_collection(
         hg13,
         failed_edges: failed.len(),
         failed_edges_downweighted: downweighted,
+        subsets,
     })
 }
 

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 
 use crate::latent::{canonicalize, edge_residuals, latent_basis};
 use crate::linalg::{mul, select_rows};
-use crate::weights::{cycle_weights, residual_weights};
+use crate::weights::{attach, cycle_weights, residual_weights};
 use crate::{MemberShape, NetworkError, NetworkOptions, fmap_of_point_map, fmap_of_samples};
 
 /// A given map of the graph: for every vertex of member `from`, a vertex of member `to`.
@@ -94,6 +94,7 @@ pub fn sync(members: &[&MemberShape], edges: &[Edge], options: &NetworkOptions) 
         .collect::<Result<_, _>>()?;
     let (_, mut weights) = cycle_weights(n, &pairs, &fmaps);
     let input_weights = weights.clone();
+    attach(n, &pairs, &mut weights);
     let samples: Vec<Vec<usize>> = members.par_iter().map(|m| m.samples(options.samples)).collect();
     let scaled: Vec<Vec<f64>> = members.iter().map(|m| scaled_evals(m)).collect();
     let scaled_refs: Vec<&[f64]> = scaled.iter().map(Vec::as_slice).collect();
@@ -105,6 +106,7 @@ pub fn sync(members: &[&MemberShape], edges: &[Edge], options: &NetworkOptions) 
         for _ in 0..options.reweight {
             let r = edge_residuals(&pairs, &fmaps, &y);
             weights = residual_weights(&r);
+            attach(n, &pairs, &mut weights);
             y = latent_basis(n, k, m, &pairs, &fmaps, &weights)?;
         }
         let limit = canonicalize(&mut y, &scaled_refs)?;
@@ -127,6 +129,7 @@ pub fn sync(members: &[&MemberShape], edges: &[Edge], options: &NetworkOptions) 
             })
             .collect::<Result<_, NetworkError>>()?;
         weights = cycle_weights(n, &pairs, &fmaps).1;
+        attach(n, &pairs, &mut weights);
     }
     let Some((bases, limit_eigenvalues, residuals)) = out else {
         return Err(NetworkError::Shape { what: "an empty schedule".into() });

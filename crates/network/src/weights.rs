@@ -122,6 +122,31 @@ pub fn residual_weights(residuals: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// Least weight of a member's best edge in a joint solve ([`attach`]).
+pub const MIN_ATTACHMENT: f64 = 0.25;
+
+/// Raises the best edge of every member whose edges all weigh less than
+/// [`MIN_ATTACHMENT`] to that weight. A member held only by near-zero
+/// weights is nearly free in the block matrix: k of its own functions would
+/// cost almost nothing and come out among the smallest eigenvectors,
+/// displacing the latent functions common to all. Its best edge (the one the
+/// vote disliked least) keeps it tied to the rest.
+pub fn attach(n: usize, edges: &[(usize, usize)], weights: &mut [f64]) {
+    let mut best: Vec<Option<usize>> = vec![None; n];
+    for (e, &(a, b)) in edges.iter().enumerate() {
+        for i in [a, b] {
+            if i < n && best[i].is_none_or(|f| weights[e] > weights[f]) {
+                best[i] = Some(e);
+            }
+        }
+    }
+    for e in best.into_iter().flatten() {
+        if weights[e].is_finite() && weights[e] < MIN_ATTACHMENT {
+            weights[e] = MIN_ATTACHMENT;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,6 +171,19 @@ mod tests {
         // A residual far above the others is outvoted but keeps its edge in the graph.
         let w = residual_weights(&[0.01, 0.01, 0.01, 10.0]);
         assert!(w[3] == MIN_WEIGHT && w[0] > 0.5, "{w:?}");
+    }
+
+    #[test]
+    fn a_member_held_by_outvoted_edges_keeps_its_best_one() {
+        // Member 3 hangs on two outvoted edges; members 0-2 form a good triangle.
+        let edges = [(0, 1), (1, 2), (2, 0), (3, 0), (3, 1)];
+        let mut w = vec![1.0, 0.9, 0.8, 1e-6, 1e-3];
+        attach(4, &edges, &mut w);
+        assert_eq!(w, vec![1.0, 0.9, 0.8, 1e-6, MIN_ATTACHMENT]);
+        // A member with a good edge is left alone.
+        let mut w = vec![1.0, 0.9, 0.8, 1e-6, 0.6];
+        attach(4, &edges, &mut w);
+        assert_eq!(w, vec![1.0, 0.9, 0.8, 1e-6, 0.6]);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
     }
 }
