@@ -12,6 +12,9 @@
 //! * one at a time: the first `core` members solved jointly, then every
 //!   other added with the earlier members' bases fixed ([`modlat::consistent::add`]);
 //! * after sync: the whole graph solved jointly ([`modlat::consistent::sync`]);
+//! * one at a time, re-synced: as one at a time, and the whole collection
+//!   so far solved jointly after the add that makes `2^j · core` members
+//!   (20, 40, 80 for FAUST_r's core of 10), its seconds counted in that add;
 //! * HG13: the graph's maps on sampled points synchronised by
 //!   `modlat_sync` (see `hg13.rs`).
 //!
@@ -230,12 +233,34 @@ struct Grown {
     core_seconds: f64,
 }
 
+/// The joint solve of members `0..t` on the edges among them: bases and residuals.
+fn sync_first(
+    shapes: &[Loaded],
+    graph: &[(usize, usize)],
+    maps: &data::Maps,
+    t: usize,
+    options: &NetworkOptions,
+) -> Result<(Vec<Mat<f64>>, Vec<f64>)> {
+    let edges: Vec<Edge> = graph
+        .iter()
+        .filter(|&&(a, b)| a < t && b < t)
+        .map(|&(a, b)| Edge { from: a, to: b, map: maps[&(a, b)].0.clone() })
+        .collect();
+    let members: Vec<&modlat::consistent::MemberShape> = shapes[..t].iter().map(|s| &s.member).collect();
+    let synced = modlat::consistent::sync(&members, &edges, options)?;
+    let residuals = modlat::network::member_residuals(t, &edges, &synced.residuals, &synced.weights);
+    Ok((synced.bases, residuals))
+}
+
+/// `grow`, and with `resync` the whole collection re-solved jointly after
+/// the add that makes `2^j · core` members (its seconds counted in that add).
 fn grow(
     shapes: &[Loaded],
     graph: &[(usize, usize)],
     maps: &data::Maps,
     core: usize,
     options: &NetworkOptions,
+    resync: bool,
 ) -> Result<Grown> {
     let n = shapes.len();
     let core = core.clamp(1, n);
@@ -260,9 +285,16 @@ fn grow(
         let pairwise: f64 = mine.iter().map(|p| maps[p].1).sum();
         let total_w: f64 = added.weights.iter().sum::<f64>().max(f64::MIN_POSITIVE);
         residuals.push(added.weights.iter().zip(&added.residuals).map(|(w, r)| w * r).sum::<f64>() / total_w);
-        add_seconds.push(pairwise + added.seconds);
-        add_solve_seconds.push(added.seconds);
         bases.push(added.basis);
+        let mut solve = added.seconds;
+        let members = t + 1;
+        if resync && members < n && members % core == 0 && (members / core).is_power_of_two() {
+            let t1 = Instant::now();
+            (bases, residuals) = sync_first(shapes, graph, maps, members, options)?;
+            solve += t1.elapsed().as_secs_f64();
+        }
+        add_seconds.push(pairwise + solve);
+        add_solve_seconds.push(solve);
     }
     Ok(Grown { bases, residuals, add_seconds, add_solve_seconds, core_seconds })
 }
@@ -331,7 +363,8 @@ fn run_collection(
     let maps = data::pairwise_maps(exp, &shapes, &all, pairwise, pairwise_code)?;
     let pairwise_seconds = maps.values().map(|m| m.1).sum::<f64>() / maps.len().max(1) as f64;
     // One at a time.
-    let grown = grow(&shapes, &graph, &maps, c.core, net)?;
+    let grown = grow(&shapes, &graph, &maps, c.core, net, false)?;
+    let resynced = grow(&shapes, &graph, &maps, c.core, net, true)?;
     exp.progress(&format!(
         "{}: grown one at a time (core {:.1} s, mean add {:.2} s of which solve {:.2} s)",
         c.label,
@@ -346,6 +379,7 @@ fn run_collection(
     let sync_residuals = modlat::network::member_residuals(shapes.len(), &edges, &synced.residuals, &synced.weights);
     exp.progress(&format!("{}: sync {:.1} s", c.label, synced.seconds));
     let grown_maps = collection_maps(&shapes, &grown.bases, &grown.residuals, &tests)?;
+    let resync_maps = collection_maps(&shapes, &resynced.bases, &resynced.residuals, &tests)?;
     let sync_maps = collection_maps(&shapes, &synced.bases, &sync_residuals, &tests)?;
     // Score everything, grouped by target.
     let functions: Vec<Functions> = shapes
@@ -361,7 +395,7 @@ fn run_collection(
     for (e, &(_, b)) in graph.iter().enumerate() {
         by_target.entry(b).or_default().1.push(e);
     }
-    type Scores = (Vec<(usize, [f64; 3])>, Vec<(usize, f64)>);
+    type Scores = (Vec<(usize, [f64; 4])>, Vec<(usize, f64)>);
     let scored: Vec<Scores> = by_target
         .par_iter()
         .map(|(&b, (ps, es))| -> Result<Scores> {
@@ -371,7 +405,7 @@ fn run_collection(
                 .map(|&p| {
                     let a = tests[p].0;
                     let e = |m: &[usize]| eval::map_error(&shapes[a], &shapes[b], &d, m);
-                    (p, [e(&maps[&tests[p]].0), e(&grown_maps[p].0), e(&sync_maps[p].0)])
+                    (p, [e(&maps[&tests[p]].0), e(&grown_maps[p].0), e(&sync_maps[p].0), e(&resync_maps[p].0)])
                 })
                 .collect();
             let edges_here = es
@@ -381,7 +415,7 @@ fn run_collection(
             Ok((tests_here, edges_here))
         })
         .collect::<Result<_>>()?;
-    let mut errors = vec![[0.0; 3]; tests.len()];
+    let mut errors = vec![[0.0; 4]; tests.len()];
     let mut edge_errors = vec![0.0; graph.len()];
     for (t, e) in scored {
         for (p, v) in t {
@@ -413,10 +447,17 @@ fn run_collection(
             .collect();
         crate::common::mean(&v)
     };
-    let rows_maps: [&dyn Fn(usize) -> Vec<usize>; 3] =
-        [&|p| maps[&tests[p]].0.clone(), &|p| grown_maps[p].0.clone(), &|p| sync_maps[p].0.clone()];
+    let rows_maps: [&dyn Fn(usize) -> Vec<usize>; 4] =
+        [&|p| maps[&tests[p]].0.clone(), &|p| grown_maps[p].0.clone(), &|p| sync_maps[p].0.clone(), &|p| {
+            resync_maps[p].0.clone()
+        }];
     let pairwise_row = format!("pairwise ({})", config.pairwise_method);
-    let names_rows = [pairwise_row.as_str(), "collection, one at a time", "collection after sync"];
+    let names_rows = [
+        pairwise_row.as_str(),
+        "collection, one at a time",
+        "collection after sync",
+        "collection, one at a time, re-synced at 2^j·core members",
+    ];
     let mut rows = Vec::new();
     for (r, name) in names_rows.iter().enumerate() {
         let images = |p: usize| rows_maps[r](p);
@@ -428,7 +469,8 @@ fn run_collection(
                 let (cycle_error, confidence, seconds) = match r {
                     0 => (None, None, maps[&tests[p]].1),
                     1 => (Some(grown_maps[p].1), Some(grown_maps[p].2), grown_maps[p].3),
-                    _ => (Some(sync_maps[p].1), Some(sync_maps[p].2), sync_maps[p].3),
+                    2 => (Some(sync_maps[p].1), Some(sync_maps[p].2), sync_maps[p].3),
+                    _ => (Some(resync_maps[p].1), Some(resync_maps[p].2), resync_maps[p].3),
                 };
                 PairResult {
                     source: names[a].clone(),
@@ -455,11 +497,20 @@ fn run_collection(
             pairs,
             triplet_cycle_error: cyc(&images),
             triplets: triplets.len(),
-            add_seconds: if r == 1 { grown.add_seconds.clone() } else { Vec::new() },
-            add_solve_seconds: if r == 1 { grown.add_solve_seconds.clone() } else { Vec::new() },
+            add_seconds: match r {
+                1 => grown.add_seconds.clone(),
+                3 => resynced.add_seconds.clone(),
+                _ => Vec::new(),
+            },
+            add_solve_seconds: match r {
+                1 => grown.add_solve_seconds.clone(),
+                3 => resynced.add_solve_seconds.clone(),
+                _ => Vec::new(),
+            },
             sync_seconds: match r {
                 1 => grown.core_seconds,
                 2 => synced.seconds,
+                3 => resynced.core_seconds,
                 _ => 0.0,
             },
             spearman_confidence: sc,

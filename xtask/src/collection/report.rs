@@ -120,8 +120,9 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
         }
     }
     md.push_str(
-        "\nOne-at-a-time row: the first `core` members solved jointly (its seconds under \"s per sync\"), then \
-                 every other added with the earlier bases fixed; \"s per add\" includes the new member's pairwise maps \
+        "\nOne-at-a-time rows: the first `core` members solved jointly (its seconds under \"s per sync\"), then \
+                 every other added with the earlier bases fixed (the re-synced row also solves the whole collection \
+                 jointly after the add that makes 2^j·core members, counted in that add's seconds); \"s per add\" includes the new member's pairwise maps \
                  (their seconds when computed). HG13 is scored on its samples only (snapped to the nearest sample: \
                  its error includes the sample spacing), beside the input maps and the collection's maps on the same \
                  samples. `*`: HG13 stopped at its iteration cap.\n\n",
@@ -146,36 +147,41 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
                  sign flipped so that a confidence that ranks the errors gives +1; per-pair values (pairwise and \
                  collection error, round trip, confidence) are in `collection.json`.\n\n",
     );
-    md.push_str("## Cost of an add against n\n\n| collection | core | add 10 (s) | add 100 (s) | ratio | solve part, add 10 / 100 (s) | mean pairwise map (s) | mean collection map (s) | speed-up |\n|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("## Cost of an add against n\n\n| collection | row | core | add 10 (s) | add 100 (s) | ratio | solve part, add 10 / 100 (s) | mean add, all adds (s) | mean pairwise map (s) | mean collection map (s) | speed-up |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for c in results {
-        let r = &c.rows[1];
-        let total = c.members;
-        let at = |n: usize| n.saturating_sub(c.core).max(1);
-        let a10 = window(&r.add_seconds, at(10), 2);
-        let a100 = window(&r.add_seconds, at(total.min(100)), 2);
-        let s10 = window(&r.add_solve_seconds, at(10), 2);
-        let s100 = window(&r.add_solve_seconds, at(total.min(100)), 2);
         let cm = mean(&c.rows[2].pairs.iter().map(|p| p.seconds).collect::<Vec<_>>());
-        let f = |v: Option<f64>| v.map_or("–".into(), secs);
-        md.push_str(&format!(
-            "| {} | {} | {} | {} (add {}) | {} | {} / {} | {} | {} | {:.0}× |\n",
-            c.label,
-            c.core,
-            f(a10),
-            f(a100),
-            total.min(100),
-            match (a10, a100) {
-                (Some(x), Some(y)) if x > 0.0 => format!("{:.2}", y / x),
-                _ => "–".into(),
-            },
-            f(s10),
-            f(s100),
-            secs(c.pairwise_seconds),
-            secs(cm),
-            c.pairwise_seconds / cm.max(1e-9)
-        ));
+        for r in c.rows.iter().filter(|r| !r.add_seconds.is_empty()) {
+            let total = c.members;
+            let at = |n: usize| n.saturating_sub(c.core).max(1);
+            let a10 = window(&r.add_seconds, at(10), 2);
+            let a100 = window(&r.add_seconds, at(total.min(100)), 2);
+            let s10 = window(&r.add_solve_seconds, at(10), 2);
+            let s100 = window(&r.add_solve_seconds, at(total.min(100)), 2);
+            let f = |v: Option<f64>| v.map_or("–".into(), secs);
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} (add {}) | {} | {} / {} | {} | {} | {} | {:.0}× |\n",
+                c.label,
+                r.name,
+                c.core,
+                f(a10),
+                f(a100),
+                total.min(100),
+                match (a10, a100) {
+                    (Some(x), Some(y)) if x > 0.0 => format!("{:.2}", y / x),
+                    _ => "–".into(),
+                },
+                f(s10),
+                f(s100),
+                secs(mean(&r.add_seconds)),
+                secs(c.pairwise_seconds),
+                secs(cm),
+                c.pairwise_seconds / cm.max(1e-9)
+            ));
+        }
     }
-    md.push_str("\nAdd n = the add that makes n members (mean of the adds n−2 … n+2 that exist).\n\n");
+    md.push_str("\nAdd n = the add that makes n members (mean of the adds n−2 … n+2 that exist); the re-syncs fall \
+                 outside those windows and are in the mean over all adds. Add seconds are dominated by the new member's \
+                 pairwise maps, as timed when they were computed and cached (two at once on the shared machine).\n\n");
     md.push_str(
         "## Function transfer on the same pairs\n\nfig7's functions (its `transfer` config: bumps of width \
                  σ = ",

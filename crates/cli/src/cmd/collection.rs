@@ -327,8 +327,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 for w in &added.warnings {
                     eprintln!("modlat: warning: {w}");
                 }
+                let basis = if result.neighbours.is_empty() {
+                    "the first member's basis (no pairwise map)".to_string()
+                } else {
+                    format!(
+                        "basis from {} pairwise maps ({} agreeing: {}; {:.1} s maps, {:.2} s solve)",
+                        result.neighbours.len(),
+                        result.agreeing,
+                        result.neighbours.join(", "),
+                        result.seconds.0,
+                        result.seconds.1
+                    )
+                };
                 println!(
-                    "{} {}: {} vertices, rank {}, cond(E) {:.3e} ({:.3} s build); basis from {} pairwise maps ({} agreeing: {}; {:.1} s maps, {:.2} s solve)",
+                    "{} {}: {} vertices, rank {}, cond(E) {:.3e} ({:.3} s build); {basis}",
                     if added.replaced.is_some() { "replaced" } else { "added" },
                     module.name(),
                     report.n_vertices,
@@ -338,11 +350,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         + report.timings.dictionary
                         + report.timings.embedding
                         + report.timings.factorize,
-                    result.neighbours.len(),
-                    result.agreeing,
-                    result.neighbours.join(", "),
-                    result.seconds.0,
-                    result.seconds.1
                 );
             }
             // The first members of a collection are solved jointly: a batch
