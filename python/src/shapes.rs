@@ -163,12 +163,15 @@ fn shape(m: TriMesh, k: usize, what: &str) -> PyResult<Shape> {
 
 /// A point map from shape 1 to shape 2: for each vertex of `(v1, f1)` its
 /// 0-based image on `(v2, f2)` (int64, n1 entries), by
-/// `modlat::pointmap::point_map`, as `modlat pointmap` computes it. Methods:
-/// `fmap-orient-zoomout` (default), `fmap-energy-zoomout`,
-/// `pool-fmap-zoomout`, `fmap`, `fmap-zoomout`, `descriptor-nn`,
-/// `descriptor-nn-zoomout`.
+/// `modlat::pointmap::point_map`, as `modlat pointmap` computes it, with its
+/// confidence `(value, fit, reversed, coverage)`. Methods: `shells` (default),
+/// `fmap-orient-zoomout`, `fmap-energy-zoomout`, `pool-fmap-zoomout`, `fmap`,
+/// `fmap-zoomout`, `descriptor-nn`, `descriptor-nn-zoomout`.
+/// A map's confidence as Python receives it: (value, fit, reversed, coverage).
+type ConfidenceTuple = (f64, f64, f64, f64);
+
 #[pyfunction]
-#[pyo3(signature = (v1, f1, v2, f2, method="fmap-orient-zoomout", k=50, k_max=100, step=5))]
+#[pyo3(signature = (v1, f1, v2, f2, method="shells", k=50, k_max=100, step=5))]
 #[allow(clippy::too_many_arguments)]
 pub fn point_map<'py>(
     py: Python<'py>,
@@ -180,18 +183,20 @@ pub fn point_map<'py>(
     k: usize,
     k_max: usize,
     step: usize,
-) -> PyResult<Bound<'py, PyArray1<i64>>> {
+) -> PyResult<(Bound<'py, PyArray1<i64>>, ConfidenceTuple)> {
     let (m1, m2) = (mesh(&v1, &f1)?, mesh(&v2, &f2)?);
     let method: PointMapMethod = method.parse().map_err(to_py)?;
-    let options = PointMapOptions { method, k, k_max, step };
+    let options = PointMapOptions { method, k, k_max, step, ..Default::default() };
     if k == 0 || k > k_max || step == 0 {
         return Err(bad(format!("need 0 < k <= k_max and step > 0 (got k {k}, k_max {k_max}, step {step})")));
     }
-    let map = py.detach(|| -> PyResult<PointMap> {
-        let (src, dst) = rayon::join(|| shape(m1, k_max, "shape 1"), || shape(m2, k_max, "shape 2"));
-        Ok(modlat::pointmap::point_map(&src?, &dst?, &options).map_err(to_py)?.map)
+    let eigenpairs = method.eigenpairs_wanted(&options);
+    let (map, c) = py.detach(|| -> PyResult<(PointMap, modlat::pointmap::Confidence)> {
+        let (src, dst) = rayon::join(|| shape(m1, eigenpairs, "shape 1"), || shape(m2, eigenpairs, "shape 2"));
+        let r = modlat::pointmap::point_map(&src?, &dst?, &options).map_err(to_py)?;
+        Ok((r.map, r.confidence))
     })?;
-    Ok(indices(py, map.images()))
+    Ok((indices(py, map.images()), (c.value, c.fit, c.reversed, c.coverage)))
 }
 
 /// ZoomOut (Melzi et al. 2019): refines `initial`, a point map from shape 1
@@ -242,9 +247,10 @@ pub fn nearest_point_map<'py>(
 
 /// Carries a per-face segmentation of shape 1 (`face_labels`, one id per
 /// face) to shape 2 (paper §4.2) by `modlat::segmentation::transfer_labels`,
-/// as `modlat transfer-seg`: route `orient`, `zoomout`, `pointmap` or
-/// `latent`; cleanup `refine`, `clean`, `paper`, `keep` or `none` (`None`:
-/// the defaults of `SegmentationOptions`, as the CLI's); returns
+/// as `modlat transfer-seg`: `method` a route of `SegmentationRoute` by its
+/// name (`deform`, `consensus`, `orient`, ...), `post` a `Cleanup` (`refine`,
+/// `clean`, `paper`, `keep` or `none`); `None`: the defaults of
+/// `SegmentationOptions`, as the CLI's. Returns
 /// `(face labels (m2,), vertex labels (n2,))` in the source's ids.
 #[pyfunction]
 #[pyo3(signature = (v1, f1, v2, f2, face_labels, method=None, post=None, train="hks:50,wks:50,curv:50", fmap_k=20, zoomout_to=60, k=200, options=None, progress=None))]
@@ -271,33 +277,9 @@ pub fn transfer_segmentation<'py>(
         return Err(bad(format!("face_labels has {} entries but shape 1 has {} faces", labels.len(), m1.n_faces())));
     }
     let defaults = SegmentationOptions::default();
-    let route = match method {
-        None => defaults.route,
-        Some("consensus") => SegmentationRoute::Consensus,
-        Some("rigid") => SegmentationRoute::Rigid,
-        Some("rigid-zoomout") => SegmentationRoute::RigidZoomout,
-        Some("deform") => SegmentationRoute::Deform,
-        Some("deform-zoomout") => SegmentationRoute::DeformZoomout,
-        Some("orient") => SegmentationRoute::Orient,
-        Some("zoomout") => SegmentationRoute::Zoomout,
-        Some("pointmap") => SegmentationRoute::Pointmap,
-        Some("latent") => SegmentationRoute::Latent,
-        Some(other) => {
-            return Err(bad(format!(
-                "method must be consensus, deform, deform-zoomout, rigid, rigid-zoomout, orient, zoomout, pointmap or latent, \
-                 got '{other}'"
-            )));
-        }
-    };
-    let cleanup = match post {
-        None => defaults.cleanup,
-        Some("refine") => Cleanup::Refine,
-        Some("clean") => Cleanup::Clean,
-        Some("paper") => Cleanup::Paper,
-        Some("keep") => Cleanup::Keep,
-        Some("none") => Cleanup::None,
-        Some(other) => return Err(bad(format!("post must be refine, clean, paper, keep or none, got '{other}'"))),
-    };
+    // The route and cleanup names are the enums' own (the CLI's `--method` and `--post`).
+    let route = method.map_or(Ok(defaults.route), str::parse::<SegmentationRoute>).map_err(to_py)?;
+    let cleanup = post.map_or(Ok(defaults.cleanup), str::parse::<Cleanup>).map_err(to_py)?;
     let config = method_config(options)?.check().map_err(to_py)?;
     let seg = SegmentationOptions { route, cleanup, train: train.to_string(), fmap_k, zoomout_to, ..defaults };
     let observer = PyObserver::new(progress);

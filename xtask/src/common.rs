@@ -1,16 +1,14 @@
 //! Plumbing shared by the experiments: locating data (through
 //! [`modlat_io::require_shared_data`]) and config, progress on stderr,
-//! loading shapes with their spectra and descriptors, and writing the
-//! outputs. Errors in the paper's sense come from `modlat-eval`.
+//! loading shapes (the façade's [`Shape`]) with their spectra, and writing
+//! the outputs. Errors in the paper's sense come from `modlat-eval`.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use faer::{Mat, MatRef};
-use modlat_descriptors::{DescriptorInput, Descriptors, Operators, ResolvedSpec};
-use modlat_laplace::Spectrum;
-use modlat_mesh::TriMesh;
+use modlat_laplace::SpectrumTimings;
 use serde::de::DeserializeOwned;
 
 use crate::ExperimentArgs;
@@ -108,8 +106,13 @@ impl Experiment {
 
     /// Writes `<name>.md` and `<name>.json` and prints where.
     pub fn write(&self, markdown: &str, json: &serde_json::Value) -> Result<()> {
-        let md = self.out.join(format!("{}.md", self.name));
-        let js = self.out.join(format!("{}.json", self.name));
+        self.write_as(self.name, markdown, json)
+    }
+
+    /// Writes `<stem>.md` and `<stem>.json` (a second page of one experiment) and prints where.
+    pub fn write_as(&self, stem: &str, markdown: &str, json: &serde_json::Value) -> Result<()> {
+        let md = self.out.join(format!("{stem}.md"));
+        let js = self.out.join(format!("{stem}.json"));
         std::fs::write(&md, markdown).with_context(|| format!("writing {}", md.display()))?;
         let text = serde_json::to_string_pretty(json)?;
         std::fs::write(&js, text + "\n").with_context(|| format!("writing {}", js.display()))?;
@@ -119,41 +122,16 @@ impl Experiment {
     }
 }
 
-/// A loaded shape: mesh, spectrum and differential operators.
-pub struct Shape {
-    /// File stem, e.g. `wolf0`.
-    pub name: String,
-    /// The mesh.
-    pub mesh: TriMesh,
-    /// The first `k` Laplace–Beltrami eigenpairs.
-    pub spectrum: Spectrum,
-    /// `L`, `M` and the heat solver (curvature descriptors).
-    pub operators: Operators,
-    /// Seconds spent on the eigensolve.
-    pub eigensolve_seconds: f64,
-}
+pub use modlat::Shape;
 
-impl Shape {
-    /// Reads `path` and computes `k` eigenpairs (barycentric mass).
-    pub fn load(path: &Path, k: usize) -> Result<Self> {
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let mesh = modlat_io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
-        let (shape, timings) = modlat::Shape::from_mesh_observed(&name, mesh, k, &modlat::observe::Silent)
-            .with_context(|| format!("spectrum of {name}"))?;
-        let (name, mesh, spectrum, operators) = shape.into_parts();
-        Ok(Self { name, mesh, spectrum, operators, eigensolve_seconds: timings.eigensolve })
-    }
-
-    /// The descriptor input of this shape.
-    pub fn input(&self) -> DescriptorInput<'_> {
-        DescriptorInput::new().with_mesh(&self.mesh).with_spectrum(&self.spectrum).with_operators(&self.operators)
-    }
-
-    /// Computes `spec` here and min-max normalises every column to [0, 1].
-    pub fn descriptors(&self, spec: &ResolvedSpec) -> Result<Descriptors> {
-        let d = spec.compute(&self.input()).with_context(|| format!("descriptors of {}", self.name))?;
-        d.normalized_min_max().with_context(|| format!("normalising descriptors of {}", self.name))
-    }
+/// Reads `path` and computes `k` eigenpairs (barycentric mass): the façade's
+/// [`Shape`] (whose `descriptors` are raw values; callers that want them
+/// min-max normalised say so), with the seconds of its phases.
+pub fn load_shape(path: &Path, k: usize) -> Result<(Shape, SpectrumTimings)> {
+    let name = modlat::shape_name(path);
+    let mesh = modlat_io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
+    modlat::Shape::from_mesh_observed(&name, mesh, k, &modlat::observe::Silent)
+        .with_context(|| format!("spectrum of {name}"))
 }
 
 /// Loads several shapes in parallel (rayon), in order.
@@ -163,18 +141,102 @@ pub fn load_shapes(exp: &Experiment, paths: &[PathBuf], k: usize) -> Result<Vec<
         .par_iter()
         .map(|p| {
             let t = Instant::now();
-            let s = Shape::load(p, k)?;
+            let (s, timings) = load_shape(p, k)?;
             exp.progress(&format!(
                 "loaded {} ({} vertices, eigensolve {:.1} s, total {:.1} s)",
-                s.name,
-                s.mesh.n_vertices(),
-                s.eigensolve_seconds,
+                s.name(),
+                s.n_vertices(),
+                timings.eigensolve,
                 t.elapsed().as_secs_f64()
             ));
             Ok(s)
         })
         .collect::<Result<_>>()?;
     Ok(shapes)
+}
+
+/// The files whose contents decide what the experiments compute, within
+/// `scope` (crate directories such as `crates/descriptors`, `crates` for every
+/// crate, or xtask files such as `xtask/src/table2.rs`; empty: every crate and
+/// all of xtask): each crate's manifest and sources, the workspace manifest
+/// and the lock file (relative paths, sorted).
+fn code_files(scope: &[&str]) -> Result<Vec<PathBuf>> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+        for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
+            let path = entry?.path();
+            if path.is_dir() {
+                walk(&path, out)?;
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                out.push(path);
+            }
+        }
+        Ok(())
+    }
+    let root = workspace_root();
+    let crates = || -> Result<Vec<PathBuf>> {
+        Ok(std::fs::read_dir(root.join("crates"))
+            .context("listing crates/")?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect())
+    };
+    let mut units: Vec<PathBuf> = Vec::new();
+    if scope.is_empty() {
+        units.extend(crates()?);
+        units.push(root.join("xtask"));
+    }
+    for s in scope {
+        if *s == "crates" {
+            units.extend(crates()?);
+        } else {
+            units.push(root.join(s));
+        }
+    }
+    units.sort();
+    let mut files = vec![root.join("Cargo.toml"), root.join("Cargo.lock")];
+    for unit in units {
+        if unit.is_file() {
+            files.push(unit);
+        } else {
+            files.push(unit.join("Cargo.toml"));
+            walk(&unit.join("src"), &mut files)?;
+        }
+    }
+    let mut files: Vec<PathBuf> =
+        files.into_iter().map(|f| f.strip_prefix(&root).map(Path::to_path_buf).unwrap_or(f)).collect();
+    files.sort();
+    files.dedup();
+    Ok(files)
+}
+
+/// A hash (FNV-1a 64, hex) of the code that computes an experiment's
+/// results: the relative path and the bytes of every file of [`code_files`]
+/// in `scope`. A cache keyed by it and by the inputs can only hold results of
+/// the code being run.
+pub fn code_fingerprint(scope: &[&str]) -> Result<String> {
+    let root = workspace_root();
+    let mut parts: Vec<Vec<u8>> = Vec::new();
+    for f in code_files(scope)? {
+        let bytes = std::fs::read(root.join(&f)).with_context(|| format!("reading {}", f.display()))?;
+        parts.push(f.to_string_lossy().into_owned().into_bytes());
+        parts.push((bytes.len() as u64).to_le_bytes().to_vec());
+        parts.push(bytes);
+    }
+    let refs: Vec<&[u8]> = parts.iter().map(Vec::as_slice).collect();
+    Ok(format!("{:016x}", modlat_latent::fnv1a(&refs)))
+}
+
+/// A cache directory of `experiment` under `target/`, named by the hash of
+/// the code in `scope` ([`code_fingerprint`]) and of `inputs` (the config, as
+/// JSON): results of another code version or another config never share it.
+pub fn cache_dir(experiment: &str, scope: &[&str], inputs: &serde_json::Value) -> Result<PathBuf> {
+    let key = format!("{}\n{}", code_fingerprint(scope)?, serde_json::to_string(inputs)?);
+    let dir = workspace_root()
+        .join("target")
+        .join(format!("{experiment}-cache"))
+        .join(format!("{:016x}", modlat_latent::fnv1a(&[key.as_bytes()])));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    Ok(dir)
 }
 
 /// Columns `indices` of `m` as a new matrix.
@@ -208,5 +270,26 @@ pub fn assert_config_tables_parse<C: serde::de::DeserializeOwned>(name: &str) {
         let section = table.remove(key).expect("section present");
         let parsed: Result<C, _> = section.try_into();
         assert!(parsed.is_ok(), "[{key}] of {name}.toml: {:?}", parsed.err());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_code_fingerprint_covers_the_sources_and_the_lock_file() {
+        let all = super::code_files(&[]).expect("the workspace is readable");
+        for f in ["Cargo.lock", "crates/align/src/rigid.rs", "crates/modlat/src/segmentation.rs", "xtask/src/fig8.rs"] {
+            assert!(all.iter().any(|p| p.to_str() == Some(f)), "{f} is not in the fingerprint");
+        }
+        let crates = super::code_files(&["crates", "xtask/src/fig8.rs"]).expect("readable");
+        assert!(crates.iter().any(|p| p.to_str() == Some("crates/align/src/lib.rs")));
+        assert!(crates.iter().all(|p| p.to_str() != Some("xtask/src/fig8/page.rs")));
+        let some = super::code_files(&["crates/descriptors", "xtask/src/table2.rs"]).expect("readable");
+        assert!(some.iter().any(|p| p.to_str() == Some("crates/descriptors/src/lib.rs")));
+        assert!(some.iter().all(|p| !p.starts_with("crates/align")));
+        let a = super::code_fingerprint(&["crates/mesh"]).expect("readable");
+        let b = super::code_fingerprint(&["crates/io"]).expect("readable");
+        assert_ne!(a, b);
+        assert_eq!(a, super::code_fingerprint(&["crates/mesh"]).expect("readable"));
     }
 }

@@ -18,6 +18,7 @@
 //! cargo xtask table2 [--data DIR] [--config FILE] [--quick]
 //! cargo xtask collection [--data DIR] [--config FILE] [--quick]
 //! cargo xtask test   [--rust-only | --python-only]   (cargo tests, then pytest in target/venv)
+//! cargo xtask check-pages [--dir DIR]   (every number of a generated page is in its JSON)
 //! ```
 
 mod collection;
@@ -27,6 +28,7 @@ mod fig2;
 mod fig7;
 mod fig8;
 mod method;
+mod pages;
 mod paper;
 mod render;
 mod table1;
@@ -86,6 +88,8 @@ enum Command {
     Collection(ExperimentArgs),
     /// The whole test suite: `cargo test --release --workspace --locked`, then the Python package's pytest in target/venv.
     Test(test::TestArgs),
+    /// Checks that every number of each generated page (docs/experiments/*.md) is a number of its JSON.
+    CheckPages(pages::CheckArgs),
 }
 
 fn main() {
@@ -101,6 +105,7 @@ fn main() {
         Command::Table2(args) => table2::run(&args),
         Command::Collection(args) => collection::run(&args),
         Command::Test(args) => test::run_tests(&args),
+        Command::CheckPages(args) => pages::run(&args),
     };
     if let Err(error) = result {
         let chain: Vec<String> = error.chain().map(|c| c.to_string()).collect();

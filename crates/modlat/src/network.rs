@@ -55,7 +55,7 @@ pub struct Network {
 }
 
 impl Network {
-    /// Builds the graph on `shapes` in the order given (docs/method.md §11),
+    /// Builds the graph on `shapes` in the order given (docs/method.md §12),
     /// computes its pairwise maps (in parallel) and solves it jointly.
     pub fn build(
         shapes: &[&Shape],

@@ -45,7 +45,7 @@ pub struct CollectionMap {
     /// The two members' fit residuals (source, target).
     pub member_residuals: [f64; 2],
     /// A number in (0, 1] to threshold on: `exp(−(cycle_error/0.02 + residual sum/0.5))`
-    /// (docs/method.md §11; its rank correlation with the true error is in
+    /// (docs/method.md §12; its rank correlation with the true error is in
     /// docs/experiments/collection.md).
     pub confidence: f64,
 }

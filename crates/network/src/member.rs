@@ -22,7 +22,7 @@ pub struct MemberShape {
     pub positions: Vec<[f64; 3]>,
 }
 
-/// Eigenvalues in the shape-level signature (docs/method.md §11).
+/// Eigenvalues in the shape-level signature (docs/method.md §12).
 pub const SIGNATURE_EIGENVALUES: usize = 30;
 
 impl MemberShape {

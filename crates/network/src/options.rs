@@ -1,5 +1,5 @@
 //! [`NetworkOptions`]: the schedule of the latent bases and how a new member
-//! chooses its neighbours (docs/method.md §11).
+//! chooses its neighbours (docs/method.md §12).
 
 use crate::NetworkError;
 

@@ -1,5 +1,5 @@
 //! Consistency-based edge weights: the 3-cycles of the map graph and the
-//! inconsistency of each edge (docs/method.md §11).
+//! inconsistency of each edge (docs/method.md §12).
 //!
 //! A 3-cycle `(x, y, z)` composes the functional maps around it,
 //! `G(x←y) G(y←z) G(z←x)`, where `G(u←v) : F(v) → F(u)` is `C_e` for an

@@ -3,7 +3,7 @@
 //! snapshot `collection.json`, the journal `collection.journal`, the lock file
 //! `collection.lock`, one `<name>.mlsm` per member) and, beside each module,
 //! the member's functional basis (`<name>.shape.mlnb`, `<name>.edges.mlnb`,
-//! `<name>.g<G>.basis.mlnb`: docs/method.md §11). `add` computes a new
+//! `<name>.g<G>.basis.mlnb`: docs/method.md §12). `add` computes a new
 //! member's pairwise maps to a few members and its basis with the others
 //! fixed; `sync` re-solves every basis jointly as the next generation; `map`
 //! and `transfer` read two members' bases. Any number of `add`s may run at
