@@ -129,6 +129,10 @@ pub struct PairResult {
 pub struct RowResult {
     pub name: String,
     pub pairs: Vec<PairResult>,
+    /// The page's numbers of the row: mean, median and count above 0.1 of
+    /// the errors, mean seconds per map, mean transfer errors, and the same
+    /// three error numbers per subset (in `CollectionResult::subsets` order).
+    pub summary: serde_json::Value,
     /// Mean cycle error over the evaluated triplets (chordal / √area).
     pub triplet_cycle_error: f64,
     pub triplets: usize,
@@ -160,6 +164,8 @@ pub struct CollectionResult {
     pub failed_edges_downweighted: usize,
     /// The subsets: list file and the indices of its pairs in every row's `pairs`.
     pub subsets: Vec<(String, Vec<usize>)>,
+    /// Mean pairwise map seconds over mean collection map seconds (after the sync).
+    pub speed_up: f64,
 }
 
 /// HG13's row.
@@ -222,6 +228,26 @@ fn member_names(exp: &Experiment, c: &CollectionConfig, seed: u64) -> Result<Vec
         ordered.truncate(c.first);
     }
     Ok(ordered)
+}
+
+/// Mean, median and count above 0.1 of `errors`.
+fn error_summary(errors: &[f64]) -> serde_json::Value {
+    json!({ "mean": crate::common::mean(errors), "median": report::median(errors),
+        "above_0_1": errors.iter().filter(|&&e| e > 0.1).count(), "pairs": errors.len() })
+}
+
+/// [`RowResult::summary`].
+fn row_summary(pairs: &[PairResult], subsets: &[(String, Vec<usize>)]) -> serde_json::Value {
+    let errors: Vec<f64> = pairs.iter().map(|p| p.error).collect();
+    let seconds: Vec<f64> = pairs.iter().map(|p| p.seconds).collect();
+    let transfer: Vec<f64> =
+        (0..3).map(|k| crate::common::mean(&pairs.iter().map(|p| p.transfer[k]).collect::<Vec<_>>())).collect();
+    let subsets: Vec<serde_json::Value> = subsets
+        .iter()
+        .map(|(_, picked)| error_summary(&picked.iter().map(|&p| errors[p]).collect::<Vec<_>>()))
+        .collect();
+    json!({ "errors": error_summary(&errors), "seconds_per_map": crate::common::mean(&seconds),
+        "transfer": transfer, "subsets": subsets })
 }
 
 /// Bases of the one-at-a-time row: the core solved jointly, then each add.
@@ -492,8 +518,10 @@ fn run_collection(
             let cy: Vec<f64> = pairs.iter().map(|p| p.cycle_error.unwrap_or(0.0)).collect();
             (eval::spearman(&conf, &err), eval::spearman(&cy, &err))
         };
+        let summary = row_summary(&pairs, &subsets);
         rows.push(RowResult {
             name: name.to_string(),
+            summary,
             pairs,
             triplet_cycle_error: cyc(&images),
             triplets: triplets.len(),
@@ -516,6 +544,17 @@ fn run_collection(
             spearman_confidence: sc,
             spearman_cycle: sy,
         });
+        if let Some(row) = rows.last_mut() {
+            let core = c.core.min(shapes.len());
+            let at = |n: usize| n.saturating_sub(core).max(1);
+            let last = shapes.len().min(100);
+            let w = |v: &[f64], n: usize| report::window(v, at(n), 2);
+            row.summary["add"] = json!({
+                "mean_seconds": crate::common::mean(&row.add_seconds),
+                "add_10": w(&row.add_seconds, 10), "add_last": w(&row.add_seconds, last),
+                "solve_10": w(&row.add_solve_seconds, 10), "solve_last": w(&row.add_solve_seconds, last),
+            });
+        }
         exp.progress(&format!(
             "{} {name}: mean {:.4}, median {:.4}, above 0.1: {}",
             c.label,
@@ -563,11 +602,13 @@ fn run_collection(
         members: shapes.len(),
         edges: graph.len(),
         core: c.core.min(shapes.len()),
-        rows,
         pairwise_seconds,
         hg13,
         failed_edges: failed.len(),
         failed_edges_downweighted: downweighted,
+        speed_up: pairwise_seconds
+            / crate::common::mean(&rows[2].pairs.iter().map(|p| p.seconds).collect::<Vec<_>>()).max(1e-9),
+        rows,
         subsets,
     })
 }

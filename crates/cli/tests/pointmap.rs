@@ -74,7 +74,15 @@ fn a_method_typo_lists_the_choices() {
     let out = modlat(&["pointmap", &fixture("wolf0.off"), &fixture("wolf1.off"), "--out", "x", "--method", "zoomot"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    for choice in ["shells", "fmap-orient-zoomout", "pool-fmap-zoomout", "fmap", "fmap-zoomout", "descriptor-nn", "descriptor-nn-zoomout"] {
+    for choice in [
+        "shells",
+        "fmap-orient-zoomout",
+        "pool-fmap-zoomout",
+        "fmap",
+        "fmap-zoomout",
+        "descriptor-nn",
+        "descriptor-nn-zoomout",
+    ] {
         assert!(err.contains(choice), "{choice} missing from: {err}");
     }
 }

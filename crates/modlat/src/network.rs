@@ -165,7 +165,7 @@ fn left_out_warning(store: &CollectionDir, names: &[String]) -> Option<String> {
 
 /// The options of a collection's functional bases: the network's and the
 /// pairwise method's (the façade's default point map unless told otherwise).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct BasisOptions {
     /// Schedule and neighbour choice (for a new collection; an existing one keeps its own).
     pub network: NetworkOptions,
@@ -174,9 +174,10 @@ pub struct BasisOptions {
 }
 
 impl BasisOptions {
-    /// Eigenpairs a member stores and every pairwise map uses: `max(k_end, k_max)`.
+    /// Eigenpairs a member stores and every pairwise map uses: `k_end` and
+    /// at least what the pairwise method needs.
     pub fn stored_eigenpairs(&self) -> usize {
-        self.network.k_end.max(self.pairwise.k_max).max(self.pairwise.k)
+        self.network.k_end.max(self.pairwise.method.eigenpairs_needed(&self.pairwise))
     }
 }
 
@@ -297,7 +298,7 @@ pub fn add_member(
             .map(|m| read_role(store, &c, &m.name, BASIS_ROLE, BasisFile::from_bytes))
             .collect::<Result<_, _>>()?;
         let network = bases.first().map_or(options.network, |b| b.options);
-        let opts = BasisOptions { network, pairwise: options.pairwise };
+        let opts = BasisOptions { network, pairwise: options.pairwise.clone() };
         let k = opts.stored_eigenpairs();
         let new = truncated(shape, k)?;
         let member = member_shape(&new)?;

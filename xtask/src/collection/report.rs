@@ -25,7 +25,7 @@ fn secs(v: f64) -> String {
 }
 
 /// Mean of a window of adds around position `at` (1-based add count after the core).
-fn window(v: &[f64], at: usize, half: usize) -> Option<f64> {
+pub fn window(v: &[f64], at: usize, half: usize) -> Option<f64> {
     if v.is_empty() {
         return None;
     }
@@ -175,7 +175,7 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
                 secs(mean(&r.add_seconds)),
                 secs(c.pairwise_seconds),
                 secs(cm),
-                c.pairwise_seconds / cm.max(1e-9)
+                c.speed_up
             ));
         }
     }
