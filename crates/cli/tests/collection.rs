@@ -14,9 +14,21 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 const SPEC: &str = "hks:4,wks:4";
-/// 20 eigenpairs, and functional bases and pairwise maps that fit in them.
-const SMALL: [&str; 10] =
-    ["--eigs", "20", "--k-start", "6", "--k-end", "12", "--pairwise-k", "10", "--pairwise-k-max", "20"];
+/// 20 eigenpairs, and functional bases and pairwise maps (ZoomOut's) that fit in them.
+const SMALL: [&str; 12] = [
+    "--eigs",
+    "20",
+    "--k-start",
+    "6",
+    "--k-end",
+    "12",
+    "--pairwise",
+    "fmap-orient-zoomout",
+    "--pairwise-k",
+    "10",
+    "--pairwise-k-max",
+    "20",
+];
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_modlat"))
