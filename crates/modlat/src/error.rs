@@ -37,6 +37,9 @@ pub enum Error {
     /// Labels, indicators and the segmentation cleanups.
     #[error(transparent)]
     Segment(#[from] modlat_segment::SegmentError),
+    /// Latent functional bases and maps across a collection.
+    #[error(transparent)]
+    Network(#[from] modlat_network::NetworkError),
     /// The extrinsic alignments (options, input, or a numerical failure).
     #[error(transparent)]
     Align(#[from] modlat_align::AlignError),
