@@ -93,6 +93,7 @@ impl Error {
             Error::Segment(modlat_segment::SegmentError::Transfer(e)) => transfer_is_numerical(e),
             Error::Segment(e) => e.is_numerical(),
             Error::Align(e) => e.is_numerical(),
+            Error::Network(e) => e.is_numerical(),
             Error::Io(_)
             | Error::Mesh(_)
             | Error::Collection(_)

@@ -70,3 +70,21 @@ pub enum NetworkError {
         what: String,
     },
 }
+
+impl NetworkError {
+    /// Whether this is a numerical failure (an eigensolve or a nearest-neighbour search that
+    /// failed at run time) rather than bad input or options.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            NetworkError::Eigen { source, .. } => source.is_numerical(),
+            NetworkError::Fmap(e) => e.is_numerical(),
+            NetworkError::BadOption { .. }
+            | NetworkError::Shape { .. }
+            | NetworkError::BadEdge { .. }
+            | NetworkError::Disconnected { .. }
+            | NetworkError::NonFinite { .. }
+            | NetworkError::Transfer(_)
+            | NetworkError::Format { .. } => false,
+        }
+    }
+}
