@@ -166,19 +166,73 @@ fn collection_refuses_a_duplicate_name_before_any_work() {
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.display().to_string();
     let wolf0 = fixture("wolf0.off");
-    let out = modlat(&["collection", "add", &d, &wolf0, "--spec", "hks:6,wks:6", "--eigs", "30"]);
+    let out = modlat(&[
+        "collection",
+        "add",
+        &d,
+        &wolf0,
+        "--spec",
+        "hks:6,wks:6",
+        "--eigs",
+        "30",
+        "--k-start",
+        "6",
+        "--k-end",
+        "12",
+        "--pairwise",
+        "fmap-orient-zoomout",
+        "--pairwise-k",
+        "10",
+        "--pairwise-k-max",
+        "20",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // The same name again: refused from the name alone — the path below does
     // not exist, so a refusal that read the mesh first would say so instead.
     let elsewhere = scratch("no-such-dir/wolf0.off").display().to_string();
-    let out = modlat(&["collection", "add", &d, &elsewhere, "--eigs", "30"]);
+    let out = modlat(&[
+        "collection",
+        "add",
+        &d,
+        &elsewhere,
+        "--eigs",
+        "30",
+        "--k-start",
+        "6",
+        "--k-end",
+        "12",
+        "--pairwise",
+        "fmap-orient-zoomout",
+        "--pairwise-k",
+        "10",
+        "--pairwise-k-max",
+        "20",
+    ]);
     assert!(!out.status.success());
     let line = stderr_line(&out);
     assert!(line.contains("'wolf0' is already in the collection"), "{line}");
     // Two meshes of one name in one call: refused before the first is added.
     let wolf1 = fixture("wolf1.off");
     let other = scratch("wolf1.off").display().to_string();
-    let out = modlat(&["collection", "add", &d, &wolf1, &other, "--eigs", "30"]);
+    let out = modlat(&[
+        "collection",
+        "add",
+        &d,
+        &wolf1,
+        &other,
+        "--eigs",
+        "30",
+        "--k-start",
+        "6",
+        "--k-end",
+        "12",
+        "--pairwise",
+        "fmap-orient-zoomout",
+        "--pairwise-k",
+        "10",
+        "--pairwise-k-max",
+        "20",
+    ]);
     assert!(!out.status.success());
     assert!(stderr_line(&out).contains("both named 'wolf1'"), "{}", stderr_line(&out));
     let out = modlat(&["collection", "list", &d, "--json"]);
@@ -415,14 +469,51 @@ fn failed_collection_add_leaves_the_previous_state_readable() {
     let dir = scratch("collection-atomic");
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.display().to_string();
-    let out = modlat(&["collection", "add", &d, &fixture("wolf0.off"), "--spec", "hks:6,wks:6", "--eigs", "30"]);
+    let out = modlat(&[
+        "collection",
+        "add",
+        &d,
+        &fixture("wolf0.off"),
+        "--spec",
+        "hks:6,wks:6",
+        "--eigs",
+        "30",
+        "--k-start",
+        "6",
+        "--k-end",
+        "12",
+        "--pairwise",
+        "fmap-orient-zoomout",
+        "--pairwise-k",
+        "10",
+        "--pairwise-k-max",
+        "20",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // The module file of the next shape cannot be written: its name is taken
     // by a non-empty directory.
     let blocked = scratch("blocked.off");
     std::fs::copy(fixture("wolf1.off"), &blocked).unwrap();
     std::fs::create_dir_all(dir.join("blocked.mlsm/keep")).unwrap();
-    let out = modlat(&["collection", "add", &d, &fixture("wolf1.off"), blocked.to_str().unwrap(), "--eigs", "30"]);
+    let out = modlat(&[
+        "collection",
+        "add",
+        &d,
+        &fixture("wolf1.off"),
+        blocked.to_str().unwrap(),
+        "--eigs",
+        "30",
+        "--k-start",
+        "6",
+        "--k-end",
+        "12",
+        "--pairwise",
+        "fmap-orient-zoomout",
+        "--pairwise-k",
+        "10",
+        "--pairwise-k-max",
+        "20",
+    ]);
     assert!(!out.status.success());
     assert!(stderr_line(&out).contains("blocked.mlsm"), "{}", stderr_line(&out));
     // wolf1 (before the failure) is in, blocked is not, and nothing half-written remains.
