@@ -35,7 +35,7 @@ def test_dask_build_equals_the_serial_and_the_cli_build(tmp_path, client, cli):
     a, b = files(tmp_path / "serial"), files(tmp_path / "dask")
     assert sorted(a) == ["collection.journal", "collection.json", "collection.lock", "wolf0.mlsm", "wolf1.mlsm"]
     assert a == b
-    cli("collection", "add", tmp_path / "cli", *meshes, "--spec", SPEC, "--eigs", K)
+    cli("collection", "add", tmp_path / "cli", *meshes, "--spec", SPEC, "--eigs", K, "--no-basis")
     assert files(tmp_path / "cli") == a
 
 

@@ -49,6 +49,11 @@ enum Action {
         /// Replace a member of the same name instead of refusing the name.
         #[arg(long)]
         replace: bool,
+        /// Add the modules only: no pairwise maps and no functional basis (what the Python
+        /// `Collection.add` and the Dask build write; such members are left out of
+        /// `collection map`, `transfer` and `sync`).
+        #[arg(long)]
+        no_basis: bool,
         /// Neighbours of a new member nearest by shape signature (new collection only).
         #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().near)]
         near: usize,
@@ -217,6 +222,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             meshes,
             spec,
             replace,
+            no_basis,
             near,
             spread,
             k_start,
@@ -247,7 +253,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 },
             };
             anyhow::ensure!(
-                method.eigs >= basis_options.stored_eigenpairs(),
+                no_basis || method.eigs >= basis_options.stored_eigenpairs(),
                 "--eigs {} is below the {} eigenpairs a member's functional basis needs",
                 method.eigs,
                 basis_options.stored_eigenpairs()
@@ -314,6 +320,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 // The module file first, then its record in the journal,
                 // under the directory lock: an interrupted add leaves at
                 // most an unrecorded, complete module file.
+                if no_basis {
+                    let added = store.add(&module, &path.display().to_string(), replace)?;
+                    println!(
+                        "{} {}: {} vertices, rank {}, cond(E) {:.3e} (module only)",
+                        if added.replaced.is_some() { "replaced" } else { "added" },
+                        module.name(),
+                        report.n_vertices,
+                        report.rank,
+                        report.cond,
+                    );
+                    continue;
+                }
                 let result = modlat::network::add_member(
                     &store,
                     &shape,
@@ -357,7 +375,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             // two or more members ends with a sync.
             // Writers that keep committing meanwhile may overtake it every
             // time: the adds stand, and the warning says how to re-solve.
-            if members_before < CORE && members_before + meshes.len() >= 2 {
+            if !no_basis && members_before < CORE && members_before + meshes.len() >= 2 {
                 match modlat::network::sync_dir(&store) {
                     Ok(s) => {
                         if let Some(w) = &s.warning {
