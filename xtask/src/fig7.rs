@@ -914,33 +914,6 @@ fn read_pyfm(dir: &Path, dataset: &str, s: &str, t: &str, src: &Loaded, tgt: &Lo
     Ok(("pyfm".to_string(), map, seconds, Some(c)))
 }
 
-/// A smooth colour per vertex: the coordinates along the principal axes, scaled to [40, 255].
-fn coordinate_colours(mesh: &modlat::mesh::TriMesh) -> Vec<[u8; 3]> {
-    let p = mesh.positions();
-    let n = p.len().max(1) as f64;
-    let c = [0, 1, 2].map(|k| p.iter().map(|q| q[k]).sum::<f64>() / n);
-    let cov = Mat::from_fn(3, 3, |a, b| p.iter().map(|q| (q[a] - c[a]) * (q[b] - c[b])).sum::<f64>() / n);
-    let axes: Vec<[f64; 3]> = match cov.self_adjoint_eigen(faer::Side::Lower) {
-        Ok(e) => (0..3).rev().map(|j| [e.U()[(0, j)], e.U()[(1, j)], e.U()[(2, j)]]).collect(),
-        Err(_) => vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-    };
-    let coords: Vec<[f64; 3]> =
-        p.iter().map(|q| [0, 1, 2].map(|a| (0..3).map(|k| (q[k] - c[k]) * axes[a][k]).sum::<f64>())).collect();
-    let range =
-        |a: usize| coords.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[a]), hi.max(x[a])));
-    let ranges = [range(0), range(1), range(2)];
-    coords
-        .iter()
-        .map(|x| {
-            [0, 1, 2].map(|a| {
-                let (lo, hi) = ranges[a];
-                let t = if hi > lo { (x[a] - lo) / (hi - lo) } else { 0.5 };
-                (40.0 + 215.0 * t).round().clamp(0.0, 255.0) as u8
-            })
-        })
-        .collect()
-}
-
 /// The default method's lowest, median and highest error pair of a dataset, each as one PNG:
 /// the target by its coordinates, the source through the map, the source through the truth.
 fn pictures(exp: &Experiment, r: &DatasetReport, by_name: &HashMap<&str, &Loaded>, cache: &Path) -> Result<()> {
@@ -952,7 +925,7 @@ fn pictures(exp: &Experiment, r: &DatasetReport, by_name: &HashMap<&str, &Loaded
     let size = 260;
     for (which, p) in picks {
         let (src, tgt) = (by_name[p.source.as_str()], by_name[p.target.as_str()]);
-        let colours = coordinate_colours(tgt.shape.mesh());
+        let colours = modlat::pointmap::coordinate_colours(tgt.shape.mesh());
         let path = cache.join(method).join(format!("{}__{}.json", p.source, p.target));
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
         let cached = serde_json::from_str::<Cached>(&text)?.images;

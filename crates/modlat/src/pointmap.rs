@@ -305,3 +305,32 @@ pub fn fmap_descriptors(shape: &Shape, spec: &ResolvedSpec, unit_mass_norm: bool
     let raw = d.values;
     Ok(Mat::from_fn(raw.nrows(), raw.ncols(), |i, j| raw[(i, j)] / norms[j]))
 }
+
+/// A smooth colour per vertex: the coordinates along the principal axes of the mesh, each
+/// scaled to [40, 255] as red, green and blue — the colour field `modlat pointmap --ply` and
+/// fig7's pictures pull back through a map, so that a flip shows as swapped colours.
+pub fn coordinate_colours(mesh: &modlat_mesh::TriMesh) -> Vec<[u8; 3]> {
+    let p = mesh.positions();
+    let n = p.len().max(1) as f64;
+    let c = [0, 1, 2].map(|k| p.iter().map(|q| q[k]).sum::<f64>() / n);
+    let cov = Mat::from_fn(3, 3, |a, b| p.iter().map(|q| (q[a] - c[a]) * (q[b] - c[b])).sum::<f64>() / n);
+    let axes: Vec<[f64; 3]> = match cov.self_adjoint_eigen(faer::Side::Lower) {
+        Ok(e) => (0..3).rev().map(|j| [e.U()[(0, j)], e.U()[(1, j)], e.U()[(2, j)]]).collect(),
+        Err(_) => vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    };
+    let coords: Vec<[f64; 3]> =
+        p.iter().map(|q| [0, 1, 2].map(|a| (0..3).map(|k| (q[k] - c[k]) * axes[a][k]).sum::<f64>())).collect();
+    let range =
+        |a: usize| coords.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[a]), hi.max(x[a])));
+    let ranges = [range(0), range(1), range(2)];
+    coords
+        .iter()
+        .map(|x| {
+            [0, 1, 2].map(|a| {
+                let (lo, hi) = ranges[a];
+                let t = if hi > lo { (x[a] - lo) / (hi - lo) } else { 0.5 };
+                (40.0 + 215.0 * t).round().clamp(0.0, 255.0) as u8
+            })
+        })
+        .collect()
+}

@@ -155,38 +155,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A smooth colour per vertex of `shape`: its coordinates along its principal axes, each
-/// scaled to `[0, 255]` (red along the longest axis, green the middle one, blue the shortest).
-fn coordinate_colours(shape: &Shape) -> Vec<[u8; 3]> {
-    let p = shape.mesh().positions();
-    let n = p.len().max(1) as f64;
-    let c = [0, 1, 2].map(|k| p.iter().map(|q| q[k]).sum::<f64>() / n);
-    let cov = modlat::faer::Mat::from_fn(3, 3, |a, b| p.iter().map(|q| (q[a] - c[a]) * (q[b] - c[b])).sum::<f64>() / n);
-    let axes: Vec<[f64; 3]> = match cov.self_adjoint_eigen(modlat::faer::Side::Lower) {
-        Ok(e) => (0..3).rev().map(|j| [e.U()[(0, j)], e.U()[(1, j)], e.U()[(2, j)]]).collect(),
-        Err(_) => vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-    };
-    let coords: Vec<[f64; 3]> =
-        p.iter().map(|q| [0, 1, 2].map(|a| (0..3).map(|k| (q[k] - c[k]) * axes[a][k]).sum::<f64>())).collect();
-    let range =
-        |a: usize| coords.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[a]), hi.max(x[a])));
-    let ranges = [range(0), range(1), range(2)];
-    coords
-        .iter()
-        .map(|x| {
-            [0, 1, 2].map(|a| {
-                let (lo, hi) = ranges[a];
-                let t = if hi > lo { (x[a] - lo) / (hi - lo) } else { 0.5 };
-                (40.0 + 215.0 * t).round().clamp(0.0, 255.0) as u8
-            })
-        })
-        .collect()
-}
-
 /// Writes `<dir>/<dst>.ply` coloured by its own coordinates and `<dir>/<src>.ply` coloured by
 /// the colours of its images; returns the two paths.
 fn write_pictures(dir: &Path, src: &Shape, dst: &Shape, images: &[usize]) -> anyhow::Result<[String; 2]> {
-    let target = coordinate_colours(dst);
+    let target = modlat::pointmap::coordinate_colours(dst.mesh());
     let pulled: Vec<[u8; 3]> = images.iter().map(|&j| target[j]).collect();
     let name = |shape: &Shape, role: &str| dir.join(format!("{}.{role}.ply", shape.name()));
     let (a, b) = (name(src, "src"), name(dst, "dst"));
