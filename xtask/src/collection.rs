@@ -80,7 +80,8 @@ pub struct CollectionConfig {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
-    /// Eigenpairs per shape (the pairwise method's k-max at the least).
+    /// Eigenpairs per shape, at the least (raised to what the pairwise
+    /// method wants, as `modlat pointmap` computes).
     pub k_spectrum: usize,
     /// The pairwise method of the graph's edges and of the pairwise row
     /// (a `modlat pointmap --method` name), explicit so that the page does
@@ -359,7 +360,8 @@ fn run_collection(
     let dir = exp.data.join(&c.dataset);
     let names = member_names(exp, c, config.seed)?;
     exp.progress(&format!("{}: {} shapes", c.label, names.len()));
-    let shapes = data::load(exp, &dir, &names, config.k_spectrum, spectrum_code)?;
+    let k_spectrum = config.k_spectrum.max(pairwise.method.eigenpairs_wanted(pairwise));
+    let shapes = data::load(exp, &dir, &names, k_spectrum, spectrum_code)?;
     let signatures: Vec<Vec<f64>> = shapes.iter().map(|s| s.member.signature()).collect();
     let net = &config.network;
     let graph = modlat::consistent::map_graph(&signatures, net.near, net.spread);
