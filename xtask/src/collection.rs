@@ -65,6 +65,10 @@ pub struct CollectionConfig {
     pub first: usize,
     /// Pair lists evaluated (files of the dataset), only pairs of members.
     pub pairs: Vec<String>,
+    /// Every `every`-th line of each pair list (fig7's convention, before
+    /// the pairs are restricted to members; 1: all).
+    #[serde(default = "one")]
+    pub every: usize,
     /// Pair lists (files of the dataset) whose pairs among the evaluated
     /// ones, in either direction, are also reported on their own.
     #[serde(default)]
@@ -152,6 +156,8 @@ pub struct RowResult {
 #[derive(Debug, Clone, Serialize)]
 pub struct CollectionResult {
     pub label: String,
+    /// Its dataset (collections of one dataset are also reported pooled).
+    pub dataset: String,
     pub members: usize,
     pub edges: usize,
     pub core: usize,
@@ -201,7 +207,7 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let markdown = report::markdown(&exp, &config, &pairwise, &results);
     let json = json!({ "experiment": "collection", "quick": exp.quick, "config": config,
         "pairwise": format!("{pairwise:?}"), "threads": rayon::current_num_threads(),
-        "collections": results, "seconds": exp.elapsed() });
+        "collections": results, "pooled": report::pooled(&results), "seconds": exp.elapsed() });
     exp.write(&markdown, &json)
 }
 
@@ -275,6 +281,11 @@ fn sync_first(
         .collect();
     let members: Vec<&modlat::consistent::MemberShape> = shapes[..t].iter().map(|s| &s.member).collect();
     let synced = modlat::consistent::sync(&members, &edges, options)?;
+    eprintln!(
+        "re-sync of {t} members: balance min {:.3} median {:.3}",
+        synced.balance.iter().copied().fold(f64::INFINITY, f64::min),
+        report::median(&synced.balance)
+    );
     let residuals = modlat::network::member_residuals(t, &edges, &synced.residuals, &synced.weights);
     Ok((synced.bases, residuals))
 }
@@ -367,7 +378,7 @@ fn run_collection(
     let graph = modlat::consistent::map_graph(&signatures, net.near, net.spread);
     let mut tests = Vec::new();
     for list in &c.pairs {
-        for (a, b) in data::read_pairs(&dir.join(list), &names)? {
+        for (a, b) in data::read_pairs(&dir.join(list), &names, c.every)? {
             let ia = names.iter().position(|n| *n == a).unwrap_or(0);
             let ib = names.iter().position(|n| *n == b).unwrap_or(0);
             tests.push((ia, ib));
@@ -375,7 +386,7 @@ fn run_collection(
     }
     let mut subsets = Vec::new();
     for list in &c.subsets {
-        let wanted = data::read_pairs(&dir.join(list), &names)?;
+        let wanted = data::read_pairs(&dir.join(list), &names, 1)?;
         let picked: Vec<usize> = (0..tests.len())
             .filter(|&p| {
                 let (a, b) = (&names[tests[p].0], &names[tests[p].1]);
@@ -405,7 +416,13 @@ fn run_collection(
     let members: Vec<&modlat::consistent::MemberShape> = shapes.iter().map(|s| &s.member).collect();
     let synced = modlat::consistent::sync(&members, &edges, net)?;
     let sync_residuals = modlat::network::member_residuals(shapes.len(), &edges, &synced.residuals, &synced.weights);
-    exp.progress(&format!("{}: sync {:.1} s", c.label, synced.seconds));
+    exp.progress(&format!(
+        "{}: sync {:.1} s, balance min {:.3} median {:.3}",
+        c.label,
+        synced.seconds,
+        synced.balance.iter().copied().fold(f64::INFINITY, f64::min),
+        report::median(&synced.balance)
+    ));
     let grown_maps = collection_maps(&shapes, &grown.bases, &grown.residuals, &tests)?;
     let resync_maps = collection_maps(&shapes, &resynced.bases, &resynced.residuals, &tests)?;
     let sync_maps = collection_maps(&shapes, &synced.bases, &sync_residuals, &tests)?;
@@ -601,6 +618,7 @@ fn run_collection(
     };
     Ok(CollectionResult {
         label: c.label.clone(),
+        dataset: c.dataset.clone(),
         members: shapes.len(),
         edges: graph.len(),
         core: c.core.min(shapes.len()),

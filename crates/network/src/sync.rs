@@ -49,6 +49,11 @@ pub struct Synced {
     pub input_weights: Vec<f64>,
     /// Per edge, its residual against the first canonical basis (the input maps at `k_start`).
     pub input_residuals: Vec<f64>,
+    /// Per member, `‖Y_i‖²_F / m` of its last basis: about 1 for every member
+    /// of a solve that ties them all to one latent space (`Σ Y_iᵀY_i = n I`);
+    /// a member far below 1 is barely in the common latent functions (its
+    /// part of the graph decoupled from the rest).
+    pub balance: Vec<f64>,
     /// Seconds of the solve.
     pub seconds: f64,
 }
@@ -134,7 +139,9 @@ pub fn sync(members: &[&MemberShape], edges: &[Edge], options: &NetworkOptions) 
     let Some((bases, limit_eigenvalues, residuals)) = out else {
         return Err(NetworkError::Shape { what: "an empty schedule".into() });
     };
+    let balance = bases.iter().map(|y| crate::linalg::frob(y.as_ref()).powi(2) / y.ncols().max(1) as f64).collect();
     Ok(Synced {
+        balance,
         bases,
         limit_eigenvalues,
         weights,

@@ -122,26 +122,41 @@ pub fn residual_weights(residuals: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// Least weight of a member's best edge in a joint solve ([`attach`]).
+/// Least weight of the edges that tie the graph together ([`attach`]).
 pub const MIN_ATTACHMENT: f64 = 0.25;
 
-/// Raises the best edge of every member whose edges all weigh less than
-/// [`MIN_ATTACHMENT`] to that weight. A member held only by near-zero
-/// weights is nearly free in the block matrix: k of its own functions would
-/// cost almost nothing and come out among the smallest eigenvectors,
-/// displacing the latent functions common to all. Its best edge (the one the
-/// vote disliked least) keeps it tied to the rest.
+/// Raises every edge of a maximum-weight spanning tree of the graph to at
+/// least [`MIN_ATTACHMENT`], so that the edges weighing that much connect
+/// every member. A member — or a group of members, strongly tied among
+/// themselves — held to the rest only by near-zero weights is nearly free
+/// in the block matrix: k functions of its own would cost almost nothing
+/// and take the place of the latent functions common to all among the
+/// smallest eigenvectors. The spanning tree raises, for every such cut, the
+/// edge across it that the vote disliked least (for a single member: its
+/// best edge). Kruskal's algorithm on the weights, heaviest first (ties by
+/// edge index); edges that would close a cycle, and self-loops, are left alone.
 pub fn attach(n: usize, edges: &[(usize, usize)], weights: &mut [f64]) {
-    let mut best: Vec<Option<usize>> = vec![None; n];
-    for (e, &(a, b)) in edges.iter().enumerate() {
-        for i in [a, b] {
-            if i < n && best[i].is_none_or(|f| weights[e] > weights[f]) {
-                best[i] = Some(e);
-            }
+    let mut order: Vec<usize> = (0..edges.len()).filter(|&e| weights[e].is_finite()).collect();
+    order.sort_by(|&x, &y| weights[y].total_cmp(&weights[x]).then(x.cmp(&y)));
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
         }
+        i
     }
-    for e in best.into_iter().flatten() {
-        if weights[e].is_finite() && weights[e] < MIN_ATTACHMENT {
+    for e in order {
+        let (a, b) = edges[e];
+        if a >= n || b >= n {
+            continue;
+        }
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra == rb {
+            continue;
+        }
+        parent[ra] = rb;
+        if weights[e] < MIN_ATTACHMENT {
             weights[e] = MIN_ATTACHMENT;
         }
     }
@@ -185,5 +200,20 @@ mod tests {
         attach(4, &edges, &mut w);
         assert_eq!(w, vec![1.0, 0.9, 0.8, 1e-6, 0.6]);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), Some(2.5));
+    }
+
+    #[test]
+    fn a_group_held_by_outvoted_edges_keeps_its_best_tie() {
+        // Two good triangles {0, 1, 2} and {3, 4, 5}; every edge between them
+        // is outvoted. Each member has a good edge, so only a tie across the
+        // cut can keep the groups together: the best of the three.
+        let edges = [(0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (3, 0), (4, 1), (5, 2)];
+        let mut w = vec![1.0, 0.9, 0.8, 1.0, 0.9, 0.8, 1e-6, 1e-2, 1e-3];
+        attach(6, &edges, &mut w);
+        assert_eq!(w, vec![1.0, 0.9, 0.8, 1.0, 0.9, 0.8, 1e-6, MIN_ATTACHMENT, 1e-3]);
+        // Already tied: nothing changes.
+        let mut w = vec![1.0, 0.9, 0.8, 1.0, 0.9, 0.8, 1e-6, 0.5, 1e-3];
+        attach(6, &edges, &mut w);
+        assert_eq!(w, vec![1.0, 0.9, 0.8, 1.0, 0.9, 0.8, 1e-6, 0.5, 1e-3]);
     }
 }

@@ -198,3 +198,33 @@ fn a_graph_in_two_pieces_is_refused_naming_them() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn a_group_tied_to_the_rest_only_by_outvoted_maps_stays_in_one_latent_space() {
+    // Two groups of four, every map within a group exact; between them three
+    // maps (in no 3-cycle), one of them flipped. The first solve compromises,
+    // so every map across the cut has a residual far above the exact ones and
+    // the vote takes all three to the weight floor: without a tie kept
+    // across the cut the groups would be two free blocks of the matrix and
+    // the smallest eigenvectors would mix their own functions.
+    let members: Vec<Member> = (0..8).map(|i| member(500 + i)).collect();
+    let shapes: Vec<&MemberShape> = members.iter().map(|m| &m.shape).collect();
+    let mut edges = Vec::new();
+    for group in [0..4, 4..8] {
+        for a in group.clone() {
+            for b in group.start..a {
+                edges.push(Edge { from: a, to: b, map: truth(&members[a], &members[b], false) });
+            }
+        }
+    }
+    for (a, b, flipped) in [(4, 0, false), (5, 1, false), (6, 2, true)] {
+        edges.push(Edge { from: a, to: b, map: truth(&members[a], &members[b], flipped) });
+    }
+    let synced = sync(&shapes, &edges, &options()).unwrap();
+    for (a, b) in [(7, 3), (6, 2), (0, 5), (2, 1), (4, 7)] {
+        let ea = Embedded::new(&members[a].shape, synced.bases[a].as_ref(), 0.0).unwrap();
+        let eb = Embedded::new(&members[b].shape, synced.bases[b].as_ref(), 0.0).unwrap();
+        let (m, _) = collection_map(&ea, &eb).unwrap();
+        assert_eq!(m.map.images(), truth(&members[a], &members[b], false), "{a} -> {b}");
+    }
+}

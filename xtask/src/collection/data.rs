@@ -77,11 +77,12 @@ pub fn load(exp: &Experiment, dir: &Path, names: &[String], k: usize, code: u64)
         .collect()
 }
 
-/// Pairs of a pair list (tab- or space-separated names), those whose both shapes are in `names`.
-pub fn read_pairs(path: &Path, names: &[String]) -> Result<Vec<(String, String)>> {
+/// Pairs of every `every`-th line of a pair list (tab- or space-separated
+/// names), those whose both shapes are in `names`.
+pub fn read_pairs(path: &Path, names: &[String], every: usize) -> Result<Vec<(String, String)>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut pairs = Vec::new();
-    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+    for line in text.lines().filter(|l| !l.trim().is_empty()).step_by(every.max(1)) {
         let mut it = line.split_whitespace();
         let (Some(a), Some(b)) = (it.next(), it.next()) else { bail!("{}: bad line {line:?}", path.display()) };
         if names.iter().any(|n| n == a) && names.iter().any(|n| n == b) {

@@ -10,6 +10,60 @@ pub fn median(v: &[f64]) -> f64 {
     modlat::consistent::weights::median(v).unwrap_or(0.0)
 }
 
+/// The collections of one dataset pooled: per row, the errors of all their evaluated pairs.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Pooled {
+    pub dataset: String,
+    pub collections: Vec<String>,
+    pub rows: Vec<PooledRow>,
+}
+
+/// One row of [`Pooled`]; `ratio` is its mean over the pairwise row's.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PooledRow {
+    pub name: String,
+    pub pairs: usize,
+    pub mean: f64,
+    pub median: f64,
+    pub above_0_1: usize,
+    pub ratio: f64,
+}
+
+/// Every dataset with at least two collections, pooled.
+pub fn pooled(results: &[CollectionResult]) -> Vec<Pooled> {
+    let mut datasets: Vec<&str> = results.iter().map(|c| c.dataset.as_str()).collect();
+    datasets.dedup();
+    let mut out = Vec::new();
+    for d in datasets {
+        let group: Vec<&CollectionResult> = results.iter().filter(|c| c.dataset == d).collect();
+        if group.len() < 2 {
+            continue;
+        }
+        let errors_of = |r: usize| -> Vec<f64> {
+            group.iter().flat_map(|c| c.rows.get(r).map(errors).unwrap_or_default()).collect()
+        };
+        let base = mean(&errors_of(0));
+        let rows = group[0]
+            .rows
+            .iter()
+            .enumerate()
+            .map(|(r, row)| {
+                let e = errors_of(r);
+                PooledRow {
+                    name: row.name.clone(),
+                    pairs: e.len(),
+                    mean: mean(&e),
+                    median: median(&e),
+                    above_0_1: e.iter().filter(|&&v| v > 0.1).count(),
+                    ratio: mean(&e) / base.max(f64::MIN_POSITIVE),
+                }
+            })
+            .collect();
+        out.push(Pooled { dataset: d.to_string(), collections: group.iter().map(|c| c.label.clone()).collect(), rows });
+    }
+    out
+}
+
 fn errors(r: &RowResult) -> Vec<f64> {
     r.pairs.iter().map(|p| p.error).collect()
 }
@@ -67,8 +121,13 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
             let add = if r.add_seconds.is_empty() { "–".into() } else { secs(mean(&r.add_seconds)) };
             let sync = if r.sync_seconds > 0.0 { secs(r.sync_seconds) } else { "–".into() };
             let map = mean(&r.pairs.iter().map(|p| p.seconds).collect::<Vec<_>>());
+            let cycle = if r.triplets == 0 {
+                "– (0)".to_string()
+            } else {
+                format!("{:.4} ({})", r.triplet_cycle_error, r.triplets)
+            };
             md.push_str(&format!(
-                "| {} | {} | {} | {:.4} | {:.4} | {} of {} | {:.4} ({}) | {} | {} | {} |\n",
+                "| {} | {} | {} | {:.4} | {:.4} | {} of {} | {} | {} | {} | {} |\n",
                 if i == 0 { c.label.as_str() } else { "" },
                 if i == 0 { format!("{} / {}", c.members, c.edges) } else { String::new() },
                 r.name,
@@ -76,8 +135,7 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
                 median(&e),
                 e.iter().filter(|&&v| v > 0.1).count(),
                 e.len(),
-                r.triplet_cycle_error,
-                r.triplets,
+                cycle,
                 add,
                 sync,
                 secs(map)
@@ -117,6 +175,20 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
                     e.len()
                 ));
             }
+        }
+    }
+    for p in pooled(results) {
+        md.push_str(&format!(
+            "\n`{}`, its {} collections pooled ({}):\n\n| row | pairs | mean | median | > 0.1 | mean / pairwise mean |\n|---|---|---|---|---|---|\n",
+            p.dataset,
+            p.collections.len(),
+            p.collections.join(", ")
+        ));
+        for r in &p.rows {
+            md.push_str(&format!(
+                "| {} | {} | {:.4} | {:.4} | {} | {:.2} |\n",
+                r.name, r.pairs, r.mean, r.median, r.above_0_1, r.ratio
+            ));
         }
     }
     md.push_str(
