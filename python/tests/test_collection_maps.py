@@ -16,9 +16,9 @@ def test_a_collection_of_wolves_maps_near_the_identity(tmp_path, cli):
     v0, f0 = modlat.read_mesh(WOLF0)
     v1, f1 = modlat.read_mesh(WOLF1)
     c = modlat.Collection.create(tmp_path / "c", modlat.resolve_spec(v0, f0, SPEC, 100))
-    first = c.add_with_basis(v0, f0, "wolf0", k=100)
+    first = c.add_with_basis(v0, f0, "wolf0", k=130)
     assert first["neighbours"] == []
-    second = c.add_with_basis(v1, f1, "wolf1", k=100)
+    second = c.add_with_basis(v1, f1, "wolf1", k=130)
     assert second["neighbours"] == ["wolf0"] and second["synced"]
     images, info = c.point_map("wolf0", "wolf1")
     assert images.dtype == np.int64 and images.shape == (len(v0),)
@@ -48,7 +48,7 @@ def test_a_collection_of_wolves_maps_near_the_identity(tmp_path, cli):
 def test_unknown_members_and_short_functions_are_clear_errors(tmp_path):
     v0, f0 = modlat.read_mesh(WOLF0)
     c = modlat.Collection.create(tmp_path / "c", modlat.resolve_spec(v0, f0, SPEC, 100))
-    c.add_with_basis(v0, f0, "wolf0", k=100)
+    c.add_with_basis(v0, f0, "wolf0", k=130)
     with pytest.raises(modlat.ModlatError, match="nobody"):
         c.point_map("wolf0", "nobody")
     with pytest.raises(modlat.ModlatError, match="10"):

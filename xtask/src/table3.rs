@@ -278,6 +278,40 @@ fn render_joint(c: &joint::JointConfig, rows: &[joint::JointRow]) -> String {
         ));
     }
     md.push_str("\n`*`: the ADMM stopped at its iteration cap.\n");
+    if let Some(net) = &c.network {
+        md.push_str(&format!(
+            "\n### The collection on the same shapes\n\n\
+             The first n shapes as one collection of modlat-network (docs/method.md §12): the map graph of their \
+             signatures ({} nearest + {} spread), `modlat pointmap`'s default map on every edge (its eigenpairs \
+             computed for it), the joint solve (k = {} → {} by {}, m = ⌊{}·k⌋), then for every ordered pair the \
+             nearest vertex of the target in the latent embedding of each sample. Error: as above with the image \
+             snapped to the target's nearest sample (HG13's convention), unsnapped beside it; \"edges\": the graph's \
+             pairwise maps themselves, snapped. Time: the pairwise maps of the graph on the first n shapes (wall time \
+             as the collection grows: each size computes the edges it adds, in parallel, on top of the previous \
+             size's) + the joint solve + the maps of all ordered pairs at the samples.\n\n",
+            net.near, net.spread, net.k_start, net.k_end, net.step, net.alpha
+        ));
+        md.push_str("| n | edges | pairwise maps (s) | sync (s) | all pairs (s) | collection total (s) | HG13 total (s) | HG13 / collection | error HG13 | error collection | unsnapped | its edges |\n");
+        md.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        for r in rows {
+            let Some(cell) = &r.collection else { continue };
+            md.push_str(&format!(
+                "| {} | {} | {:.1} | {:.2} | {:.2} | {:.1} | {:.3} | {:.2}× | {:.4} | {:.4} | {:.4} | {:.4} |\n",
+                r.n,
+                cell.edges,
+                cell.maps_seconds,
+                cell.sync_seconds,
+                cell.pairs_seconds,
+                cell.total,
+                r.hg13_total,
+                cell.hg13_over_collection,
+                r.error_hg13,
+                cell.error,
+                cell.error_vertex,
+                cell.error_edges,
+            ));
+        }
+    }
     md
 }
 
@@ -375,6 +409,11 @@ fn plot_time(path: &Path, rows: &[Row], joint: &[joint::JointRow]) -> Result<()>
     let series: Vec<Series> = vec![
         ("HG13 (modlat-sync, measured)".into(), joint.iter().map(|r| (n(r.n), r.hg13_total)).collect(), RED),
         ("latent + maps on samples".into(), joint.iter().map(|r| (n(r.n), r.ours_with_maps)).collect(), MAGENTA),
+        (
+            "collection: pairwise maps + sync + maps".into(),
+            joint.iter().filter_map(|r| r.collection.as_ref().map(|c| (n(r.n), c.total))).collect(),
+            RGBColor(0, 150, 150),
+        ),
         ("latent, plain".into(), rows.iter().map(|r| (n(r.n), r.plain_total)).collect(), BLUE),
         ("latent, efficient".into(), rows.iter().map(|r| (n(r.n), r.efficient_total)).collect(), GREEN),
         ("paper: HG13".into(), paper::TABLE3.iter().map(|t| (n(t.0), t.1)).collect(), RGBColor(255, 140, 0)),

@@ -15,8 +15,8 @@ fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name)
 }
 
-fn scratch() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("modlat-collection-maps-{}", std::process::id()));
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("modlat-collection-maps-{}-{test}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -42,7 +42,7 @@ fn shuffle(n: usize) -> Vec<usize> {
 
 #[test]
 fn maps_and_transfers_through_a_collection_of_wolves_follow_the_truth() {
-    let dir = scratch();
+    let dir = scratch("wolves");
     let coll = dir.join("coll");
     let c = coll.to_str().unwrap();
     // wolf0 with vertex i of the new file at old vertex order[i].
@@ -68,10 +68,10 @@ fn maps_and_transfers_through_a_collection_of_wolves_follow_the_truth() {
         "--spec",
         "hks:4,wks:4",
         "--eigs",
-        "100",
+        "130",
     ]));
     assert!(out.contains("synced 2 members jointly"), "{out}");
-    let out = ok(&modlat(&["collection", "add", c, shuffled.to_str().unwrap(), "--eigs", "100"]));
+    let out = ok(&modlat(&["collection", "add", c, shuffled.to_str().unwrap(), "--eigs", "130"]));
     assert!(out.contains("basis from 2 pairwise maps"), "{out}");
 
     // wolf0 → wolf1: near the identity, far from chance.
@@ -164,4 +164,58 @@ fn maps_and_transfers_through_a_collection_of_wolves_follow_the_truth() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("10") && err.contains(&n.to_string()), "{err}");
+}
+
+/// Landmark error of a map of FAUST_r shape `a` → `b` (their `.vts` lines
+/// correspond): mean Euclidean distance on `b` between the image of each of
+/// `a`'s landmarks and `b`'s own, over √area of `b`.
+fn landmark_error(faust: &Path, a: &str, b: &str, images: &[usize]) -> f64 {
+    let la = modlat_io::read_index_map(&faust.join("corres").join(format!("{a}.vts"))).unwrap();
+    let lb = modlat_io::read_index_map(&faust.join("corres").join(format!("{b}.vts"))).unwrap();
+    let mesh = modlat_io::read_mesh(&faust.join(format!("{b}.off"))).unwrap();
+    let p = mesh.positions();
+    let total: f64 = la.iter().zip(&lb).map(|(&x, &y)| modlat_mesh::norm(modlat_mesh::sub(p[images[x]], p[y]))).sum();
+    total / la.len() as f64 / mesh.total_area().sqrt()
+}
+
+/// FAUST_r as a user grows a collection: ten shapes added at once (their
+/// pairwise maps and a joint solve), then two more one at a time (each
+/// with its maps to a few members and its basis solved with the others
+/// fixed); the collection's maps follow the ground truth.
+#[test]
+fn faust_ten_at_once_then_two_one_at_a_time_map_near_the_truth() {
+    let Some(data) = modlat_io::data_for_test().unwrap_or_else(|e| panic!("{e}")) else { return };
+    let faust = data.join("faust_5k");
+    let root = scratch("faust");
+    let dir = root.join("coll");
+    let c = dir.to_str().unwrap();
+    // Every eighth shape: all ten subjects, in different poses.
+    let names: Vec<String> = (0..12).map(|i| format!("tr_reg_{:03}", 8 * i)).collect();
+    let paths: Vec<String> =
+        names.iter().map(|n| faust.join(format!("{n}.off")).to_str().unwrap().to_string()).collect();
+    let small = ["--eigs", "130", "--near", "2", "--spread", "1"];
+    let mut args = vec!["collection", "add", c];
+    args.extend(paths[..10].iter().map(String::as_str));
+    args.extend(["--spec", "hks:8,wks:8"]);
+    args.extend(small);
+    let out = ok(&modlat(&args));
+    assert!(out.contains("synced 10 members jointly"), "{out}");
+    for p in &paths[10..] {
+        let out = ok(&modlat(&["collection", "add", c, p, "--eigs", "130"]));
+        assert!(out.contains("basis from"), "{out}");
+    }
+    let mut errors = Vec::new();
+    for (a, b) in [(10, 0), (11, 4), (3, 11), (7, 2)] {
+        let map = root.join(format!("{a}_{b}.txt"));
+        ok(&modlat(&["collection", "map", c, &names[a], &names[b], "--out", map.to_str().unwrap()]));
+        let images = modlat_io::read_index_map(&map).unwrap();
+        let e = landmark_error(&faust, &names[a], &names[b], &images);
+        eprintln!("{} → {}: {e:.4}", names[a], names[b]);
+        errors.push(e);
+    }
+    // Chance: every landmark sent to one vertex of the target.
+    let n0 = modlat_io::read_mesh(&faust.join(format!("{}.off", names[10]))).unwrap().positions().len();
+    let chance = landmark_error(&faust, &names[10], &names[0], &vec![0; n0]);
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    assert!(mean < 0.05 && chance > 10.0 * mean, "collection maps {errors:?} (chance {chance:.3})");
 }

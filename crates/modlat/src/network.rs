@@ -175,9 +175,10 @@ pub struct BasisOptions {
 
 impl BasisOptions {
     /// Eigenpairs a member stores and every pairwise map uses: `k_end` and
-    /// at least what the pairwise method needs.
+    /// at least what the pairwise method wants (as `modlat pointmap`
+    /// computes, so that an edge is the map `modlat pointmap` gives).
     pub fn stored_eigenpairs(&self) -> usize {
-        self.network.k_end.max(self.pairwise.method.eigenpairs_needed(&self.pairwise))
+        self.network.k_end.max(self.pairwise.method.eigenpairs_wanted(&self.pairwise))
     }
 }
 

@@ -21,14 +21,28 @@
 //!   sample b whose own probe is nearest the transported probe of a
 //!   (squared differences at the target's samples).
 //!
+//! * Collection (with `network` set): the same shapes as one collection of
+//!   modlat-network (docs/method.md §12) — the map graph of their
+//!   signatures, the façade's default pairwise point map on every edge, the
+//!   joint solve ([`modlat::consistent::sync`]); the image of sample a is the
+//!   nearest vertex of the target in the latent embedding, snapped to the
+//!   target's nearest sample (geodesically) for the score HG13 gets, and
+//!   scored unsnapped beside it.
+//!
 //! Times: HG13 = initial maps + solve; ours = modules + pair set-ups (the
-//! paper's Table 3 quantity) and, beside it, + the transports of the bumps.
+//! paper's Table 3 quantity) and, beside it, + the transports of the bumps;
+//! collection = the pairwise maps of the graph on the first n shapes (wall
+//! time as a collection grows: the edges new at n are computed at n, in
+//! parallel, and added to the time of the previous size) + the joint solve
+//! + the maps of every ordered pair at the samples.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use faer::Mat;
+use modlat::consistent::{Edge, MemberShape, NetworkOptions};
+use modlat::pointmap::PointMapOptions;
 use modlat::{MethodConfig, Transfer};
 use modlat_descriptors::DescriptorSpec;
 use modlat_geodesic::EdgeGraph;
@@ -71,6 +85,30 @@ pub struct JointConfig {
     /// Method options of our side.
     #[serde(default)]
     pub method: MethodConfig,
+    /// The collection's latent bases (absent: the collection is not run).
+    #[serde(default)]
+    pub network: Option<NetworkOptions>,
+}
+
+/// The collection's numbers at one size.
+#[derive(Debug, Clone, Serialize)]
+pub struct CollectionCell {
+    /// Edges of the map graph on the first n shapes.
+    pub edges: usize,
+    /// Wall seconds of their pairwise maps (cumulative over the sizes).
+    pub maps_seconds: f64,
+    pub sync_seconds: f64,
+    /// Maps of every ordered pair at the samples.
+    pub pairs_seconds: f64,
+    pub total: f64,
+    /// Error with images snapped to the target's samples (HG13's convention).
+    pub error: f64,
+    /// Error of the unsnapped vertex images.
+    pub error_vertex: f64,
+    /// Error of the graph's pairwise maps themselves (at the samples, snapped), over the edges.
+    pub error_edges: f64,
+    /// `hg13_total / total`.
+    pub hg13_over_collection: f64,
 }
 
 /// One collection size.
@@ -99,6 +137,8 @@ pub struct JointRow {
     pub hg13_unmatched: usize,
     /// `hg13_total / ours_total`.
     pub hg13_over_ours: f64,
+    /// The collection (when configured).
+    pub collection: Option<CollectionCell>,
 }
 
 struct Sampled {
@@ -112,6 +152,8 @@ struct Sampled {
     rows: Mat<f64>,
     /// The pool on all vertices (training descriptors of the module).
     pool: Mat<f64>,
+    /// Distances from every vertex to every sample / √area, |V| × m.
+    to_samples: Mat<f64>,
 }
 
 /// Runs every size; returns the rows.
@@ -151,6 +193,10 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
     let mut method = check(&config.method)?;
     method.transport.mode = TransportMode::Efficient;
     let m = lines.len();
+    let mut net = match &config.network {
+        Some(options) => Some(Grown::new(exp, &paths[..n_max], options)?),
+        None => None,
+    };
     let mut rows = Vec::new();
     for &n in &config.sizes {
         let pairs: Vec<(usize, usize)> =
@@ -229,6 +275,10 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
                 .sum();
             total / (pairs.len() * m) as f64
         };
+        let collection = match net.as_mut() {
+            Some(g) => Some(g.cell(exp, n, &sampled, initial_seconds + hg13_solve_seconds)?),
+            None => None,
+        };
         let row = JointRow {
             n,
             pairs: pairs.len(),
@@ -249,6 +299,7 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
             hg13_unmatched: unmatched,
             hg13_over_ours: (initial_seconds + hg13_solve_seconds)
                 / (ours_modules_seconds + ours_setup_seconds).max(1e-9),
+            collection,
         };
         exp.progress(&format!(
             "joint n = {n:2}: HG13 {:.3} s ({} it.{}), ours {:.3} s (+ maps {:.3} s); error initial {:.4}, HG13 {:.4}, ours {:.4}",
@@ -261,9 +312,113 @@ pub fn run(exp: &Experiment, config: &JointConfig) -> Result<Vec<JointRow>> {
             row.error_hg13,
             row.error_ours
         ));
+        if let Some(c) = &row.collection {
+            exp.progress(&format!(
+                "joint n = {n:2}: collection {:.1} s ({} edges: maps {:.1} s, sync {:.1} s), error {:.4} (vertex {:.4}, its edges {:.4})",
+                c.total, c.edges, c.maps_seconds, c.sync_seconds, c.error, c.error_vertex, c.error_edges
+            ));
+        }
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// The collection as it grows over the sizes: members, the graph on all of
+/// them, the pairwise maps computed so far and their wall time.
+struct Grown {
+    shapes: Vec<Shape>,
+    members: Vec<MemberShape>,
+    graph: Vec<(usize, usize)>,
+    maps: std::collections::BTreeMap<(usize, usize), Vec<usize>>,
+    maps_seconds: f64,
+    options: NetworkOptions,
+    pairwise: PointMapOptions,
+}
+
+impl Grown {
+    fn new(exp: &Experiment, paths: &[PathBuf], options: &NetworkOptions) -> Result<Self> {
+        options.check()?;
+        let pairwise = PointMapOptions::default();
+        let basis = modlat::network::BasisOptions { network: *options, pairwise: pairwise.clone() };
+        let shapes = load_shapes(exp, paths, basis.stored_eigenpairs())?;
+        let members: Vec<MemberShape> = shapes.iter().map(modlat::network::member_shape).collect::<Result<_, _>>()?;
+        let signatures: Vec<Vec<f64>> = members.iter().map(MemberShape::signature).collect();
+        let graph = modlat::consistent::map_graph(&signatures, options.near, options.spread);
+        Ok(Self { shapes, members, graph, maps: Default::default(), maps_seconds: 0.0, options: *options, pairwise })
+    }
+
+    /// The collection of the first n shapes, scored on the samples.
+    fn cell(&mut self, exp: &Experiment, n: usize, sampled: &[Sampled], hg13_total: f64) -> Result<CollectionCell> {
+        let edges_n: Vec<(usize, usize)> = self.graph.iter().copied().filter(|&(a, b)| a < n && b < n).collect();
+        let new: Vec<(usize, usize)> = edges_n.iter().copied().filter(|e| !self.maps.contains_key(e)).collect();
+        let t0 = Instant::now();
+        let computed: Vec<((usize, usize), Vec<usize>)> = new
+            .par_iter()
+            .map(|&(a, b)| {
+                let (map, _) = modlat::network::pairwise(&self.shapes[a], &self.shapes[b], &self.pairwise)
+                    .with_context(|| format!("pairwise map {} -> {}", self.shapes[a].name(), self.shapes[b].name()))?;
+                Ok(((a, b), map.images().to_vec()))
+            })
+            .collect::<Result<_>>()?;
+        self.maps_seconds += t0.elapsed().as_secs_f64();
+        self.maps.extend(computed);
+        exp.progress(&format!("joint n = {n:2}: {} pairwise maps ({} new)", edges_n.len(), new.len()));
+        let edges: Vec<Edge> =
+            edges_n.iter().map(|&(a, b)| Edge { from: a, to: b, map: self.maps[&(a, b)].clone() }).collect();
+        let members: Vec<&MemberShape> = self.members[..n].iter().collect();
+        let t0 = Instant::now();
+        let synced = modlat::consistent::sync(&members, &edges, &self.options)?;
+        let sync_seconds = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        let embedded: Vec<Mat<f64>> = (0..n)
+            .into_par_iter()
+            .map(|i| modlat::consistent::embedding(&self.members[i], synced.bases[i].as_ref()))
+            .collect();
+        let pairs: Vec<(usize, usize)> =
+            (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect();
+        let images: Vec<Vec<usize>> = pairs
+            .par_iter()
+            .map(|&(i, j)| {
+                let e = &embedded[i];
+                let queries = Mat::from_fn(sampled[i].vertices.len(), e.ncols(), |a, c| e[(sampled[i].vertices[a], c)]);
+                Ok(modlat::fmap::nearest_rows(queries.as_ref(), embedded[j].as_ref())?)
+            })
+            .collect::<Result<_>>()?;
+        let pairs_seconds = t0.elapsed().as_secs_f64();
+        // Scores: snapped to the target's nearest sample, and unsnapped.
+        let snap = |j: usize, v: usize| -> usize {
+            let d = &sampled[j].to_samples;
+            (0..d.ncols()).min_by(|&x, &y| d[(v, x)].total_cmp(&d[(v, y)])).unwrap_or(0)
+        };
+        let (mut snapped, mut vertex, mut count) = (0.0, 0.0, 0usize);
+        for (&(_, j), img) in pairs.iter().zip(&images) {
+            for (a, &v) in img.iter().enumerate() {
+                snapped += sampled[j].between[(a, snap(j, v))];
+                vertex += sampled[j].to_samples[(v, a)];
+                count += 1;
+            }
+        }
+        let (mut on_edges, mut edge_count) = (0.0, 0usize);
+        for &(i, j) in &edges_n {
+            let map = &self.maps[&(i, j)];
+            for (a, &s) in sampled[i].vertices.iter().enumerate() {
+                on_edges += sampled[j].between[(a, snap(j, map[s]))];
+                edge_count += 1;
+            }
+        }
+        let total = self.maps_seconds + sync_seconds + pairs_seconds;
+        Ok(CollectionCell {
+            edges: edges_n.len(),
+            maps_seconds: self.maps_seconds,
+            sync_seconds,
+            pairs_seconds,
+            total,
+            error: snapped / count.max(1) as f64,
+            error_vertex: vertex / count.max(1) as f64,
+            error_edges: on_edges / edge_count.max(1) as f64,
+            hg13_over_collection: hg13_total / total.max(1e-9),
+        })
+    }
 }
 
 /// Farthest-point sampling of `count` landmark lines on `shape` (Dijkstra on its edge graph), from line 0.
@@ -308,7 +463,8 @@ fn sample(
     };
     let pool = shape.descriptors(spec)?.normalized_min_max()?.values;
     let rows = Mat::from_fn(m, pool.ncols(), |a, c| pool[(vertices[a], c)]);
-    Ok(Sampled { vertices, between, bumps, rows, pool })
+    let to_samples = Mat::from_fn(d.nrows(), m, |v, a| d[(v, a)] / scale);
+    Ok(Sampled { vertices, between, bumps, rows, pool, to_samples })
 }
 
 /// For every row of `from`, the nearest row of `to` (Euclidean).
