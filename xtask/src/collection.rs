@@ -346,7 +346,6 @@ fn collection_maps(
     bases: &[Mat<f64>],
     residuals: &[f64],
     tests: &[(usize, usize)],
-    polish: &[usize],
 ) -> Result<Vec<Mapped>> {
     tests
         .par_iter()
@@ -354,7 +353,7 @@ fn collection_maps(
             let t0 = Instant::now();
             let ea = Embedded::new(&shapes[a].member, bases[a].as_ref(), residuals[a])?;
             let eb = Embedded::new(&shapes[b].member, bases[b].as_ref(), residuals[b])?;
-            let (m, _) = modlat::consistent::polished_map(&ea, &eb, polish)?;
+            let (m, _) = modlat::consistent::collection_map(&ea, &eb)?;
             let seconds = t0.elapsed().as_secs_f64();
             Ok((m.map.images().to_vec(), m.cycle_error, m.confidence, seconds))
         })
@@ -372,8 +371,7 @@ fn run_collection(
     let dir = exp.data.join(&c.dataset);
     let names = member_names(exp, c, config.seed)?;
     exp.progress(&format!("{}: {} shapes", c.label, names.len()));
-    let k_spectrum =
-        config.k_spectrum.max(pairwise.method.eigenpairs_wanted(pairwise)).max(config.network.eigenpairs_needed());
+    let k_spectrum = config.k_spectrum.max(pairwise.method.eigenpairs_wanted(pairwise));
     let shapes = data::load(exp, &dir, &names, k_spectrum, spectrum_code)?;
     let signatures: Vec<Vec<f64>> = shapes.iter().map(|s| s.member.signature()).collect();
     let net = &config.network;
@@ -425,17 +423,9 @@ fn run_collection(
         synced.balance.iter().copied().fold(f64::INFINITY, f64::min),
         report::median(&synced.balance)
     ));
-    let polish = net.refine_sizes();
-    let grown_maps = collection_maps(&shapes, &grown.bases, &grown.residuals, &tests, &polish)?;
-    let resync_maps = collection_maps(&shapes, &resynced.bases, &resynced.residuals, &tests, &polish)?;
-    let sync_maps = collection_maps(&shapes, &synced.bases, &sync_residuals, &tests, &polish)?;
-    // The latent maps of the sync without their polish (a row only when the options polish).
-    let refined_maps: Vec<Mapped> = if polish.is_empty() {
-        Vec::new()
-    } else {
-        collection_maps(&shapes, &synced.bases, &sync_residuals, &tests, &[])?
-    };
-    let rows_count = if refined_maps.is_empty() { 4 } else { 5 };
+    let grown_maps = collection_maps(&shapes, &grown.bases, &grown.residuals, &tests)?;
+    let resync_maps = collection_maps(&shapes, &resynced.bases, &resynced.residuals, &tests)?;
+    let sync_maps = collection_maps(&shapes, &synced.bases, &sync_residuals, &tests)?;
     // Score everything, grouped by target.
     let functions: Vec<Functions> = shapes
         .par_iter()
@@ -450,7 +440,7 @@ fn run_collection(
     for (e, &(_, b)) in graph.iter().enumerate() {
         by_target.entry(b).or_default().1.push(e);
     }
-    type Scores = (Vec<(usize, [f64; 5])>, Vec<(usize, f64)>);
+    type Scores = (Vec<(usize, [f64; 4])>, Vec<(usize, f64)>);
     let scored: Vec<Scores> = by_target
         .par_iter()
         .map(|(&b, (ps, es))| -> Result<Scores> {
@@ -460,8 +450,7 @@ fn run_collection(
                 .map(|&p| {
                     let a = tests[p].0;
                     let e = |m: &[usize]| eval::map_error(&shapes[a], &shapes[b], &d, m);
-                    let refined = refined_maps.get(p).map_or(f64::NAN, |m| e(&m.0));
-                    (p, [e(&maps[&tests[p]].0), e(&grown_maps[p].0), e(&sync_maps[p].0), e(&resync_maps[p].0), refined])
+                    (p, [e(&maps[&tests[p]].0), e(&grown_maps[p].0), e(&sync_maps[p].0), e(&resync_maps[p].0)])
                 })
                 .collect();
             let edges_here = es
@@ -471,7 +460,7 @@ fn run_collection(
             Ok((tests_here, edges_here))
         })
         .collect::<Result<_>>()?;
-    let mut errors = vec![[0.0; 5]; tests.len()];
+    let mut errors = vec![[0.0; 4]; tests.len()];
     let mut edge_errors = vec![0.0; graph.len()];
     for (t, e) in scored {
         for (p, v) in t {
@@ -503,24 +492,19 @@ fn run_collection(
             .collect();
         crate::common::mean(&v)
     };
-    let rows_maps: [&dyn Fn(usize) -> Vec<usize>; 5] = [
-        &|p| maps[&tests[p]].0.clone(),
-        &|p| grown_maps[p].0.clone(),
-        &|p| sync_maps[p].0.clone(),
-        &|p| resync_maps[p].0.clone(),
-        &|p| refined_maps[p].0.clone(),
-    ];
+    let rows_maps: [&dyn Fn(usize) -> Vec<usize>; 4] =
+        [&|p| maps[&tests[p]].0.clone(), &|p| grown_maps[p].0.clone(), &|p| sync_maps[p].0.clone(), &|p| {
+            resync_maps[p].0.clone()
+        }];
     let pairwise_row = format!("pairwise ({})", config.pairwise_method);
-    let refined_row = "collection after sync, latent maps without the polish".to_string();
     let names_rows = [
         pairwise_row.as_str(),
         "collection, one at a time",
         "collection after sync",
         "collection, one at a time, re-synced at 2^j·core members",
-        refined_row.as_str(),
     ];
     let mut rows = Vec::new();
-    for (r, name) in names_rows.iter().enumerate().take(rows_count) {
+    for (r, name) in names_rows.iter().enumerate() {
         let images = |p: usize| rows_maps[r](p);
         let pairs: Vec<PairResult> = tests
             .iter()
@@ -531,8 +515,7 @@ fn run_collection(
                     0 => (None, None, maps[&tests[p]].1),
                     1 => (Some(grown_maps[p].1), Some(grown_maps[p].2), grown_maps[p].3),
                     2 => (Some(sync_maps[p].1), Some(sync_maps[p].2), sync_maps[p].3),
-                    3 => (Some(resync_maps[p].1), Some(resync_maps[p].2), resync_maps[p].3),
-                    _ => (Some(refined_maps[p].1), Some(refined_maps[p].2), refined_maps[p].3),
+                    _ => (Some(resync_maps[p].1), Some(resync_maps[p].2), resync_maps[p].3),
                 };
                 PairResult {
                     source: names[a].clone(),

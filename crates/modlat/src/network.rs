@@ -52,8 +52,6 @@ pub struct Network {
     pub residuals: Vec<f64>,
     /// Seconds: pairwise maps, joint solve.
     pub seconds: (f64, f64),
-    /// The options it was solved with (the maps' polish among them).
-    pub options: NetworkOptions,
 }
 
 impl Network {
@@ -96,7 +94,6 @@ impl Network {
             bases: synced.bases,
             residuals,
             seconds: (maps_seconds, synced.seconds),
-            options: *options,
         })
     }
 
@@ -107,14 +104,12 @@ impl Network {
 
     /// The collection's map from member `i` to member `j`, with its confidence.
     pub fn map(&self, i: usize, j: usize) -> Result<CollectionMap, Error> {
-        let sizes = self.options.refine_sizes();
-        Ok(modlat_network::polished_map(&self.embedded(i)?, &self.embedded(j)?, &sizes)?.0)
+        Ok(modlat_network::collection_map(&self.embedded(i)?, &self.embedded(j)?)?.0)
     }
 
     /// Functions carried from member `i` to member `j` (a [`crate::Transfer`]).
     pub fn transfer(&self, i: usize, j: usize) -> Result<CollectionTransfer, Error> {
-        let sizes = self.options.refine_sizes();
-        Ok(CollectionTransfer::polished(&self.embedded(i)?, &self.embedded(j)?, &sizes)?)
+        Ok(CollectionTransfer::new(&self.embedded(i)?, &self.embedded(j)?)?)
     }
 }
 
@@ -183,7 +178,7 @@ impl BasisOptions {
     /// at least what the pairwise method wants (as `modlat pointmap`
     /// computes, so that an edge is the map `modlat pointmap` gives).
     pub fn stored_eigenpairs(&self) -> usize {
-        self.network.eigenpairs_needed().max(self.pairwise.method.eigenpairs_wanted(&self.pairwise))
+        self.network.k_end.max(self.pairwise.method.eigenpairs_wanted(&self.pairwise))
     }
 }
 
@@ -528,18 +523,11 @@ impl DirPair {
 
     /// The collection's map `src → dst` with its cycle consistency and confidence.
     pub fn map(&self) -> Result<CollectionMap, Error> {
-        Ok(modlat_network::polished_map(&self.embedded(0)?, &self.embedded(1)?, &self.refine_sizes())?.0)
+        Ok(modlat_network::collection_map(&self.embedded(0)?, &self.embedded(1)?)?.0)
     }
 
     /// Functions carried from `src` to `dst` along the collection's map `dst → src`.
     pub fn transfer(&self) -> Result<CollectionTransfer, Error> {
-        Ok(CollectionTransfer::polished(&self.embedded(0)?, &self.embedded(1)?, &self.refine_sizes())?)
-    }
-
-    /// The polish of the maps: the source member's options (every member of
-    /// a collection shares them), cut to the sizes both members' spectra hold.
-    fn refine_sizes(&self) -> Vec<usize> {
-        let have = self.shapes[0].shape.n_eigen().min(self.shapes[1].shape.n_eigen());
-        self.bases[0].options.refine_sizes().into_iter().filter(|&k| k <= have).collect()
+        Ok(CollectionTransfer::new(&self.embedded(0)?, &self.embedded(1)?)?)
     }
 }

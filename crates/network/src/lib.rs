@@ -64,7 +64,7 @@ pub use add::{AddEdge, AddResult, Fixed, add};
 pub use error::NetworkError;
 pub use fmaps::{fmap_of_point_map, fmap_of_samples};
 pub use latent::{canonicalize, edge_residuals, latent_basis};
-pub use maps::{CollectionMap, CollectionTransfer, Embedded, collection_map, point_map, polished_map, refine_map};
+pub use maps::{CollectionMap, CollectionTransfer, Embedded, collection_map, point_map};
 pub use member::{
     MemberShape, SIGNATURE_EIGENVALUES, choose_neighbours, farthest_points, map_graph, signature_distance,
 };

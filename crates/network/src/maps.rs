@@ -56,28 +56,6 @@ pub fn point_map(src: &Embedded<'_>, dst: &Embedded<'_>) -> Result<PointMap, Net
     Ok(PointMap::new(images, dst.shape.n_vertices())?)
 }
 
-/// ZoomOut (Melzi et al. 2019) on the members' own spectra from a given
-/// map `src → dst`: at every size k of `sizes`, the functional map of the
-/// current map at size k ([`crate::fmap_of_point_map`], `C : F(dst) →
-/// F(src)`), then each source vertex's image is the target vertex whose
-/// row of `Φ_dst[:, :k]` is nearest its row of `Φ_src[:, :k] C`. A
-/// collection map is a consistent start; the members' spectra beyond the
-/// latent basis sharpen it.
-pub fn refine_map(
-    src: &MemberShape,
-    dst: &MemberShape,
-    map: &PointMap,
-    sizes: &[usize],
-) -> Result<PointMap, NetworkError> {
-    let mut images = map.images().to_vec();
-    for &k in sizes {
-        let c = crate::fmap_of_point_map(src, dst, &images, k)?;
-        let pushed = crate::linalg::mul(src.basis(k), c.as_ref());
-        images = modlat_fmap::nearest_rows(pushed.as_ref(), dst.basis(k))?;
-    }
-    Ok(PointMap::new(images, dst.n_vertices())?)
-}
-
 /// The map `src → dst` with its cycle consistency and confidence; also
 /// computes the reverse map (returned beside it).
 pub fn collection_map(src: &Embedded<'_>, dst: &Embedded<'_>) -> Result<(CollectionMap, PointMap), NetworkError> {
@@ -114,21 +92,6 @@ pub fn collection_map(src: &Embedded<'_>, dst: &Embedded<'_>) -> Result<(Collect
     Ok((CollectionMap { map: forward, cycle_error, embedding_gap, member_residuals, confidence }, backward))
 }
 
-/// [`collection_map`], then its forward map polished by [`refine_map`] at
-/// `sizes` (none: the latent map). The round trip and the confidence are
-/// those of the latent maps, which the polish starts from.
-pub fn polished_map(
-    src: &Embedded<'_>,
-    dst: &Embedded<'_>,
-    sizes: &[usize],
-) -> Result<(CollectionMap, PointMap), NetworkError> {
-    let (mut m, back) = collection_map(src, dst)?;
-    if !sizes.is_empty() {
-        m.map = refine_map(src.shape, dst.shape, &m.map, sizes)?;
-    }
-    Ok((m, back))
-}
-
 /// Functions carried from one member to another along the collection's map
 /// of the target to the source: `f ↦ f ∘ π_{dst → src}` (a [`Transfer`]).
 #[derive(Debug, Clone)]
@@ -139,16 +102,7 @@ pub struct CollectionTransfer {
 impl CollectionTransfer {
     /// The transfer `src → dst` (computes the map `dst → src`).
     pub fn new(src: &Embedded<'_>, dst: &Embedded<'_>) -> Result<Self, NetworkError> {
-        Self::polished(src, dst, &[])
-    }
-
-    /// The transfer `src → dst` along the map `dst → src` polished at `sizes` ([`refine_map`]).
-    pub fn polished(src: &Embedded<'_>, dst: &Embedded<'_>, sizes: &[usize]) -> Result<Self, NetworkError> {
-        let mut map = point_map(dst, src)?;
-        if !sizes.is_empty() {
-            map = refine_map(dst.shape, src.shape, &map, sizes)?;
-        }
-        Ok(Self { target_to_source: map })
+        Ok(Self { target_to_source: point_map(dst, src)? })
     }
 
     /// The map it carries functions along (target → source).

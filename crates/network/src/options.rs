@@ -26,25 +26,11 @@ pub struct NetworkOptions {
     pub near: usize,
     /// Further neighbours spread along the order of addition.
     pub spread: usize,
-    /// Last size of the ZoomOut polish of every collection map on the two
-    /// members' own spectra, from `k_end` by `step` ([`crate::refine_map`];
-    /// at most `k_end`: no polish). Both members need this many eigenpairs.
-    pub refine_to: usize,
 }
 
 impl Default for NetworkOptions {
     fn default() -> Self {
-        Self {
-            k_start: 20,
-            k_end: 60,
-            step: 5,
-            alpha: 0.9,
-            samples: 1000,
-            reweight: 2,
-            near: 4,
-            spread: 2,
-            refine_to: 0,
-        }
+        Self { k_start: 20, k_end: 60, step: 5, alpha: 0.9, samples: 1000, reweight: 2, near: 4, spread: 2 }
     }
 }
 
@@ -80,22 +66,6 @@ impl NetworkOptions {
     /// Latent columns at basis size k: `max(1, ⌊alpha · k⌋)`.
     pub fn latent_size(&self, k: usize) -> usize {
         ((self.alpha * k as f64).floor() as usize).clamp(1, k)
-    }
-
-    /// The sizes of the polish of a collection map: `k_end, k_end + step, …, refine_to`
-    /// (empty when `refine_to ≤ k_end`).
-    pub fn refine_sizes(&self) -> Vec<usize> {
-        if self.refine_to <= self.k_end {
-            return Vec::new();
-        }
-        let mut v: Vec<usize> = (self.k_end..self.refine_to).step_by(self.step.max(1)).collect();
-        v.push(self.refine_to);
-        v
-    }
-
-    /// Eigenpairs a member needs: `k_end`, and `refine_to` when it polishes.
-    pub fn eigenpairs_needed(&self) -> usize {
-        self.k_end.max(self.refine_to)
     }
 
     /// Latent columns of a finished basis (at `k_end`).

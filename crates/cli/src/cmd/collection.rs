@@ -66,10 +66,6 @@ enum Action {
         /// Last basis size K of the functional bases (new collection only).
         #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().k_end)]
         k_end: usize,
-        /// Last size of the ZoomOut polish of every collection map on the members' own
-        /// spectra, from K by 5 (at most K: the latent maps unpolished; new collection only).
-        #[arg(long, default_value_t = modlat::consistent::NetworkOptions::default().refine_to)]
-        refine_to: usize,
         /// The pairwise point maps of a new member's edges (default: `modlat pointmap`'s).
         #[arg(long, value_enum, default_value_t = modlat::pointmap::PointMapMethod::default())]
         pairwise: modlat::pointmap::PointMapMethod,
@@ -231,7 +227,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             spread,
             k_start,
             k_end,
-            refine_to,
             pairwise,
             pairwise_k,
             pairwise_k_max,
@@ -244,7 +239,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 spread,
                 k_start,
                 k_end,
-                refine_to,
                 samples: modlat::consistent::NetworkOptions::default().samples.max(k_end),
                 ..modlat::consistent::NetworkOptions::default()
             };
