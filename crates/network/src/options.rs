@@ -30,7 +30,7 @@ pub struct NetworkOptions {
 
 impl Default for NetworkOptions {
     fn default() -> Self {
-        Self { k_start: 20, k_end: 60, step: 5, alpha: 0.9, samples: 1000, reweight: 2, near: 4, spread: 2 }
+        Self { k_start: 20, k_end: 80, step: 5, alpha: 0.9, samples: 1000, reweight: 2, near: 4, spread: 2 }
     }
 }
 
