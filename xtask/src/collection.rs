@@ -186,6 +186,8 @@ pub struct Hg13Row {
     pub hg13: Vec<f64>,
     pub input: Vec<f64>,
     pub collection: Vec<f64>,
+    /// The page's numbers: means of the three, HG13's median.
+    pub summary: serde_json::Value,
 }
 
 /// Entry point of `cargo xtask collection`.
@@ -568,9 +570,14 @@ fn run_collection(
             let at = |n: usize| n.saturating_sub(core).max(1);
             let last = shapes.len().min(100);
             let w = |v: &[f64], n: usize| report::window(v, at(n), 2);
+            let (a10, alast) = (w(&row.add_seconds, 10), w(&row.add_seconds, last));
+            let ratio = match (a10, alast) {
+                (Some(x), Some(y)) if x > 0.0 => Some(y / x),
+                _ => None,
+            };
             row.summary["add"] = json!({
-                "mean_seconds": crate::common::mean(&row.add_seconds),
-                "add_10": w(&row.add_seconds, 10), "add_last": w(&row.add_seconds, last),
+                "mean_seconds": crate::common::mean(&row.add_seconds), "ratio": ratio,
+                "add_10": a10, "add_last": alast,
                 "solve_10": w(&row.add_solve_seconds, 10), "solve_last": w(&row.add_solve_seconds, last),
             });
         }
@@ -603,15 +610,20 @@ fn run_collection(
             crate::common::mean(&h.errors.iter().map(|e| e.1).collect::<Vec<_>>()),
             crate::common::mean(&collection)
         ));
+        let hg13: Vec<f64> = h.errors.iter().map(|e| e.0).collect();
+        let input: Vec<f64> = h.errors.iter().map(|e| e.1).collect();
+        let summary = json!({ "hg13": error_summary(&hg13), "input_mean": crate::common::mean(&input),
+            "collection_mean": crate::common::mean(&collection) });
         Some(Hg13Row {
             samples: c.hg13_samples,
             size: h.size,
             iterations: h.iterations,
             converged: h.converged,
             seconds: h.seconds,
-            hg13: h.errors.iter().map(|e| e.0).collect(),
-            input: h.errors.iter().map(|e| e.1).collect(),
+            hg13,
+            input,
             collection,
+            summary,
         })
     } else {
         None

@@ -64,6 +64,11 @@ pub fn pooled(results: &[CollectionResult]) -> Vec<Pooled> {
     out
 }
 
+/// A rank correlation for a cell (`–` when undefined: fewer than two pairs, or no spread).
+fn rank(v: f64) -> String {
+    if v.is_finite() { format!("{v:.2}") } else { "–".into() }
+}
+
 fn errors(r: &RowResult) -> Vec<f64> {
     r.pairs.iter().map(|p| p.error).collect()
 }
@@ -209,8 +214,13 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
             let broke = r.pairs.iter().filter(|p| p.pairwise_error <= 0.05 && p.error > 0.1).count();
             let before = r.pairs.iter().filter(|p| p.pairwise_error > 0.1).count();
             md.push_str(&format!(
-                "| {} | {} | {fixed} of {before} | {broke} | {} of {} | {:.2} | {:.2} |\n",
-                c.label, r.name, c.failed_edges_downweighted, c.failed_edges, r.spearman_confidence, r.spearman_cycle
+                "| {} | {} | {fixed} of {before} | {broke} | {} of {} | {} | {} |\n",
+                c.label,
+                r.name,
+                c.failed_edges_downweighted,
+                c.failed_edges,
+                rank(r.spearman_confidence),
+                rank(r.spearman_cycle)
             ));
         }
     }
@@ -222,6 +232,10 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
     md.push_str("## Cost of an add against n\n\n| collection | row | core | add 10 (s) | add 100 (s) | ratio | solve part, add 10 / 100 (s) | mean add, all adds (s) | mean pairwise map (s) | mean collection map (s) | speed-up |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for c in results {
         let cm = mean(&c.rows[2].pairs.iter().map(|p| p.seconds).collect::<Vec<_>>());
+        // The cost against n needs adds well past the core and past the 10th.
+        if c.members < 10 + c.core {
+            continue;
+        }
         for r in c.rows.iter().filter(|r| !r.add_seconds.is_empty()) {
             let total = c.members;
             let at = |n: usize| n.saturating_sub(c.core).max(1);
@@ -238,10 +252,7 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
                 f(a10),
                 f(a100),
                 total.min(100),
-                match (a10, a100) {
-                    (Some(x), Some(y)) if x > 0.0 => format!("{:.2}", y / x),
-                    _ => "–".into(),
-                },
+                r.summary["add"]["ratio"].as_f64().map_or("–".into(), |v| format!("{v:.2}")),
                 f(s10),
                 f(s100),
                 secs(mean(&r.add_seconds)),
@@ -251,7 +262,7 @@ pub fn markdown(exp: &Experiment, config: &Config, pairwise: &PointMapOptions, r
             ));
         }
     }
-    md.push_str("\nAdd n = the add that makes n members (mean of the adds n−2 … n+2 that exist); the re-syncs fall \
+    md.push_str("\nCollections of at least core + 10 members. Add n = the add that makes n members (mean of the adds n−2 … n+2 that exist); the re-syncs fall \
                  outside those windows and are in the mean over all adds. Add seconds are dominated by the new member's \
                  pairwise maps, as timed when they were computed and cached (two at once on the shared machine).\n\n");
     md.push_str(
