@@ -268,6 +268,12 @@ struct Grown {
     core_seconds: f64,
 }
 
+/// A solve's balance for the progress lines: its least and median member.
+fn balance(synced: &modlat::consistent::Synced) -> String {
+    let least = synced.balance.iter().copied().fold(f64::INFINITY, f64::min);
+    format!("balance min {least:.3} median {:.3}", report::median(&synced.balance))
+}
+
 /// The joint solve of members `0..t` on the edges among them: bases and residuals.
 fn sync_first(
     shapes: &[Loaded],
@@ -283,11 +289,7 @@ fn sync_first(
         .collect();
     let members: Vec<&modlat::consistent::MemberShape> = shapes[..t].iter().map(|s| &s.member).collect();
     let synced = modlat::consistent::sync(&members, &edges, options)?;
-    eprintln!(
-        "re-sync of {t} members: balance min {:.3} median {:.3}",
-        synced.balance.iter().copied().fold(f64::INFINITY, f64::min),
-        report::median(&synced.balance)
-    );
+    eprintln!("re-sync of {t} members: {}", balance(&synced));
     let residuals = modlat::network::member_residuals(t, &edges, &synced.residuals, &synced.weights);
     Ok((synced.bases, residuals))
 }
@@ -373,7 +375,9 @@ fn run_collection(
     let dir = exp.data.join(&c.dataset);
     let names = member_names(exp, c, config.seed)?;
     exp.progress(&format!("{}: {} shapes", c.label, names.len()));
-    let k_spectrum = config.k_spectrum.max(pairwise.method.eigenpairs_wanted(pairwise));
+    // What `modlat collection add` stores for a member (at least the config's count).
+    let stored = modlat::network::BasisOptions { network: config.network, pairwise: pairwise.clone() };
+    let k_spectrum = config.k_spectrum.max(stored.stored_eigenpairs());
     let shapes = data::load(exp, &dir, &names, k_spectrum, spectrum_code)?;
     let signatures: Vec<Vec<f64>> = shapes.iter().map(|s| s.member.signature()).collect();
     let net = &config.network;
@@ -418,13 +422,7 @@ fn run_collection(
     let members: Vec<&modlat::consistent::MemberShape> = shapes.iter().map(|s| &s.member).collect();
     let synced = modlat::consistent::sync(&members, &edges, net)?;
     let sync_residuals = modlat::network::member_residuals(shapes.len(), &edges, &synced.residuals, &synced.weights);
-    exp.progress(&format!(
-        "{}: sync {:.1} s, balance min {:.3} median {:.3}",
-        c.label,
-        synced.seconds,
-        synced.balance.iter().copied().fold(f64::INFINITY, f64::min),
-        report::median(&synced.balance)
-    ));
+    exp.progress(&format!("{}: sync {:.1} s, {}", c.label, synced.seconds, balance(&synced)));
     let grown_maps = collection_maps(&shapes, &grown.bases, &grown.residuals, &tests)?;
     let resync_maps = collection_maps(&shapes, &resynced.bases, &resynced.residuals, &tests)?;
     let sync_maps = collection_maps(&shapes, &synced.bases, &sync_residuals, &tests)?;

@@ -204,9 +204,10 @@ fn a_group_tied_to_the_rest_only_by_outvoted_maps_stays_in_one_latent_space() {
     // Two groups of four, every map within a group exact; between them three
     // maps (in no 3-cycle), one of them flipped. The first solve compromises,
     // so every map across the cut has a residual far above the exact ones and
-    // the vote takes all three to the weight floor: without a tie kept
-    // across the cut the groups would be two free blocks of the matrix and
-    // the smallest eigenvectors would mix their own functions.
+    // the vote weighs all three far below the maps inside the groups; the two
+    // good maps across the cut must still decide how the groups are aligned.
+    // (The weighting rule of `weights::attach` is tested on its own there;
+    // this graph is solved correctly with or without it.)
     let members: Vec<Member> = (0..8).map(|i| member(500 + i)).collect();
     let shapes: Vec<&MemberShape> = members.iter().map(|m| &m.shape).collect();
     let mut edges = Vec::new();

@@ -31,8 +31,12 @@ pub struct PooledRow {
 
 /// Every dataset with at least two collections, pooled.
 pub fn pooled(results: &[CollectionResult]) -> Vec<Pooled> {
-    let mut datasets: Vec<&str> = results.iter().map(|c| c.dataset.as_str()).collect();
-    datasets.dedup();
+    let mut datasets: Vec<&str> = Vec::new();
+    for c in results {
+        if !datasets.contains(&c.dataset.as_str()) {
+            datasets.push(&c.dataset);
+        }
+    }
     let mut out = Vec::new();
     for d in datasets {
         let group: Vec<&CollectionResult> = results.iter().filter(|c| c.dataset == d).collect();
