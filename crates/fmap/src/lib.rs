@@ -77,7 +77,7 @@ pub use error::FmapError;
 pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};
 pub use orient::orientation_operators;
 pub use pipeline::{PipelineFit, PipelineOptions, PipelineReport, point_map_between, wks_unit};
-pub use pointmap::{nearest_rows, point_map, pull_back};
+pub use pointmap::{NearestSearch, nearest_rows, nearest_rows_by, point_map, pull_back};
 pub use seam::FmapTransfer;
 pub use truth::{ground_truth_map, landmark_map};
 pub use zoomout::{ZoomOut, ZoomOutOptions, ZoomOutReport, nearest_point_map, zoomout};

@@ -21,19 +21,48 @@ const BLOCK: usize = 128;
 /// inner products, 1 MiB, stays in the core's cache).
 const POINT_TILE: usize = 1024;
 
+/// How [`nearest_rows_by`] searches. Every search is exact and gives the same
+/// answer; they differ only in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NearestSearch {
+    /// What [`nearest_rows`] does: a k-d tree up to 8 dimensions; in more, the
+    /// tree when a probe of 64 queries finds that it prunes well (the queries lie
+    /// near the points' surface), the exhaustive search when it does not.
+    Auto,
+    /// A k-d tree in any number of dimensions: the fast choice when the
+    /// queries lie near the points' surface (two aligned shapes in a product
+    /// embedding of coordinates and spectral features), slow when they do not.
+    Tree,
+    /// The blocked exhaustive search by matrix products, whatever the dimension.
+    Exhaustive,
+}
+
 /// For every row of `queries` (n × d), the index of the nearest row of
 /// `points` (m × d) in Euclidean distance; ties go to the smaller index.
 ///
 /// Exact, and the same for any number of threads. Distances are compared as
 /// `Σ_c (q_c − p_c)²` summed in coordinate order, as a plain loop over the
 /// points would. In up to 8 dimensions a k-d tree answers the
-/// queries (the `kdtree` module); in more (spectral embeddings, where a tree
-/// degenerates to visiting most leaves when the two point sets do not lie on
-/// one surface) an exhaustive search by matrix products: for a block of
-/// queries and a tile of points `‖p‖² − 2 pᵀq` comes from one GEMM, every
-/// point within a rounding bound of the smallest such value is kept, and the
-/// kept few are compared by the exact sum. Blocks of queries run in parallel (rayon).
+/// queries (the `kdtree` module). In more, the tree answers when a probe shows
+/// that it prunes well (two aligned shapes in a product embedding); when it
+/// does not (spectral embeddings of two shapes that do not lie on one surface,
+/// where a tree visits most leaves), an exhaustive search by matrix products:
+/// for a block of queries and a tile of points `‖p‖² − 2 pᵀq` comes from one
+/// GEMM, every point within a rounding bound of the smallest such value is
+/// kept, and the kept few are compared by the exact sum. Blocks of queries run
+/// in parallel (rayon).
 pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> Result<Vec<usize>, FmapError> {
+    nearest_rows_by(queries, points, NearestSearch::Auto)
+}
+
+/// [`nearest_rows`] with a chosen search: the same answer (the exact nearest
+/// row, distances summed in coordinate order, ties to the smaller index), by
+/// the search that suits the data.
+pub fn nearest_rows_by(
+    queries: MatRef<'_, f64>,
+    points: MatRef<'_, f64>,
+    search: NearestSearch,
+) -> Result<Vec<usize>, FmapError> {
     if queries.ncols() != points.ncols() {
         return Err(FmapError::ShapeMismatch {
             what: format!("queries have {} columns, points have {}", queries.ncols(), points.ncols()),
@@ -48,9 +77,14 @@ pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> Result
         }
     }
     let d = queries.ncols();
+    let tree = match search {
+        NearestSearch::Tree => Some(KdTree::new(points)),
+        NearestSearch::Exhaustive => None,
+        NearestSearch::Auto if d <= TREE_DIMS => Some(KdTree::new(points)),
+        NearestSearch::Auto => Some(KdTree::new(points)).filter(|t| prunes_well(t, queries)),
+    };
     let starts: Vec<usize> = (0..queries.nrows()).step_by(BLOCK).collect();
-    let blocks: Vec<Vec<usize>> = if d <= TREE_DIMS {
-        let tree = KdTree::new(points);
+    let blocks: Vec<Vec<usize>> = if let Some(tree) = tree {
         starts
             .par_iter()
             .map(|&s| {
@@ -84,6 +118,38 @@ pub fn nearest_rows(queries: MatRef<'_, f64>, points: MatRef<'_, f64>) -> Result
             .collect()
     };
     Ok(blocks.concat())
+}
+
+/// Queries of the probe that decides between the tree and the exhaustive search.
+const PROBE: usize = 64;
+
+/// The tree is kept when a probe query compares with at most `d / TREE_WORK`
+/// of the points in `d` dimensions: the exhaustive search costs `d` multiply-adds
+/// per point (in matrix products), the tree a few dozen operations per point it
+/// compares with (most are dismissed after the first eight coordinates), about
+/// `TREE_WORK` times as many. Measured on the product embeddings of
+/// `modlat-match` (coarse layers: 1,000 points in 12–26 dimensions, where the
+/// tree loses above about 5 %; fine layers: 3,000 points in 27–105
+/// dimensions, where it wins up to at least 10 %).
+const TREE_WORK: f64 = 400.0;
+
+/// Whether the tree prunes well for these queries: [`PROBE`] queries spread
+/// over `queries` are answered by the tree, counting the points they compare
+/// with. Either answer is exact; this only chooses the faster search.
+fn prunes_well(tree: &KdTree, queries: MatRef<'_, f64>) -> bool {
+    let n = queries.nrows();
+    let step = n.div_ceil(PROBE).max(1);
+    let mut q = vec![0.0; queries.ncols()];
+    let (mut asked, mut visited) = (0usize, 0usize);
+    for r in (0..n).step_by(step) {
+        for (c, v) in q.iter_mut().enumerate() {
+            *v = queries[(r, c)];
+        }
+        visited += tree.nearest_counted(&q).1;
+        asked += 1;
+    }
+    let fraction = queries.ncols() as f64 / TREE_WORK;
+    (visited as f64) <= fraction * (asked * tree.len()) as f64
 }
 
 /// Reused buffers of [`Exhaustive::block`]: the tile of inner products and its chunk minima.

@@ -6,8 +6,8 @@
 
 use faer::Mat;
 use modlat_fmap::{
-    FmapError, FmapOptions, FunctionalMap, ground_truth_map, landmark_map, nearest_rows, point_map, project, pull_back,
-    reconstruct,
+    FmapError, FmapOptions, FunctionalMap, NearestSearch, ground_truth_map, landmark_map, nearest_rows,
+    nearest_rows_by, point_map, project, pull_back, reconstruct,
 };
 use modlat_laplace::{Spectrum, SpectrumOptions};
 use modlat_mesh::TriMesh;
@@ -253,6 +253,40 @@ proptest! {
             let dist = |i: usize| (0..d).map(|c| (q[(r, c)] - p[(i, c)]).powi(2)).sum::<f64>();
             let best = (0..m).map(dist).fold(f64::INFINITY, f64::min);
             prop_assert!(dist(g) <= best + 1e-12);
+        }
+    }
+
+    /// The tree and the exhaustive search give the same index for every query,
+    /// exact ties included, in any dimension: points on a curved sheet with
+    /// duplicated rows and coarse (tie-prone) coordinates, queries on the sheet,
+    /// at points and off it.
+    #[test]
+    fn every_search_gives_the_same_nearest_row(seed in 0u64..10_000, m in 1usize..400, d in 1usize..40, grid in 0usize..2) {
+        let mut rng = Rng(seed);
+        let quantise = |v: f64| if grid == 1 { (v * 8.0).round() / 8.0 } else { v };
+        let uv: Vec<(f64, f64)> = (0..m).map(|_| (rng.next(), rng.next())).collect();
+        let sheet = |u: f64, v: f64, c: usize| quantise(((c + 1) as f64 * u).sin() + (c as f64 * v).cos() / (1 + c) as f64);
+        let mut p = Mat::from_fn(m, d, |i, c| sheet(uv[i].0, uv[i].1, c));
+        for i in (0..m).step_by(7).skip(1) {
+            for c in 0..d {
+                p[(i, c)] = p[(i / 2, c)];
+            }
+        }
+        let n = 60;
+        let q = Mat::from_fn(n, d, |r, c| match r % 3 {
+            0 => p[(r % m, c)],
+            1 => sheet(rng.next(), rng.next(), c),
+            _ => 3.0 * rng.next() - 1.0,
+        });
+        let tree = nearest_rows_by(q.as_ref(), p.as_ref(), NearestSearch::Tree).unwrap();
+        let exhaustive = nearest_rows_by(q.as_ref(), p.as_ref(), NearestSearch::Exhaustive).unwrap();
+        prop_assert_eq!(&tree, &exhaustive);
+        prop_assert_eq!(&nearest_rows(q.as_ref(), p.as_ref()).unwrap(), &tree);
+        for (r, &g) in tree.iter().enumerate() {
+            // The plain loop of the contract: distances summed in coordinate order, ties to the smaller index.
+            let dist = |i: usize| (0..d).fold(0.0, |s, c| s + (q[(r, c)] - p[(i, c)]).powi(2));
+            let naive = (0..m).fold(0, |b, i| if dist(i) < dist(b) { i } else { b });
+            prop_assert_eq!(g, naive, "query {}", r);
         }
     }
 }
