@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use faer::Mat;
 
-use crate::common::workspace_root;
+use crate::common::{code_fingerprint, workspace_root};
 
 /// 64-bit FNV-1a.
 pub fn fnv(h: u64, bytes: &[u8]) -> u64 {
@@ -24,50 +24,31 @@ pub fn fnv(h: u64, bytes: &[u8]) -> u64 {
 /// The FNV offset basis.
 pub const FNV0: u64 = 0xcbf2_9ce4_8422_2325;
 
-fn hash_tree(h: u64, dir: &Path) -> Result<u64> {
-    let mut h = h;
-    if !dir.exists() {
-        return Ok(h);
-    }
-    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("listing {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            h = hash_tree(h, &p)?;
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            h = fnv(h, p.to_string_lossy().as_bytes());
-            h = fnv(h, &std::fs::read(&p).with_context(|| format!("reading {}", p.display()))?);
-        }
-    }
-    Ok(h)
-}
-
 /// The hash of the code behind spectra (`spectrum`) or behind the pairwise
-/// point maps (`pairwise`): the sources of the crates they run through and `Cargo.lock`.
+/// point maps (`pairwise`): [`code_fingerprint`] of the crates they run through
+/// and the façade files they call (relative paths, with the manifests and
+/// `Cargo.lock`), so two checkouts of the same code share a cache.
 pub fn code_hash(what: &str) -> Result<u64> {
-    let root = workspace_root();
-    let crates: &[&str] = match what {
-        "spectrum" => &["laplace", "mesh", "io", "observe"],
-        _ => &["laplace", "mesh", "io", "observe", "fmap", "descriptors", "geodesic", "transfer", "match"],
+    let scope: &[&str] = match what {
+        "spectrum" => &["crates/laplace", "crates/mesh", "crates/io", "crates/observe", "crates/modlat/src/shape.rs"],
+        _ => &[
+            "crates/laplace",
+            "crates/mesh",
+            "crates/io",
+            "crates/observe",
+            "crates/fmap",
+            "crates/descriptors",
+            "crates/geodesic",
+            "crates/transfer",
+            "crates/match",
+            "crates/modlat/src/shape.rs",
+            "crates/modlat/src/pointmap.rs",
+            "crates/modlat/src/config.rs",
+            "crates/modlat/src/lib.rs",
+        ],
     };
-    let mut h = fnv(FNV0, what.as_bytes());
-    for c in crates {
-        h = hash_tree(h, &root.join("crates").join(c).join("src"))?;
-    }
-    let facade: &[&str] = match what {
-        "spectrum" => &["shape.rs"],
-        _ => &["shape.rs", "pointmap.rs", "config.rs", "lib.rs"],
-    };
-    for f in facade {
-        let p = root.join("crates/modlat/src").join(f);
-        h = fnv(h, f.as_bytes());
-        h = fnv(h, &std::fs::read(&p).with_context(|| format!("reading {}", p.display()))?);
-    }
-    h = fnv(h, &std::fs::read(root.join("Cargo.lock")).context("reading Cargo.lock")?);
-    Ok(h)
+    let fingerprint = code_fingerprint(scope)?;
+    Ok(fnv(fnv(FNV0, what.as_bytes()), fingerprint.as_bytes()))
 }
 
 /// The cache directory of one kind.
