@@ -401,7 +401,9 @@ def point_map(V1, F1, V2, F2, method="shells", k=50, k_max=100, step=5, with_con
     refined by a smooth-shells alignment, the best fit kept),
     ``fmap-orient-zoomout`` (the WKS functional-map energy with the
     orientation-preserving term, size ``k``, refined by ZoomOut to ``k_max``
-    by ``step``), ``fmap-energy-zoomout`` (the same without the orientation
+    by ``step``), ``fmap-orient-discrete`` (the same fit, both directions
+    refined together by bijective ZoomOut on the same schedule),
+    ``fmap-energy-zoomout`` (the same without the orientation
     term), ``pool-fmap-zoomout`` (functional map on the
     ``hks:50,wks:50,curv:50`` pool, then ZoomOut), ``fmap`` /
     ``fmap-zoomout`` (classical WKS functional map), ``descriptor-nn`` /

@@ -165,7 +165,7 @@ fn shape(m: TriMesh, k: usize, what: &str) -> PyResult<Shape> {
 /// 0-based image on `(v2, f2)` (int64, n1 entries), by
 /// `modlat::pointmap::point_map`, as `modlat pointmap` computes it, with its
 /// confidence `(value, fit, reversed, coverage)`. Methods: `shells` (default),
-/// `fmap-orient-zoomout`, `fmap-energy-zoomout`, `pool-fmap-zoomout`, `fmap`,
+/// `fmap-orient-zoomout`, `fmap-orient-discrete`, `fmap-energy-zoomout`, `pool-fmap-zoomout`, `fmap`,
 /// `fmap-zoomout`, `descriptor-nn`, `descriptor-nn-zoomout`.
 /// A map's confidence as Python receives it: (value, fit, reversed, coverage).
 type ConfidenceTuple = (f64, f64, f64, f64);

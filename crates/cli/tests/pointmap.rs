@@ -77,6 +77,7 @@ fn a_method_typo_lists_the_choices() {
     for choice in [
         "shells",
         "fmap-orient-zoomout",
+        "fmap-orient-discrete",
         "pool-fmap-zoomout",
         "fmap",
         "fmap-zoomout",

@@ -17,7 +17,9 @@
 //!   the two point maps (as `modlat_transfer::PointMap`, direction in the
 //!   name) that `C` encodes by matching pushed deltas `C Φ[i, :]ᵀ` with
 //!   `Φ̃[j, :]ᵀ`; [`FunctionalMap::from_point_map`]: `C` of a point map;
-//!   [`zoomout`]: ZoomOut (Melzi et al. 2019) refining any initial point map.
+//!   [`zoomout`]: ZoomOut (Melzi et al. 2019) refining any initial point map;
+//!   [`discrete_zoomout`]: both directions of a map refined together by the
+//!   discrete optimisation of Ren et al. 2021 (bijective ZoomOut).
 //! * [`FunctionalMap::fit_energy`]: the modern energy (descriptors, bounded
 //!   resolvent Laplacian mask, descriptor commutativity, orientation
 //!   preservation of Ren et al. 2018 through [`orientation_operators`]),
@@ -56,6 +58,7 @@
 
 mod basis;
 mod coupled;
+mod discrete;
 mod energy;
 mod error;
 mod fit;
@@ -72,6 +75,7 @@ pub use coupled::{
     AdjointOptions, CoupledOptions, CoupledReport, SYLVESTER_ACCEPTED, SYLVESTER_TOLERANCE, SylvesterReport,
     adjoint_coefficients, coupled_coefficients, solve_sylvester_masked,
 };
+pub use discrete::{Discrete, DiscreteOptions, DiscreteReport, discrete_zoomout};
 pub use energy::{EnergyReport, FmapEnergy, LaplacianMask, OrientationOperators, laplacian_mask};
 pub use error::FmapError;
 pub use fit::{FitReport, FmapOptions, FunctionalMap, MAX_JOINT_UNKNOWNS};

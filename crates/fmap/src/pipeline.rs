@@ -65,6 +65,10 @@ pub struct PipelineReport {
     /// The map of the fit before ZoomOut (`from` → `to`).
     #[serde(skip)]
     pub initial: PointMap,
+    /// The fitted functional map (`to` → `from`: it pulls functions on `to`
+    /// back to `from`); its `source_to_target` is the initial map `to` → `from`.
+    #[serde(skip)]
+    pub fitted: FunctionalMap,
     /// Seconds of descriptors, fit and nearest neighbours (before ZoomOut).
     pub fit_seconds: f64,
     /// The fitted map's energy terms (`None` for the coupled and adjoint fits).
@@ -139,6 +143,7 @@ pub fn point_map_between(
     let fit_seconds = t0.elapsed().as_secs_f64();
     let mut report = PipelineReport {
         initial: map.clone(),
+        fitted: c,
         fit_seconds,
         energy,
         coupled,

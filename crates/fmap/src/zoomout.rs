@@ -30,7 +30,7 @@ use modlat_transfer::PointMap;
 use crate::basis::{a_b, basis};
 use crate::{FmapError, FunctionalMap, ground_truth_map, nearest_rows};
 
-fn point_map(images: Vec<usize>, to_vertices: usize) -> Result<PointMap, FmapError> {
+pub(crate) fn point_map(images: Vec<usize>, to_vertices: usize) -> Result<PointMap, FmapError> {
     PointMap::new(images, to_vertices).map_err(|e| match e {
         modlat_transfer::TransferError::ImageOutOfRange { image, len, .. } => {
             FmapError::IndexOutOfRange { what: "point map", index: image, len }

@@ -11,6 +11,9 @@
 //!   resolvent Laplacian mask, descriptor commutativity and the
 //!   orientation-preserving term of Ren et al. 2018, k = 50) solved exactly,
 //!   then ZoomOut (Melzi et al. 2019) from k to k-max by step;
+//! * `fmap-orient-discrete`: the same fit, its map in both directions refined
+//!   together by the discrete optimisation of Ren et al. 2021 (bijective
+//!   ZoomOut, `modlat_fmap::discrete_zoomout`) on the same schedule;
 //! * `fmap-energy-zoomout`: the same without the orientation term;
 //! * `pool-fmap-zoomout`: a functional map fitted on the latent spaces'
 //!   training pool `hks:50,wks:50,curv:50` (scales resolved on the source,
@@ -33,8 +36,8 @@
 use faer::Mat;
 use modlat_descriptors::ResolvedSpec;
 use modlat_fmap::{
-    FmapEnergy, FmapOptions, FunctionalMap, PipelineOptions, ZoomOutOptions, nearest_point_map, point_map_between,
-    zoomout,
+    DiscreteOptions, FmapEnergy, FmapOptions, FunctionalMap, PipelineOptions, PipelineReport, ZoomOutOptions,
+    discrete_zoomout, nearest_point_map, point_map_between, zoomout,
 };
 pub use modlat_match::{CONFIDENCE_WARNING, Confidence, MatchOptions, MatchReport};
 use modlat_transfer::PointMap;
@@ -54,6 +57,8 @@ pub enum PointMapMethod {
     Shells,
     /// WKS functional-map energy with the orientation term, then ZoomOut.
     FmapOrientZoomout,
+    /// The same fit, both directions refined together by bijective ZoomOut.
+    FmapOrientDiscrete,
     /// WKS functional-map energy without the orientation term, then ZoomOut.
     FmapEnergyZoomout,
     /// Functional map on the hks/wks/curv pool, then ZoomOut.
@@ -70,9 +75,10 @@ pub enum PointMapMethod {
 
 impl PointMapMethod {
     /// Every method, in the order of the module docs.
-    pub const ALL: [PointMapMethod; 8] = [
+    pub const ALL: [PointMapMethod; 9] = [
         PointMapMethod::Shells,
         PointMapMethod::FmapOrientZoomout,
+        PointMapMethod::FmapOrientDiscrete,
         PointMapMethod::FmapEnergyZoomout,
         PointMapMethod::PoolFmapZoomout,
         PointMapMethod::Fmap,
@@ -86,6 +92,7 @@ impl PointMapMethod {
         match self {
             PointMapMethod::Shells => "shells",
             PointMapMethod::FmapOrientZoomout => "fmap-orient-zoomout",
+            PointMapMethod::FmapOrientDiscrete => "fmap-orient-discrete",
             PointMapMethod::FmapEnergyZoomout => "fmap-energy-zoomout",
             PointMapMethod::PoolFmapZoomout => "pool-fmap-zoomout",
             PointMapMethod::Fmap => "fmap",
@@ -249,14 +256,15 @@ pub fn point_map(src: &Shape, dst: &Shape, options: &PointMapOptions) -> Result<
         let (fs, fd) = (fmap_descriptors(src, &resolved, false)?, fmap_descriptors(dst, &resolved, false)?);
         Ok(nearest_point_map(fs.as_ref(), fd.as_ref())?)
     };
-    let energy = |orientation: f64| -> Result<PointMap, Error> {
+    let energy = |orientation: f64| -> Result<(PointMap, PipelineReport), Error> {
         let pipeline = PipelineOptions {
             energy: FmapEnergy { k_source: k, k_target: k, orientation, ..Default::default() },
             zoomout: None,
             ..Default::default()
         };
-        Ok(point_map_between((src.mesh(), s), (dst.mesh(), d), &pipeline)?.0)
+        Ok(point_map_between((src.mesh(), s), (dst.mesh(), d), &pipeline)?)
     };
+    let schedule = ZoomOutOptions { k_start: k, k_end: k_max, step: options.step };
     let finish = |map: PointMap, report: Option<MatchReport>, sizes: Vec<usize>, changed: Vec<usize>| {
         let confidence = match &report {
             Some(r) => r.confidence,
@@ -269,8 +277,16 @@ pub fn point_map(src: &Shape, dst: &Shape, options: &PointMapOptions) -> Result<
             let (map, report) = modlat_match::match_pair((src.mesh(), s), (dst.mesh(), d), &options.matching)?;
             return finish(map, Some(report), Vec::new(), Vec::new());
         }
-        PointMapMethod::FmapOrientZoomout => energy(0.1)?,
-        PointMapMethod::FmapEnergyZoomout => energy(0.0)?,
+        PointMapMethod::FmapOrientDiscrete => {
+            let (src_to_dst, report) = energy(0.1)?;
+            // The fit goes dst → src: its source-to-target map goes dst → src.
+            let dst_to_src = report.fitted.source_to_target(d, s)?;
+            let discrete = DiscreteOptions { schedule, ..DiscreteOptions::default() };
+            let out = discrete_zoomout(s, d, &src_to_dst, &dst_to_src, &discrete)?;
+            return finish(out.ab, None, out.report.sizes, out.report.changed_ab);
+        }
+        PointMapMethod::FmapOrientZoomout => energy(0.1)?.0,
+        PointMapMethod::FmapEnergyZoomout => energy(0.0)?.0,
         PointMapMethod::PoolFmapZoomout => fitted(POOL_SPEC, true)?,
         PointMapMethod::Fmap | PointMapMethod::FmapZoomout => fitted("wks:100", false)?,
         PointMapMethod::DescriptorNn | PointMapMethod::DescriptorNnZoomout => nn()?,
@@ -278,7 +294,6 @@ pub fn point_map(src: &Shape, dst: &Shape, options: &PointMapOptions) -> Result<
     if !options.method.refines() {
         return finish(initial, None, Vec::new(), Vec::new());
     }
-    let schedule = ZoomOutOptions { k_start: k, k_end: k_max, step: options.step };
     let z = zoomout(s, d, &initial, &schedule)?;
     finish(z.map, None, z.report.sizes, z.report.changed)
 }
