@@ -2,7 +2,8 @@
 //! tr_reg_084) and a non-isometric TOSCA pair (8_gorilla_01 → 8_man_01), with
 //! the spectra (k = 100) computed once. Benches: the whole default point map
 //! of `modlat pointmap` after the spectra (`pointmap/default`), its ZoomOut
-//! alone from the fitted map (`zoomout`, k 50 → 100 by 5), one exact
+//! alone from the fitted map (`zoomout`, k 50 → 100 by 5), the discrete
+//! optimisation of both directions on the same schedule (`discrete`), one exact
 //! nearest-neighbour search in 50 and 100 dimensions (`nearest_rows`), and
 //! the per-shape preprocessing of a pair, the two spectra side by side
 //! (`spectra_pair`). The pyFM side: `benches/python/compare_pointmap.py`.
@@ -10,7 +11,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use modlat::Shape;
-use modlat::fmap::{FmapEnergy, PipelineOptions, ZoomOutOptions, nearest_rows, point_map_between, zoomout};
+use modlat::fmap::{
+    DiscreteOptions, FmapEnergy, PipelineOptions, ZoomOutOptions, discrete_zoomout, nearest_rows, point_map_between,
+    zoomout,
+};
 use modlat::pointmap::{PointMapOptions, point_map};
 use modlat_benches::data_dir;
 
@@ -46,10 +50,16 @@ fn pointmaps(c: &mut Criterion) {
             zoomout: None,
             ..Default::default()
         };
-        let (initial, _) = point_map_between((src.mesh(), src.spectrum()), (dst.mesh(), dst.spectrum()), &fit).unwrap();
+        let (initial, report) =
+            point_map_between((src.mesh(), src.spectrum()), (dst.mesh(), dst.spectrum()), &fit).unwrap();
         let schedule = ZoomOutOptions { k_start: 50, k_end: 100, step: 5 };
         group.bench_function(format!("zoomout/{label}"), |bench| {
             bench.iter(|| zoomout(src.spectrum(), dst.spectrum(), &initial, &schedule).unwrap())
+        });
+        let backward = report.fitted.source_to_target(dst.spectrum(), src.spectrum()).unwrap();
+        let discrete = DiscreteOptions { schedule, ..DiscreteOptions::default() };
+        group.bench_function(format!("discrete/{label}"), |bench| {
+            bench.iter(|| discrete_zoomout(src.spectrum(), dst.spectrum(), &initial, &backward, &discrete).unwrap())
         });
         for k in [50, 100] {
             // Target rows against source rows in k dimensions (as ZoomOut's search at basis size k).
