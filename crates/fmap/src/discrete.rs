@@ -22,9 +22,13 @@
 //!    form of the coupling (ZoomOut's nearest neighbours, `C Φa[i, :]ᵀ ≈
 //!    Φb[j, :]ᵀ`) and bijectivity (a delta at `j` carried to `a` by `C_ba` is
 //!    again a delta at `T_ba(j)`). Both terms are squared distances between
-//!    rows, so each vertex of `b` takes the nearest row of
-//!    `[√c Φa C_abᵀ, √b Φa C_ba]` to its own `[√c Φb, √b Φb]` (2k dimensions,
-//!    the exact search of [`crate::nearest_rows`]). `T_ab` the same with the
+//!    rows. The two blocks share their query `q = Φb[j, :]`, so for rows
+//!    `p₁`, `p₂` of `Φa C_abᵀ` and `Φa C_ba`
+//!    `c ‖q − p₁‖² + b ‖q − p₂‖² = (c + b) (‖q − m‖² + e²)` with
+//!    `m = (c p₁ + b p₂) / (c + b)` and `e = √(cb) ‖p₁ − p₂‖ / (c + b)`: each
+//!    vertex of `b` takes the nearest row of `[m, e]` to its own `[Φb, 0]`,
+//!    one exact search in k + 1 dimensions ([`crate::nearest_rows`]) instead
+//!    of the 2k of the stacked terms. `T_ab` the same with the
 //!    roles swapped.
 //!
 //! With both weights 1 this is the paper's "bijective ZoomOut", the variant
@@ -85,10 +89,19 @@ fn gather(m: MatRef<'_, f64>, images: &[usize]) -> Mat<f64> {
     Mat::from_fn(images.len(), m.ncols(), |i, j| m[(images[i], j)])
 }
 
-/// `[x · sx, y · sy]` side by side.
-fn stack(x: MatRef<'_, f64>, sx: f64, y: MatRef<'_, f64>, sy: f64) -> Mat<f64> {
-    let k = x.ncols();
-    Mat::from_fn(x.nrows(), k + y.ncols(), |i, j| if j < k { sx * x[(i, j)] } else { sy * y[(i, j - k)] })
+/// The points `[m, e]` of step 2 (module docs) from the rows of `p1` and
+/// `p2` (n × k) and the weights `c`, `b`: n × (k + 1).
+fn merged_points(p1: MatRef<'_, f64>, p2: MatRef<'_, f64>, c: f64, b: f64) -> Mat<f64> {
+    let k = p1.ncols();
+    let (wc, wb) = (c / (c + b), b / (c + b));
+    let scale = (c * b).sqrt() / (c + b);
+    Mat::from_fn(p1.nrows(), k + 1, |i, j| {
+        if j < k {
+            wc * p1[(i, j)] + wb * p2[(i, j)]
+        } else {
+            scale * (0..k).map(|l| (p1[(i, l)] - p2[(i, l)]).powi(2)).sum::<f64>().sqrt()
+        }
+    })
 }
 
 /// Step 1 of the module docs: `C` (k × k) carrying coefficients on the shape
@@ -156,7 +169,6 @@ pub fn discrete_zoomout(
     let full_b = basis(b, k_end, "target")?;
     let (mass_a, mass_b) = (mass_times(&a.mass, full_a), mass_times(&b.mass, full_b));
     let w = options.bijectivity / options.coupling;
-    let (sc, sb) = (options.coupling.sqrt(), options.bijectivity.sqrt());
     let (mut t_ab, mut t_ba) = (ab.images().to_vec(), ba.images().to_vec());
     let (mut changed_ab, mut changed_ba) = (Vec::with_capacity(sizes.len()), Vec::with_capacity(sizes.len()));
     for &k in &sizes {
@@ -167,10 +179,11 @@ pub fn discrete_zoomout(
             || functional_map(phi_b, (phi_a, ma), &t_ba, &t_ab, w, b),
         );
         let (c_ab, c_ba) = (c_ab?, c_ba?);
-        // T_ba: rows of b against [√c Φa C_abᵀ, √b Φa C_ba]; T_ab symmetric.
+        // T_ba: rows of b against [m, e] of Φa C_abᵀ and Φa C_ba; T_ab symmetric.
         let search = |phi_x: MatRef<'_, f64>, c_xy: &Mat<f64>, c_yx: &Mat<f64>, phi_y: MatRef<'_, f64>| {
-            let points = stack(a_b(phi_x, c_xy.transpose()).as_ref(), sc, a_b(phi_x, c_yx.as_ref()).as_ref(), sb);
-            let queries = stack(phi_y, sc, phi_y, sb);
+            let (p1, p2) = (a_b(phi_x, c_xy.transpose()), a_b(phi_x, c_yx.as_ref()));
+            let points = merged_points(p1.as_ref(), p2.as_ref(), options.coupling, options.bijectivity);
+            let queries = Mat::from_fn(phi_y.nrows(), k + 1, |i, j| if j < k { phi_y[(i, j)] } else { 0.0 });
             nearest_rows(queries.as_ref(), points.as_ref())
         };
         let (next_ba, next_ab) =
@@ -185,4 +198,30 @@ pub fn discrete_zoomout(
         ba: point_map(t_ba, a.n_vertices())?,
         report: DiscreteReport { sizes, changed_ab, changed_ba },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The merged search of step 2 ranks rows exactly as the two stacked
+    /// terms do: `c ‖q − p₁‖² + b ‖q − p₂‖² = (c + b) ‖[q, 0] − [m, e]‖²`.
+    #[test]
+    fn merged_points_reproduce_the_weighted_sum_of_the_two_terms() {
+        let (n, k) = (7, 5);
+        let value = |i: usize, j: usize, s: usize| (((i * 31 + j * 17 + s * 7) % 23) as f64 - 11.0) / 7.0;
+        let p1 = Mat::from_fn(n, k, |i, j| value(i, j, 1));
+        let p2 = Mat::from_fn(n, k, |i, j| value(i, j, 2) * 0.5);
+        let q: Vec<f64> = (0..k).map(|j| value(3, j, 5)).collect();
+        for (c, b) in [(1.0, 1.0), (1.0, 0.0), (2.0, 0.5), (0.3, 4.0)] {
+            let merged = merged_points(p1.as_ref(), p2.as_ref(), c, b);
+            for i in 0..n {
+                let stacked: f64 =
+                    (0..k).map(|j| c * (q[j] - p1[(i, j)]).powi(2) + b * (q[j] - p2[(i, j)]).powi(2)).sum();
+                let mut flat: f64 = (0..k).map(|j| (q[j] - merged[(i, j)]).powi(2)).sum();
+                flat += merged[(i, k)].powi(2);
+                assert!(((c + b) * flat - stacked).abs() <= 1e-12 * stacked.max(1.0), "{c} {b} row {i}");
+            }
+        }
+    }
 }
