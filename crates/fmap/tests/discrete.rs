@@ -4,39 +4,13 @@
 
 #![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 
-use std::path::Path;
+mod common;
 
 use modlat_fmap::{DiscreteOptions, FmapError, ZoomOutOptions, discrete_zoomout};
 use modlat_laplace::{Spectrum, SpectrumOptions};
-use modlat_mesh::TriMesh;
 use modlat_transfer::PointMap;
 
-fn wolf() -> TriMesh {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/wolf0.off");
-    modlat_io::read_mesh(&path).unwrap()
-}
-
-/// Sends every `every`-th vertex (from `offset`) to its `hops`-ring neighbour.
-fn perturb(mesh: &TriMesh, map: &[usize], every: usize, offset: usize, hops: usize) -> Vec<usize> {
-    let nb = modlat_mesh::vertex_neighbors(mesh.n_vertices(), mesh.faces());
-    map.iter()
-        .enumerate()
-        .map(|(v, &image)| {
-            if v % every != offset {
-                return image;
-            }
-            let mut w = image;
-            for h in 0..hops {
-                w = nb[w][(v + h) % nb[w].len()];
-            }
-            w
-        })
-        .collect()
-}
-
-fn agreement(got: &[usize], want: &[usize]) -> f64 {
-    got.iter().zip(want).filter(|(a, b)| a == b).count() as f64 / want.len() as f64
-}
+use common::{agreement, perturb, wolf};
 
 fn options(k_start: usize, k_end: usize) -> DiscreteOptions {
     DiscreteOptions { schedule: ZoomOutOptions { k_start, k_end, step: 5 }, ..DiscreteOptions::default() }

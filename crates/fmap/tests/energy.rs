@@ -17,14 +17,9 @@ use modlat_fmap::{
 use modlat_laplace::{Spectrum, SpectrumOptions};
 use modlat_mesh::TriMesh;
 
-fn wolf() -> TriMesh {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/wolf0.off");
-    modlat_io::read_mesh(&path).unwrap()
-}
+mod common;
 
-fn agreement(got: &[usize], want: &[usize]) -> f64 {
-    got.iter().zip(want).filter(|(a, b)| a == b).count() as f64 / want.len() as f64
-}
+use common::{agreement, wolf};
 
 /// The wolf and a copy whose vertex i is vertex `order[i]` of the original.
 fn permuted() -> (TriMesh, TriMesh, Vec<usize>) {

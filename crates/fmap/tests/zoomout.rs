@@ -4,40 +4,13 @@
 
 #![allow(clippy::unwrap_used)] // tests: a panic is the failure report
 
-use std::path::Path;
+mod common;
 
 use modlat_fmap::{FmapError, FunctionalMap, ZoomOutOptions, nearest_point_map, zoomout};
 use modlat_laplace::{Spectrum, SpectrumOptions};
-use modlat_mesh::TriMesh;
 use modlat_transfer::PointMap;
 
-fn wolf() -> TriMesh {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/wolf0.off");
-    modlat_io::read_mesh(&path).unwrap()
-}
-
-/// Sends every `every`-th vertex to its `hops`-ring neighbour (a deterministic
-/// perturbation of `map`).
-fn perturb(mesh: &TriMesh, map: &[usize], every: usize, hops: usize) -> Vec<usize> {
-    let nb = modlat_mesh::vertex_neighbors(mesh.n_vertices(), mesh.faces());
-    map.iter()
-        .enumerate()
-        .map(|(v, &image)| {
-            if v % every != 0 {
-                return image;
-            }
-            let mut w = image;
-            for h in 0..hops {
-                w = nb[w][(v + h) % nb[w].len()];
-            }
-            w
-        })
-        .collect()
-}
-
-fn agreement(got: &[usize], want: &[usize]) -> f64 {
-    got.iter().zip(want).filter(|(a, b)| a == b).count() as f64 / want.len() as f64
-}
+use common::{agreement, perturb, wolf};
 
 #[test]
 fn zoomout_recovers_the_identity_from_a_perturbed_identity() {
@@ -46,7 +19,7 @@ fn zoomout_recovers_the_identity_from_a_perturbed_identity() {
     let n = mesh.n_vertices();
     let identity: Vec<usize> = (0..n).collect();
     // A quarter of the vertices sent two rings away.
-    let noisy = perturb(&mesh, &identity, 4, 2);
+    let noisy = perturb(&mesh, &identity, 4, 0, 2);
     let start = agreement(&noisy, &identity);
     assert!(start < 0.8, "{start}");
     let options = ZoomOutOptions { k_start: 10, k_end: 40, step: 5 };
@@ -84,7 +57,7 @@ fn a_known_permutation_is_recovered_in_both_directions() {
     assert!(agreement(forward.images(), &inverse) > 0.99);
     assert_eq!((forward.from_vertices(), forward.to_vertices()), (n, n));
     // ZoomOut from a perturbed permutation finds the permutation again.
-    let noisy = perturb(&mesh, &order, 3, 2);
+    let noisy = perturb(&mesh, &order, 3, 0, 2);
     let out =
         zoomout(&t, &s, &PointMap::new(noisy, n).unwrap(), &ZoomOutOptions { k_start: 10, k_end: k, step: 5 }).unwrap();
     let got = agreement(out.map.images(), &order);
