@@ -33,7 +33,12 @@
 //! per-landmark errors against the truth and against its mirror
 //! ([`Failure`]): a left-right flip (most landmarks nearer the mirrored
 //! truth), a swapped part (a share of them), a misplaced region (far from
-//! both), or local drift (errors spread, none far).
+//! both), or local drift (errors spread, none far). For the `shells` method the
+//! final map of every hypothesis it refined is scored too
+//! (`MatchOptions::candidate_maps`, its seconds left out of the method's): a
+//! failed pair with a refined hypothesis below the threshold is a wrong choice
+//! between hypotheses, one without is a failure of the hypotheses or of the
+//! refinement.
 //!
 //! Function transfer (config `transfer`): on every shape, functions built
 //! from its own landmarks at a few fixed `.vts` lines (the same points on
@@ -370,6 +375,9 @@ struct PairResult {
     confidence: Option<Confidence>,
     /// Relative errors of the functions carried through the map ([`KINDS`]).
     transfer: Option<[f64; 3]>,
+    /// The refined hypothesis of lowest error and that error (`shells` only; the chosen one
+    /// or another): below the threshold on a failed pair, the choice was wrong.
+    best_hypothesis: Option<(String, f64)>,
     #[serde(skip)]
     errors: Vec<f64>,
 }
@@ -380,6 +388,9 @@ struct Cached {
     images: Vec<usize>,
     seconds: f64,
     confidence: Option<Confidence>,
+    /// The final map of every refined hypothesis (`shells`).
+    #[serde(default)]
+    candidates: Vec<(String, Vec<usize>)>,
 }
 
 /// Entry point of `cargo xtask fig7`.
@@ -552,6 +563,9 @@ struct Summary {
     /// Pairs below the warning threshold, of them failed.
     flagged: usize,
     flagged_failed: usize,
+    /// Failed pairs with a refined hypothesis below the threshold, and without (`None`: no
+    /// hypotheses).
+    failed_with_good_hypothesis: Option<[usize; 2]>,
 }
 
 impl DatasetReport {
@@ -583,6 +597,13 @@ impl DatasetReport {
             confidence_rank_correlation: spearman(&with_confidence),
             flagged: flagged.len(),
             flagged_failed: flagged.iter().filter(|p| p.mean > FAILED).count(),
+            failed_with_good_hypothesis: r.iter().any(|p| p.best_hypothesis.is_some()).then(|| {
+                let good = r
+                    .iter()
+                    .filter(|p| p.mean > FAILED && p.best_hypothesis.as_ref().is_some_and(|b| b.1 <= FAILED))
+                    .count();
+                [good, r.iter().filter(|p| p.mean > FAILED).count() - good]
+            }),
         })
     }
 
@@ -769,7 +790,7 @@ fn run_dataset(
                     let map = paper_map(paper, src, tgt).with_context(context)?;
                     let seconds = t0.elapsed().as_secs_f64();
                     let c = confidence(&src.shape, &tgt.shape, &map)?;
-                    maps.push(("paper".to_string(), map, seconds, Some(c)));
+                    maps.push(("paper".to_string(), map, seconds, Some(c), Vec::new()));
                 }
                 if let Some(dir) = pyfm_dir.filter(|_| runs(config, d, "pyfm")) {
                     maps.push(read_pyfm(dir, &d.name, s, t, src, tgt)?);
@@ -786,7 +807,20 @@ fn run_dataset(
             if let Some(e) = latent {
                 latent_results.push(PairTransfer { source: s.clone(), target: t.clone(), errors: e });
             }
-            for (method, map, seconds, confidence) in maps {
+            for (method, map, seconds, confidence, candidates) in maps {
+                let error_of = |images: &[usize]| {
+                    mean(
+                        &src.landmarks
+                            .iter()
+                            .zip(&tgt.landmarks)
+                            .map(|(&a, &b)| distances.get(b, images[a]) / scale)
+                            .collect::<Vec<_>>(),
+                    )
+                };
+                let best_hypothesis = candidates
+                    .iter()
+                    .map(|(name, images)| (name.clone(), error_of(images)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
                 let images: Vec<usize> = src.landmarks.iter().map(|&a| map.images()[a]).collect();
                 let errors: Vec<f64> =
                     tgt.landmarks.iter().zip(&images).map(|(&b, &m)| distances.get(b, m) / scale).collect();
@@ -814,6 +848,7 @@ fn run_dataset(
                     seconds,
                     confidence,
                     transfer,
+                    best_hypothesis,
                     errors,
                 });
             }
@@ -828,8 +863,9 @@ fn run_dataset(
     Ok(report)
 }
 
-/// A method's name, its map source → target, its seconds and its confidence.
-type NamedMap = (String, PointMap, f64, Option<Confidence>);
+/// A method's name, its map source → target, its seconds, its confidence and the final maps
+/// of its refined hypotheses (`shells`; empty for the other methods).
+type NamedMap = (String, PointMap, f64, Option<Confidence>, Vec<(String, Vec<usize>)>);
 
 /// The façade's map of `method`, from the cache when this code computed it before.
 fn cached_map(cache: &Path, dataset: &str, method: PointMapMethod, src: &Loaded, tgt: &Loaded) -> Result<NamedMap> {
@@ -837,19 +873,27 @@ fn cached_map(cache: &Path, dataset: &str, method: PointMapMethod, src: &Loaded,
     if let Ok(text) = std::fs::read_to_string(&path) {
         let c: Cached = serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
         let map = PointMap::new(c.images, tgt.shape.n_vertices())?;
-        return Ok((method.name().to_string(), map, c.seconds, c.confidence));
+        return Ok((method.name().to_string(), map, c.seconds, c.confidence, c.candidates));
     }
-    let options = PointMapOptions { method, ..Default::default() };
+    let mut options = PointMapOptions { method, ..Default::default() };
+    options.matching.candidate_maps = true;
     let t0 = Instant::now();
     let result = point_map(&src.shape, &tgt.shape, &options)?;
-    let seconds = t0.elapsed().as_secs_f64();
+    // The candidate maps are the experiment's, not the method's: their time is left out.
+    let extra = result.report.as_ref().map_or(0.0, |r| r.candidate_seconds);
+    let seconds = t0.elapsed().as_secs_f64() - extra;
     let confidence = Some(result.confidence);
-    let cached = Cached { images: result.map.images().to_vec(), seconds, confidence };
+    let candidates: Vec<(String, Vec<usize>)> = result
+        .report
+        .iter()
+        .flat_map(|r| r.hypotheses.iter().filter_map(|h| h.map.clone().map(|m| (h.name.clone(), m))))
+        .collect();
+    let cached = Cached { images: result.map.images().to_vec(), seconds, confidence, candidates: candidates.clone() };
     if let Some(parent) = path.parent() {
         std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
     }
     modlat_io::write_bytes_atomic(&path, serde_json::to_string(&cached)?.as_bytes())?;
-    Ok((method.name().to_string(), result.map, seconds, confidence))
+    Ok((method.name().to_string(), result.map, seconds, confidence, candidates))
 }
 
 /// Edge-graph distances from every true (and flipped) landmark of a target.
@@ -920,7 +964,7 @@ fn read_pyfm(dir: &Path, dataset: &str, s: &str, t: &str, src: &Loaded, tgt: &Lo
         serde_json::from_str(&std::fs::read_to_string(&js).with_context(|| format!("reading {}", js.display()))?)?;
     let Some(seconds) = timing["seconds"].as_f64() else { bail!("{}: no seconds", js.display()) };
     let c = confidence(&src.shape, &tgt.shape, &map)?;
-    Ok(("pyfm".to_string(), map, seconds, Some(c)))
+    Ok(("pyfm".to_string(), map, seconds, Some(c), Vec::new()))
 }
 
 /// The default method's lowest, median and highest error pair of a dataset, each as one PNG:
@@ -1061,20 +1105,31 @@ fn markdown(exp: &Experiment, config: &Config, report: &[DatasetReport]) -> Stri
             continue;
         }
         md.push_str(&format!(
-            "`{default}` on {}, the failed pairs:\n\n| pair | error | class | confidence |\n|---|---|---|---|\n",
+            "`{default}` on {}, the failed pairs (best refined hypothesis: the lowest error among the \
+             hypotheses carried through the fine layers, the chosen one included):\n\n\
+             | pair | error | class | confidence | best refined hypothesis |\n|---|---|---|---|---|\n",
             r.label
         ));
-        for p in failed {
+        for p in &failed {
             md.push_str(&format!(
-                "| {} → {} | {:.4} | {} | {} |\n",
+                "| {} → {} | {:.4} | {} | {} | {} |\n",
                 p.source,
                 p.target,
                 p.mean,
                 p.failure.map_or("–", Failure::name),
-                p.confidence.map_or("–".into(), |c| format!("{:.3}", c.value))
+                p.confidence.map_or("–".into(), |c| format!("{:.3}", c.value)),
+                p.best_hypothesis.as_ref().map_or("–".into(), |(n, e)| format!("{e:.4} ({n})"))
             ));
         }
         md.push('\n');
+        if let Some([good, bad]) = r.summary(default).and_then(|s| s.failed_with_good_hypothesis) {
+            md.push_str(&format!(
+                "In {good} of these {} pairs a refined hypothesis maps below the threshold: the choice between \
+                 hypotheses failed. In the other {bad} every refined hypothesis fails: the hypotheses or the \
+                 refinement failed.\n\n",
+                failed.len()
+            ));
+        }
     }
     md.push_str(&format!(
         "## Confidence\n\nEvery map's confidence (`modlat::pointmap::confidence`: how well a rigid motion \

@@ -82,6 +82,10 @@ pub struct MatchOptions {
     pub wks_eigenpairs: usize,
     /// Every `orientation_every`-th descriptor gets an orientation operator.
     pub orientation_every: usize,
+    /// Also give the final map of every refined hypothesis in the report
+    /// ([`HypothesisReport::map`]), to tell a wrong choice from a set of wrong hypotheses;
+    /// costs one search of every source vertex per refined hypothesis.
+    pub candidate_maps: bool,
 }
 
 impl Default for MatchOptions {
@@ -101,6 +105,7 @@ impl Default for MatchOptions {
             descriptors: 100,
             wks_eigenpairs: 128,
             orientation_every: 4,
+            candidate_maps: false,
         }
     }
 }
@@ -191,6 +196,9 @@ pub struct HypothesisReport {
     pub coarse: f64,
     /// The objective after the fine layers (`None`: not refined).
     pub fine: Option<f64>,
+    /// Its final point map, when [`MatchOptions::candidate_maps`] asks and it was refined.
+    #[serde(skip)]
+    pub map: Option<Vec<usize>>,
 }
 
 /// What [`match_pair`] did.
@@ -204,6 +212,9 @@ pub struct MatchReport {
     pub confidence: Confidence,
     /// Seconds: hypotheses, coarse layers, fine layers, final map.
     pub seconds: [f64; 4],
+    /// Seconds of the candidate maps ([`MatchOptions::candidate_maps`]; 0 without them),
+    /// not part of `seconds`.
+    pub candidate_seconds: f64,
 }
 
 /// The point map from `src` to `dst` (every source vertex to a target vertex) by the
@@ -273,13 +284,28 @@ pub fn match_pair(
     let images = final_map(&side_s, &side_d, &hyps[best.0], &best.1, last, options)?;
     let confidence = assess(src, dst, &images, options.k_max, ASSESS_NORMAL_WEIGHT)?;
     let t4 = std::time::Instant::now();
+    let mut maps: Vec<Option<Vec<usize>>> = vec![None; hyps.len()];
+    if options.candidate_maps {
+        let others: Vec<(usize, Vec<usize>)> = fine_runs
+            .par_iter()
+            .filter(|(i, _)| *i != best.0)
+            .map(|(i, a)| final_map(&side_s, &side_d, &hyps[*i], a, last, options).map(|m| (*i, m)))
+            .collect::<Result<_, _>>()?;
+        for (i, m) in others {
+            maps[i] = Some(m);
+        }
+        maps[best.0] = Some(images.clone());
+    }
+    let t5 = std::time::Instant::now();
     let hypotheses = hyps
         .iter()
+        .zip(maps)
         .enumerate()
-        .map(|(i, h)| HypothesisReport {
+        .map(|(i, (h, map))| HypothesisReport {
             name: h.name.clone(),
             coarse: coarse_runs[i].objective,
             fine: fine_runs.iter().find(|(j, _)| *j == i).map(|(_, a)| a.objective),
+            map,
         })
         .collect();
     let secs = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64();
@@ -288,6 +314,7 @@ pub fn match_pair(
         chosen: best.0,
         confidence,
         seconds: [secs(t0, t1), secs(t1, t2), secs(t2, t3), secs(t3, t4)],
+        candidate_seconds: if options.candidate_maps { secs(t4, t5) } else { 0.0 },
     };
     Ok((PointMap::new(images, dst.0.n_vertices())?, report))
 }

@@ -119,3 +119,39 @@ fn the_schedule_climbs_from_shell_six_to_k_max() {
     assert_eq!(*fine.last().unwrap(), o.k_max);
     assert!(fine.len() <= o.fine_layers);
 }
+
+#[test]
+fn candidate_maps_are_the_refined_hypotheses_maps_and_change_nothing() {
+    let (a, b) = (wolf("wolf0.off"), wolf("wolf1.off"));
+    let plain = MatchOptions::default();
+    let asked = MatchOptions { candidate_maps: true, ..plain.clone() };
+    let (sa, sb) = (spectrum(&a, plain.eigenpairs_wanted()), spectrum(&b, plain.eigenpairs_wanted()));
+    let (map, report) = match_pair((&a, &sa), (&b, &sb), &plain).unwrap();
+    assert!(report.hypotheses.iter().all(|h| h.map.is_none()));
+    assert_eq!(report.candidate_seconds, 0.0);
+    let (same, with) = match_pair((&a, &sa), (&b, &sb), &asked).unwrap();
+    assert_eq!(same.images(), map.images());
+    assert_eq!(with.chosen, report.chosen);
+    for (i, h) in with.hypotheses.iter().enumerate() {
+        assert_eq!(h.map.is_some(), h.fine.is_some(), "{}", h.name);
+        if let Some(m) = &h.map {
+            assert_eq!(m.len(), a.n_vertices());
+            assert!(m.iter().all(|&j| j < b.n_vertices()));
+        }
+        if i == with.chosen {
+            assert_eq!(h.map.as_deref(), Some(map.images()));
+        }
+    }
+    // On this easy pair another refined start also converges to a good map, one the chosen map
+    // agrees with almost everywhere.
+    let others: Vec<&Vec<usize>> = with
+        .hypotheses
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != with.chosen)
+        .filter_map(|(_, h)| h.map.as_ref())
+        .collect();
+    assert!(!others.is_empty());
+    let best = others.iter().map(|m| mean_error(&b, m, |i| i)).fold(f64::INFINITY, f64::min);
+    assert!(best < 0.02, "best other refined hypothesis: {best}");
+}
