@@ -808,24 +808,16 @@ fn run_dataset(
                 latent_results.push(PairTransfer { source: s.clone(), target: t.clone(), errors: e });
             }
             for (method, map, seconds, confidence, candidates) in maps {
-                let error_of = |images: &[usize]| {
-                    mean(
-                        &src.landmarks
-                            .iter()
-                            .zip(&tgt.landmarks)
-                            .map(|(&a, &b)| distances.get(b, images[a]) / scale)
-                            .collect::<Vec<_>>(),
-                    )
+                // Per landmark, the distance from the image of source landmark k to target point k of `truth`.
+                let errors_of = |images: &[usize], truth: &[usize]| -> Vec<f64> {
+                    src.landmarks.iter().zip(truth).map(|(&a, &b)| distances.get(b, images[a]) / scale).collect()
                 };
                 let best_hypothesis = candidates
                     .iter()
-                    .map(|(name, images)| (name.clone(), error_of(images)))
+                    .map(|(name, images)| (name.clone(), mean(&errors_of(images, &tgt.landmarks))))
                     .min_by(|a, b| a.1.total_cmp(&b.1));
-                let images: Vec<usize> = src.landmarks.iter().map(|&a| map.images()[a]).collect();
-                let errors: Vec<f64> =
-                    tgt.landmarks.iter().zip(&images).map(|(&b, &m)| distances.get(b, m) / scale).collect();
-                let mirrored: Vec<f64> =
-                    tgt.flipped.iter().zip(&images).map(|(&b, &m)| distances.get(b, m) / scale).collect();
+                let errors = errors_of(map.images(), &tgt.landmarks);
+                let mirrored = errors_of(map.images(), &tgt.flipped);
                 let mean_error = mean(&errors);
                 let nearer_mirror = errors.iter().zip(&mirrored).filter(|(e, m)| **m + 0.05 < **e).count() as f64
                     / errors.len().max(1) as f64;
@@ -888,12 +880,12 @@ fn cached_map(cache: &Path, dataset: &str, method: PointMapMethod, src: &Loaded,
         .iter()
         .flat_map(|r| r.hypotheses.iter().filter_map(|h| h.map.clone().map(|m| (h.name.clone(), m))))
         .collect();
-    let cached = Cached { images: result.map.images().to_vec(), seconds, confidence, candidates: candidates.clone() };
+    let cached = Cached { images: result.map.images().to_vec(), seconds, confidence, candidates };
     if let Some(parent) = path.parent() {
         std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
     }
     modlat_io::write_bytes_atomic(&path, serde_json::to_string(&cached)?.as_bytes())?;
-    Ok((method.name().to_string(), result.map, seconds, confidence, candidates))
+    Ok((method.name().to_string(), result.map, seconds, confidence, cached.candidates))
 }
 
 /// Edge-graph distances from every true (and flipped) landmark of a target.
