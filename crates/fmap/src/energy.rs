@@ -292,11 +292,11 @@ fn terms(
     let tau_l = guard(m * mask_sum / (r * c) as f64);
     let mut families = Vec::new();
     if options.commutativity > 0.0 {
-        let fam = Family {
-            x: multiplication_operators(phi, &source.mass, source_desc),
-            y: multiplication_operators(phi_t, &target.mass, target_desc),
-            weight: 0.0,
-        };
+        let (x, y) = rayon::join(
+            || multiplication_operators(phi, &source.mass, source_desc),
+            || multiplication_operators(phi_t, &target.mass, target_desc),
+        );
+        let fam = Family { x, y, weight: 0.0 };
         let tau = fam.tau(c, r, p_eff, false);
         families.push(Family { weight: options.commutativity / total / tau, ..fam });
     }
@@ -364,17 +364,18 @@ fn add_family(g: &mut Mat<f64>, fam: &Family, r: usize, c: usize) {
         yty += at_b(y.as_ref(), y.as_ref());
     }
     // S[(i + i' r), (j + j' c)] = Σ_f Y_f[i, i'] X_f[j, j'] (rows of S
-    // run along the contiguous index i of the normal matrix).
+    // run along the contiguous index i of the normal matrix); both terms are
+    // read from one column of S (r² entries, in the cache) per block.
     let s = a_b(fam.y.as_ref(), fam.x.transpose());
     for jp in 0..c {
         for ip in 0..r {
-            let col = idx(ip, jp);
+            let col =
+                g.col_mut(idx(ip, jp)).try_as_col_major_mut().expect("an owned column is contiguous").as_slice_mut();
             for j in 0..c {
-                let s1 = s.col(j + jp * c);
-                let s2 = s.col(jp + j * c);
-                for i in 0..r {
-                    let v = s1[i + ip * r] + s2[ip + i * r];
-                    g[(idx(i, j), col)] -= w * v;
+                let s1 = &column(&s, j + jp * c)[ip * r..(ip + 1) * r];
+                let s2 = &column(&s, jp + j * c)[ip..];
+                for (i, (gv, a)) in col[j * r..(j + 1) * r].iter_mut().zip(s1).enumerate() {
+                    *gv -= w * (a + s2[i * r]);
                 }
             }
         }
@@ -394,6 +395,11 @@ fn add_family(g: &mut Mat<f64>, fam: &Family, r: usize, c: usize) {
             }
         }
     }
+}
+
+/// Column `j` of an owned matrix as a slice.
+fn column(m: &Mat<f64>, j: usize) -> &[f64] {
+    m.col(j).try_as_col_major().expect("an owned column is contiguous").as_slice()
 }
 
 /// Step 3: the fixed entries of `vec(C)` (the constant function's image

@@ -15,6 +15,8 @@
 //! 3. the [`MatchOptions::refine`] hypotheses of each family (intrinsic, rigid) with the
 //!    lowest coarse objective through the fine layers (shell sizes growing from 20 to `k_max` on a quartic schedule, as in the
 //!    paper) on [`MatchOptions::fine_samples`] samples;
+//!    after the first [`MatchOptions::prune_after`] fine layers, those whose objective is more
+//!    than [`MatchOptions::prune_margin`] above the best stop;
 //! 4. the lowest final objective wins; its point map is every source vertex's nearest target
 //!    vertex in the last layer's product embedding.
 //!
@@ -64,6 +66,12 @@ pub struct MatchOptions {
     pub fine_samples: usize,
     /// Hypotheses of each family (intrinsic, rigid) carried through the fine layers.
     pub refine: usize,
+    /// Fine layers every refined hypothesis runs; after them, those whose objective is more
+    /// than `prune_margin` above the best (relative) are dropped (`fine_layers` or more:
+    /// never).
+    pub prune_after: usize,
+    /// See `prune_after`.
+    pub prune_margin: f64,
     /// Weight of the spectral coordinates on the fine layers (relative to the coordinates).
     pub feature_weight: f64,
     /// Weight of the spectral coordinates on the coarse layers.
@@ -96,6 +104,8 @@ impl Default for MatchOptions {
             coarse_samples: 1000,
             fine_samples: 3000,
             refine: 2,
+            prune_after: 5,
+            prune_margin: 0.3,
             feature_weight: 0.25,
             coarse_feature_weight: 1.5,
             normal_weight: 0.04,
@@ -128,6 +138,7 @@ impl MatchOptions {
             ("coarse_feature_weight", self.coarse_feature_weight),
             ("normal_weight", self.normal_weight),
             ("smoothness", self.smoothness),
+            ("prune_margin", self.prune_margin),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} is not finite and non-negative"));
@@ -196,6 +207,11 @@ pub struct HypothesisReport {
     pub coarse: f64,
     /// The objective after the fine layers (`None`: not refined).
     pub fine: Option<f64>,
+    /// The objective of every fine layer it ran, in order (empty: not refined); `fine` is
+    /// the last.
+    pub fine_trace: Vec<f64>,
+    /// Dropped after [`MatchOptions::prune_after`] fine layers, too far behind the best.
+    pub pruned: bool,
     /// Its final point map, when [`MatchOptions::candidate_maps`] asks and it was refined.
     #[serde(skip)]
     pub map: Option<Vec<usize>>,
@@ -267,14 +283,32 @@ pub fn match_pair(
         farthest_points(side_s.x.as_ref(), options.fine_samples),
         farthest_points(side_d.x.as_ref(), options.fine_samples),
     );
-    let fine_runs: Vec<(usize, Alignment)> = order
-        .par_iter()
+    // Every refined hypothesis runs the first `prune_after` fine layers; only those near the
+    // best go on (a hypothesis far behind there has not been seen to win).
+    let (fine_all, fine_rest) = fine.split_at(options.prune_after.min(fine.len()));
+    let run = |runs: Vec<(usize, Alignment)>, layers: &[usize]| -> Result<Vec<(usize, Alignment)>, MatchError> {
+        runs.into_par_iter()
+            .map(|(i, mut a)| align(&side_s, &side_d, &hyps[i], &mut a, layers, (&fs, &fd), options).map(|()| (i, a)))
+            .collect()
+    };
+    let started: Vec<(usize, Alignment)> = order
+        .iter()
         .map(|&i| {
             let mut a = coarse_runs[i].clone();
             a.fixed_c = false;
-            align(&side_s, &side_d, &hyps[i], &mut a, &fine, (&fs, &fd), options).map(|()| (i, a))
+            (i, a)
         })
-        .collect::<Result<_, _>>()?;
+        .collect();
+    let mut fine_runs = run(started, fine_all)?;
+    let mut pruned: Vec<(usize, Alignment)> = Vec::new();
+    if !fine_rest.is_empty() {
+        let best = fine_runs.iter().map(|(_, a)| a.objective).fold(f64::INFINITY, f64::min);
+        let (keep, drop): (Vec<_>, Vec<_>) = fine_runs
+            .into_iter()
+            .partition(|(_, a)| a.objective.is_nan() || a.objective <= best * (1.0 + options.prune_margin));
+        pruned = drop;
+        fine_runs = run(keep, fine_rest)?;
+    }
     let t3 = std::time::Instant::now();
     let best = fine_runs
         .iter()
@@ -286,8 +320,12 @@ pub fn match_pair(
     let t4 = std::time::Instant::now();
     let mut maps: Vec<Option<Vec<usize>>> = vec![None; hyps.len()];
     if options.candidate_maps {
+        // The pruned hypotheses are carried to the last layer here, so that every refined
+        // hypothesis's map is its fully refined one.
+        let finished = run(pruned.clone(), fine_rest)?;
         let others: Vec<(usize, Vec<usize>)> = fine_runs
             .par_iter()
+            .chain(finished.par_iter())
             .filter(|(i, _)| *i != best.0)
             .map(|(i, a)| final_map(&side_s, &side_d, &hyps[*i], a, last, options).map(|m| (*i, m)))
             .collect::<Result<_, _>>()?;
@@ -301,11 +339,16 @@ pub fn match_pair(
         .iter()
         .zip(maps)
         .enumerate()
-        .map(|(i, (h, map))| HypothesisReport {
-            name: h.name.clone(),
-            coarse: coarse_runs[i].objective,
-            fine: fine_runs.iter().find(|(j, _)| *j == i).map(|(_, a)| a.objective),
-            map,
+        .map(|(i, (h, map))| {
+            let refined = fine_runs.iter().chain(&pruned).find(|(j, _)| *j == i).map(|(_, a)| a);
+            HypothesisReport {
+                name: h.name.clone(),
+                coarse: coarse_runs[i].objective,
+                fine: refined.map(|a| a.objective),
+                fine_trace: refined.map_or_else(Vec::new, |a| a.trace[coarse.len()..].to_vec()),
+                pruned: pruned.iter().any(|(j, _)| *j == i),
+                map,
+            }
         })
         .collect();
     let secs = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64();

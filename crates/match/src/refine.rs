@@ -42,6 +42,8 @@ pub(crate) struct Alignment {
     pub fixed_c: bool,
     /// The objective of the last layer.
     pub objective: f64,
+    /// The objective of every layer run so far, in order.
+    pub trace: Vec<f64>,
 }
 
 /// Up to this shell size a hypothesis's own functional map is kept.
@@ -49,7 +51,13 @@ pub(crate) const FIXED_UNTIL: usize = 20;
 
 impl Alignment {
     pub fn start(h: &Hypothesis) -> Self {
-        Alignment { tau: Mat::zeros(0, 3), c: h.c.clone(), fixed_c: h.c.is_some(), objective: f64::INFINITY }
+        Alignment {
+            tau: Mat::zeros(0, 3),
+            c: h.c.clone(),
+            fixed_c: h.c.is_some(),
+            objective: f64::INFINITY,
+            trace: Vec::new(),
+        }
     }
 }
 
@@ -177,6 +185,7 @@ pub(crate) fn align(
         a.tau = tau;
         a.c = c;
         a.objective = objective;
+        a.trace.push(objective);
     }
     Ok(())
 }

@@ -99,6 +99,8 @@ fn bad_options_and_short_spectra_are_refused_by_name() {
         (MatchOptions { k_max: 10, ..MatchOptions::default() }, "k_max"),
         (MatchOptions { refine: 0, ..MatchOptions::default() }, "refine"),
         (MatchOptions { feature_weight: f64::NAN, ..MatchOptions::default() }, "feature_weight"),
+        (MatchOptions { prune_margin: -0.1, ..MatchOptions::default() }, "prune_margin"),
+        (MatchOptions { prune_margin: f64::NAN, ..MatchOptions::default() }, "prune_margin"),
         (MatchOptions { intrinsic: vec![], extrinsic: false, ..MatchOptions::default() }, "intrinsic"),
     ] {
         match bad.check() {
@@ -154,4 +156,49 @@ fn candidate_maps_are_the_refined_hypotheses_maps_and_change_nothing() {
     assert!(!others.is_empty());
     let best = others.iter().map(|m| mean_error(&b, m, |i| i)).fold(f64::INFINITY, f64::min);
     assert!(best < 0.02, "best other refined hypothesis: {best}");
+}
+
+#[test]
+fn pruning_stops_the_hypotheses_behind_without_changing_how_any_hypothesis_runs() {
+    let (a, b) = (wolf("wolf0.off"), wolf("wolf1.off"));
+    let base = MatchOptions { candidate_maps: true, ..MatchOptions::default() };
+    let layers = base.schedule().1.len();
+    let never = MatchOptions { prune_after: layers, ..base.clone() };
+    // Margin 0: only the leader after `prune_after` fine layers goes on.
+    let hard = MatchOptions { prune_after: 3, prune_margin: 0.0, ..base.clone() };
+    let (sa, sb) = (spectrum(&a, base.eigenpairs_wanted()), spectrum(&b, base.eigenpairs_wanted()));
+    let (full_map, full) = match_pair((&a, &sa), (&b, &sb), &never).unwrap();
+    let (hard_map, pruned) = match_pair((&a, &sa), (&b, &sb), &hard).unwrap();
+    let refined: Vec<usize> = (0..full.hypotheses.len()).filter(|&i| full.hypotheses[i].fine.is_some()).collect();
+    assert!(refined.len() >= 2);
+    assert!(full.hypotheses.iter().all(|h| !h.pruned));
+    // The leader after three fine layers of the unpruned run is the only survivor.
+    let leader = *refined
+        .iter()
+        .min_by(|&&i, &&j| full.hypotheses[i].fine_trace[2].total_cmp(&full.hypotheses[j].fine_trace[2]))
+        .unwrap();
+    for &i in &refined {
+        let (f, p) = (&full.hypotheses[i], &pruned.hypotheses[i]);
+        assert_eq!(f.fine_trace.len(), layers);
+        assert_eq!(p.pruned, i != leader, "{}", p.name);
+        // A hypothesis runs the same whether or not others run beside it: the pruned ones'
+        // objectives are the first three of the unpruned run's, bit for bit, and their
+        // candidate maps (carried to the last layer on request) are the same maps.
+        let ran = if p.pruned { 3 } else { layers };
+        assert_eq!(p.fine_trace[..], f.fine_trace[..ran], "{}", p.name);
+        assert_eq!(p.fine, p.fine_trace.last().copied());
+        assert_eq!(p.map, f.map, "{}", p.name);
+    }
+    assert_eq!(pruned.chosen, leader);
+    if full.chosen == leader {
+        assert_eq!(hard_map.images(), full_map.images());
+    }
+    // The default margin keeps every hypothesis within 30 % of the best.
+    let (_, default) = match_pair((&a, &sa), (&b, &sb), &base).unwrap();
+    let best =
+        refined.iter().map(|&i| full.hypotheses[i].fine_trace[base.prune_after - 1]).fold(f64::INFINITY, f64::min);
+    for &i in &refined {
+        let behind = full.hypotheses[i].fine_trace[base.prune_after - 1] > best * (1.0 + base.prune_margin);
+        assert_eq!(default.hypotheses[i].pruned, behind, "{}", full.hypotheses[i].name);
+    }
 }
