@@ -205,7 +205,8 @@ pub struct HypothesisReport {
     pub name: String,
     /// The objective after the coarse layers.
     pub coarse: f64,
-    /// The objective after the fine layers (`None`: not refined).
+    /// The objective after the fine layers it ran (`None`: not refined; for a pruned
+    /// hypothesis, after [`MatchOptions::prune_after`] of them).
     pub fine: Option<f64>,
     /// The objective of every fine layer it ran, in order (empty: not refined); `fine` is
     /// the last.
@@ -284,7 +285,8 @@ pub fn match_pair(
         farthest_points(side_d.x.as_ref(), options.fine_samples),
     );
     // Every refined hypothesis runs the first `prune_after` fine layers; only those near the
-    // best go on (a hypothesis far behind there has not been seen to win).
+    // best go on (on fig7's FAUST_r and TOSCA pairs, none that far behind there went on to
+    // win; docs/method.md §11).
     let (fine_all, fine_rest) = fine.split_at(options.prune_after.min(fine.len()));
     let run = |runs: Vec<(usize, Alignment)>, layers: &[usize]| -> Result<Vec<(usize, Alignment)>, MatchError> {
         runs.into_par_iter()
