@@ -277,7 +277,7 @@ pub fn match_pair(
     let mut order: Vec<usize> = Vec::new();
     for intrinsic in [true, false] {
         let mut family: Vec<usize> = (0..hyps.len()).filter(|&i| hyps[i].c.is_some() == intrinsic).collect();
-        family.sort_by(|&a, &b| coarse_runs[a].objective.total_cmp(&coarse_runs[b].objective).then(a.cmp(&b)));
+        family.sort_by(|&a, &b| coarse_runs[a].objective().total_cmp(&coarse_runs[b].objective()).then(a.cmp(&b)));
         order.extend(family.into_iter().take(options.refine));
     }
     let (fs, fd) = (
@@ -304,17 +304,17 @@ pub fn match_pair(
     let mut fine_runs = run(started, fine_all)?;
     let mut pruned: Vec<(usize, Alignment)> = Vec::new();
     if !fine_rest.is_empty() {
-        let best = fine_runs.iter().map(|(_, a)| a.objective).fold(f64::INFINITY, f64::min);
+        let best = fine_runs.iter().map(|(_, a)| a.objective()).fold(f64::INFINITY, f64::min);
         let (keep, drop): (Vec<_>, Vec<_>) = fine_runs
             .into_iter()
-            .partition(|(_, a)| a.objective.is_nan() || a.objective <= best * (1.0 + options.prune_margin));
+            .partition(|(_, a)| a.objective().is_nan() || a.objective() <= best * (1.0 + options.prune_margin));
         pruned = drop;
         fine_runs = run(keep, fine_rest)?;
     }
     let t3 = std::time::Instant::now();
     let best = fine_runs
         .iter()
-        .min_by(|a, b| a.1.objective.total_cmp(&b.1.objective).then(a.0.cmp(&b.0)))
+        .min_by(|a, b| a.1.objective().total_cmp(&b.1.objective()).then(a.0.cmp(&b.0)))
         .ok_or(MatchError::BadOption { name: "refine", why: "no hypothesis was refined".into() })?;
     let last = *fine.last().unwrap_or(&options.k_max);
     let images = final_map(&side_s, &side_d, &hyps[best.0], &best.1, last, options)?;
@@ -345,8 +345,8 @@ pub fn match_pair(
             let refined = fine_runs.iter().chain(&pruned).find(|(j, _)| *j == i).map(|(_, a)| a);
             HypothesisReport {
                 name: h.name.clone(),
-                coarse: coarse_runs[i].objective,
-                fine: refined.map(|a| a.objective),
+                coarse: coarse_runs[i].objective(),
+                fine: refined.map(Alignment::objective),
                 fine_trace: refined.map_or_else(Vec::new, |a| a.trace[coarse.len()..].to_vec()),
                 pruned: pruned.iter().any(|(j, _)| *j == i),
                 map,

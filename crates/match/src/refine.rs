@@ -40,8 +40,6 @@ pub(crate) struct Alignment {
     pub c: Option<Mat<f64>>,
     /// `C` stays fixed while `k ≤ FIXED_UNTIL`.
     pub fixed_c: bool,
-    /// The objective of the last layer.
-    pub objective: f64,
     /// The objective of every layer run so far, in order.
     pub trace: Vec<f64>,
 }
@@ -51,13 +49,12 @@ pub(crate) const FIXED_UNTIL: usize = 20;
 
 impl Alignment {
     pub fn start(h: &Hypothesis) -> Self {
-        Alignment {
-            tau: Mat::zeros(0, 3),
-            c: h.c.clone(),
-            fixed_c: h.c.is_some(),
-            objective: f64::INFINITY,
-            trace: Vec::new(),
-        }
+        Alignment { tau: Mat::zeros(0, 3), c: h.c.clone(), fixed_c: h.c.is_some(), trace: Vec::new() }
+    }
+
+    /// The objective of the last layer (infinite before any).
+    pub fn objective(&self) -> f64 {
+        self.trace.last().copied().unwrap_or(f64::INFINITY)
     }
 }
 
@@ -184,7 +181,6 @@ pub(crate) fn align(
         drop(l);
         a.tau = tau;
         a.c = c;
-        a.objective = objective;
         a.trace.push(objective);
     }
     Ok(())

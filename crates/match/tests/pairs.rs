@@ -189,10 +189,10 @@ fn pruning_stops_the_hypotheses_behind_without_changing_how_any_hypothesis_runs(
         assert_eq!(p.fine, p.fine_trace.last().copied());
         assert_eq!(p.map, f.map, "{}", p.name);
     }
+    // The survivor's map is the one it reaches without pruning.
     assert_eq!(pruned.chosen, leader);
-    if full.chosen == leader {
-        assert_eq!(hard_map.images(), full_map.images());
-    }
+    assert_eq!(Some(hard_map.images()), full.hypotheses[leader].map.as_deref());
+    assert_eq!(Some(full_map.images()), full.hypotheses[full.chosen].map.as_deref());
     // The default margin keeps every hypothesis within 30 % of the best.
     let (_, default) = match_pair((&a, &sa), (&b, &sb), &base).unwrap();
     let best =
