@@ -227,7 +227,9 @@ pub struct MatchReport {
     pub chosen: usize,
     /// How far the map can be trusted.
     pub confidence: Confidence,
-    /// Seconds: hypotheses, coarse layers, fine layers, final map.
+    /// Seconds: hypotheses (until the intrinsic ones are fitted), coarse layers (from then
+    /// until every coarse layer has run; the rigid starts' run beside the fits), fine layers,
+    /// final map.
     pub seconds: [f64; 4],
     /// Seconds of the candidate maps ([`MatchOptions::candidate_maps`]; 0 without them),
     /// not part of `seconds`.
@@ -254,23 +256,31 @@ pub fn match_pair(
     let t0 = std::time::Instant::now();
     let side_s = Side::new(src.0, src.1, "source")?;
     let side_d = Side::new(dst.0, dst.1, "target")?;
-    let mut hyps = hypotheses::intrinsic(src, dst, (&side_s, &side_d), options)?;
-    if options.extrinsic {
-        hyps.extend(hypotheses::extrinsic(&side_s, &side_d)?);
-    }
-    let t1 = std::time::Instant::now();
+    let rigid = if options.extrinsic { hypotheses::extrinsic(&side_s, &side_d)? } else { Vec::new() };
     let (coarse, fine) = options.schedule();
     let (ss, sd) = (
         farthest_points(side_s.x.as_ref(), options.coarse_samples),
         farthest_points(side_d.x.as_ref(), options.coarse_samples),
     );
-    let coarse_runs: Vec<Alignment> = hyps
-        .par_iter()
-        .map(|h| {
-            let mut a = Alignment::start(h);
-            align(&side_s, &side_d, h, &mut a, &coarse, (&ss, &sd), options).map(|()| a)
-        })
-        .collect::<Result<_, _>>()?;
+    let coarse_run = |h: &Hypothesis| {
+        let mut a = Alignment::start(h);
+        align(&side_s, &side_d, h, &mut a, &coarse, (&ss, &sd), options).map(|()| a)
+    };
+    // The rigid starts need no functional map: their coarse layers run beside the intrinsic
+    // fits (whose largest solve holds one core while the other would idle), the intrinsic
+    // ones' as soon as their fits end. Every hypothesis runs as it would one after the other.
+    let (intrinsic, rigid_runs) = rayon::join(
+        || -> Result<_, MatchError> {
+            let hyps = hypotheses::intrinsic(src, dst, (&side_s, &side_d), options)?;
+            let fitted = std::time::Instant::now();
+            let runs: Vec<Alignment> = hyps.par_iter().map(coarse_run).collect::<Result<_, _>>()?;
+            Ok((hyps, runs, fitted))
+        },
+        || rigid.par_iter().map(coarse_run).collect::<Result<Vec<Alignment>, _>>(),
+    );
+    let (mut hyps, mut coarse_runs, t1) = intrinsic?;
+    hyps.extend(rigid);
+    coarse_runs.extend(rigid_runs?);
     let t2 = std::time::Instant::now();
     // The best `refine` of each family: the coarse objectives of intrinsic starts (whose map
     // is held on the coarse layers) and of rigid ones are not comparable.

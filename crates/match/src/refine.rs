@@ -168,15 +168,22 @@ pub(crate) fn align(
         // Both directions' matches as (source vertex, target vertex) pairs.
         let ps: Vec<usize> = ss.iter().copied().chain(bwd.iter().map(|&p| ss[p])).collect();
         let pd: Vec<usize> = fwd.iter().map(|&q| sd[q]).chain(sd.iter().copied()).collect();
-        let tau = deformation(src, &l, &ps, &pd, k, o.smoothness)?;
-        let c = if a.fixed_c && k <= FIXED_UNTIL {
-            a.c.clone()
-        } else {
-            let kk = l.weights.len();
-            let pa = rows(src.phi.subcols(0, kk), &ps);
+        // One gather and one Gram matrix of the source's basis at the matched rows serve
+        // both least-squares fits: the deformation's (first k columns) and, when `C` is
+        // fitted, the functional map's (first kk).
+        let kk = l.weights.len();
+        let fit_c = !(a.fixed_c && k <= FIXED_UNTIL);
+        let width = if fit_c { kk.max(k) } else { k };
+        let pa = rows(src.phi.subcols(0, width), &ps);
+        let gram = tmul(pa.as_ref(), pa.as_ref());
+        let tau = deformation(src, &l, pa.subcols(0, k), gram.submatrix(0, 0, k, k), &ps, &pd, o.smoothness)?;
+        let c = if fit_c {
             let pb = rows(dst.phi.subcols(0, kk), &pd);
-            let c = solve_spd(&tmul(pa.as_ref(), pa.as_ref()), &tmul(pa.as_ref(), pb.as_ref()), "the functional map")?;
+            let g = gram.submatrix(0, 0, kk, kk).to_owned();
+            let c = solve_spd(&g, &tmul(pa.subcols(0, kk), pb.as_ref()), "the functional map")?;
             Some(nearest_orthogonal(&c)?)
+        } else {
+            a.c.clone()
         };
         drop(l);
         a.tau = tau;
@@ -186,10 +193,19 @@ pub(crate) fn align(
     Ok(())
 }
 
-/// τ (k × 3) of the module docs.
-fn deformation(src: &Side, l: &Layer, ps: &[usize], pd: &[usize], k: usize, mu: f64) -> Result<Mat<f64>, MatchError> {
-    let phi = rows(src.phi.subcols(0, k), ps);
-    let mut g = tmul(phi.as_ref(), phi.as_ref());
+/// τ (k × 3) of the module docs, from the source's first `k` basis functions at the matched
+/// rows (`phi`, rows `ps`) and their Gram matrix.
+fn deformation(
+    src: &Side,
+    l: &Layer,
+    phi: faer::MatRef<'_, f64>,
+    gram: faer::MatRef<'_, f64>,
+    ps: &[usize],
+    pd: &[usize],
+    mu: f64,
+) -> Result<Mat<f64>, MatchError> {
+    let k = phi.ncols();
+    let mut g = gram.to_owned();
     if mu > 0.0 && k > 1 {
         // λ₁, the first non-zero eigenvalue (zero ones come out at rounding level, either sign).
         let max = src.evals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
@@ -200,7 +216,7 @@ fn deformation(src: &Side, l: &Layer, ps: &[usize], pd: &[usize], k: usize, mu: 
         }
     }
     let resid = Mat::from_fn(ps.len(), 3, |p, c| l.shell_y[(pd[p], c)] - l.shell_x[(ps[p], c)]);
-    solve_spd(&g, &tmul(phi.as_ref(), resid.as_ref()), "the deformation")
+    solve_spd(&g, &tmul(phi, resid.as_ref()), "the deformation")
 }
 
 /// The point map of the alignment at shell size `k`: every source vertex to its nearest

@@ -202,3 +202,27 @@ fn pruning_stops_the_hypotheses_behind_without_changing_how_any_hypothesis_runs(
         assert_eq!(default.hypotheses[i].pruned, behind, "{}", full.hypotheses[i].name);
     }
 }
+
+#[test]
+fn the_match_is_the_same_on_one_thread_and_on_three() {
+    // The rigid starts' coarse layers run beside the intrinsic fits and the hypotheses on
+    // the pool's threads; every hypothesis must still run exactly as on its own.
+    let (a, b) = (wolf("wolf0.off"), wolf("wolf1.off"));
+    let o = MatchOptions { candidate_maps: true, ..MatchOptions::default() };
+    let (sa, sb) = (spectrum(&a, o.eigenpairs_wanted()), spectrum(&b, o.eigenpairs_wanted()));
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| match_pair((&a, &sa), (&b, &sb), &o).unwrap())
+    };
+    let ((m1, r1), (m3, r3)) = (on(1), on(3));
+    assert_eq!(m1.images(), m3.images());
+    assert_eq!(r1.chosen, r3.chosen);
+    assert_eq!(r1.hypotheses.len(), r3.hypotheses.len());
+    for (h1, h3) in r1.hypotheses.iter().zip(&r3.hypotheses) {
+        assert_eq!(h1.name, h3.name);
+        assert_eq!(h1.coarse.to_bits(), h3.coarse.to_bits(), "{}", h1.name);
+        let bits = |t: &[f64]| t.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&h1.fine_trace), bits(&h3.fine_trace), "{}", h1.name);
+        assert_eq!(h1.map, h3.map, "{}", h1.name);
+    }
+}
