@@ -48,9 +48,9 @@
 //! re-indexed), so the assembly costs `O(q (rc)²)` in a GEMM and the
 //! Cholesky solve `O((rc)³ / 3)`.
 
-use faer::linalg::solvers::Solve;
-use faer::{Mat, MatRef, Side};
+use faer::{Mat, MatRef};
 use modlat_laplace::Spectrum;
+use rayon::prelude::*;
 
 use crate::basis::{a_b, at_b, mass_times};
 use crate::fit::{Projected, project_descriptors};
@@ -325,25 +325,24 @@ fn terms(
 /// Step 2: the normal matrix of `vec(C)` (module docs) and the right-hand side `w_d vec(B Aᵀ)`.
 fn normal_equations(t: &Terms, r: usize, c: usize) -> (Mat<f64>, Vec<f64>) {
     let n = r * c;
-    let idx = |i: usize, j: usize| i + j * r;
-    let mut g = Mat::<f64>::zeros(n, n);
     let aat = a_b(t.a.as_ref(), t.a.transpose());
-    for jp in 0..c {
+    let families: Vec<FamilyProducts> = t.families.iter().map(|fam| FamilyProducts::new(fam, r, c)).collect();
+    let mut g = Mat::<f64>::zeros(n, n);
+    // Column by column (a column is `r c` entries, in the cache; columns in parallel), every
+    // term in the order of the energy: the descriptor term, the Laplacian mask, then each
+    // family's. Every entry is summed in the same order whatever the number of threads.
+    g.par_col_iter_mut().enumerate().for_each(|(q, col)| {
+        let (ip, jp) = (q % r, q / r);
+        let col = col.try_as_col_major_mut().expect("an owned column is contiguous").as_slice_mut();
+        // Rows (ip, j): w_d (A Aᵀ)[j, jp].
         for j in 0..c {
-            let v = t.wd * aat[(j, jp)];
-            for i in 0..r {
-                g[(idx(i, j), idx(i, jp))] += v;
-            }
+            col[ip + j * r] += t.wd * aat[(j, jp)];
         }
-    }
-    for j in 0..c {
-        for i in 0..r {
-            g[(idx(i, j), idx(i, j))] += t.wl * t.mask[(i, j)];
+        col[q] += t.wl * t.mask[(ip, jp)];
+        for f in &families {
+            f.add_column(col, ip, jp, r, c);
         }
-    }
-    for fam in &t.families {
-        add_family(&mut g, fam, r, c);
-    }
+    });
     let bat = a_b(t.b.as_ref(), t.a.transpose());
     let rhs: Vec<f64> = (0..n).map(|p| t.wd * bat[(p % r, p / r)]).collect();
     (g, rhs)
@@ -351,48 +350,59 @@ fn normal_equations(t: &Terms, r: usize, c: usize) -> (Mat<f64>, Vec<f64>) {
 
 /// One operator family's block of the normal matrix:
 /// `w Σ_f [(X_f X_fᵀ) ⊗ I + I ⊗ (Y_fᵀ Y_f) − X_f ⊗ Y_f − X_fᵀ ⊗ Y_fᵀ]`.
-fn add_family(g: &mut Mat<f64>, fam: &Family, r: usize, c: usize) {
-    let idx = |i: usize, j: usize| i + j * r;
-    let w = fam.weight;
-    // Σ X Xᵀ (c × c) and Σ Yᵀ Y (r × r).
-    let mut xxt = Mat::<f64>::zeros(c, c);
-    let mut yty = Mat::<f64>::zeros(r, r);
-    for f in 0..fam.x.ncols() {
-        let x = fam.op(f, c, false);
-        let y = fam.op(f, r, true);
-        xxt += a_b(x.as_ref(), x.transpose());
-        yty += at_b(y.as_ref(), y.as_ref());
-    }
-    // S[(i + i' r), (j + j' c)] = Σ_f Y_f[i, i'] X_f[j, j'] (rows of S
-    // run along the contiguous index i of the normal matrix); both terms are
-    // read from one column of S (r² entries, in the cache) per block.
-    let s = a_b(fam.y.as_ref(), fam.x.transpose());
-    for jp in 0..c {
-        for ip in 0..r {
-            let col =
-                g.col_mut(idx(ip, jp)).try_as_col_major_mut().expect("an owned column is contiguous").as_slice_mut();
-            for j in 0..c {
-                let s1 = &column(&s, j + jp * c)[ip * r..(ip + 1) * r];
-                let s2 = &column(&s, jp + j * c)[ip..];
-                for (i, (gv, a)) in col[j * r..(j + 1) * r].iter_mut().zip(s1).enumerate() {
-                    *gv -= w * (a + s2[i * r]);
-                }
-            }
+/// The products of one operator family that its part of the normal matrix is made of.
+struct FamilyProducts {
+    /// `S[(i + i' r), (j + j' c)] = Σ_f Y_f[i, i'] X_f[j, j']`.
+    s: Mat<f64>,
+    /// `Σ_f X_f X_fᵀ` (c × c).
+    xxt: Mat<f64>,
+    /// `Σ_f Y_fᵀ Y_f` (r × r).
+    yty: Mat<f64>,
+    weight: f64,
+}
+
+impl FamilyProducts {
+    fn new(fam: &Family, r: usize, c: usize) -> Self {
+        let mut xxt = Mat::<f64>::zeros(c, c);
+        let mut yty = Mat::<f64>::zeros(r, r);
+        for f in 0..fam.x.ncols() {
+            let x = fam.op(f, c, false);
+            let y = fam.op(f, r, true);
+            xxt += a_b(x.as_ref(), x.transpose());
+            yty += at_b(y.as_ref(), y.as_ref());
         }
+        // The largest product of the fit (r² × c², a sum over the family's operators): on the
+        // threads faer is given, each entry summed in the same order on any number of them.
+        let mut s = Mat::<f64>::zeros(r * r, c * c);
+        faer::linalg::matmul::matmul(
+            s.as_mut(),
+            faer::Accum::Replace,
+            fam.y.as_ref(),
+            fam.x.transpose(),
+            1.0,
+            faer::get_global_parallelism(),
+        );
+        FamilyProducts { s, xxt, yty, weight: fam.weight }
     }
-    for jp in 0..c {
+
+    /// Adds `w Σ_f ‖C X_f − Y_f C‖²`'s part of column `(ip, jp)` of the normal matrix:
+    /// `−w (S[(i + ip r), (j + jp c)] + S[(ip + i r), (jp + j c)])` at row `(i, j)`, then
+    /// `w (X Xᵀ)[j, jp]` at rows `(ip, j)` and `w (Yᵀ Y)[i, ip]` at rows `(i, jp)`.
+    fn add_column(&self, col: &mut [f64], ip: usize, jp: usize, r: usize, c: usize) {
+        let w = self.weight;
+        // Both S terms are read from one column of S (r² entries, in the cache) per block.
         for j in 0..c {
-            let v = w * xxt[(j, jp)];
-            for i in 0..r {
-                g[(idx(i, j), idx(i, jp))] += v;
+            let s1 = &column(&self.s, j + jp * c)[ip * r..(ip + 1) * r];
+            let s2 = &column(&self.s, jp + j * c)[ip..];
+            for (i, (gv, a)) in col[j * r..(j + 1) * r].iter_mut().zip(s1).enumerate() {
+                *gv -= w * (a + s2[i * r]);
             }
         }
-    }
-    for j in 0..c {
-        for ip in 0..r {
-            for i in 0..r {
-                g[(idx(i, j), idx(ip, j))] += w * yty[(i, ip)];
-            }
+        for j in 0..c {
+            col[ip + j * r] += w * self.xxt[(j, jp)];
+        }
+        for i in 0..r {
+            col[i + jp * r] += w * self.yty[(i, ip)];
         }
     }
 }
@@ -422,20 +432,16 @@ fn constant_column(source: &Spectrum, target: &Spectrum, r: usize, fix: bool) ->
 /// Step 4: the system on the free entries (the fixed ones moved to the
 /// right-hand side, a ridge of 1e-12 of the mean diagonal), solved by Cholesky; C (r × c).
 fn solve_free(
-    g: &Mat<f64>,
+    mut g: Mat<f64>,
     rhs: &[f64],
     fixed: &[f64],
     free0: usize,
     r: usize,
     c: usize,
 ) -> Result<Mat<f64>, FmapError> {
+    use faer::linalg::cholesky::llt;
     let n = r * c;
     let nf = n - free0;
-    let mut sys = Mat::<f64>::from_fn(nf, nf, |p, q| g[(p + free0, q + free0)]);
-    let trace = (0..nf).map(|p| sys[(p, p)]).sum::<f64>() / nf.max(1) as f64;
-    for p in 0..nf {
-        sys[(p, p)] += 1e-12 * trace.max(f64::MIN_POSITIVE);
-    }
     let mut rr = Mat::<f64>::from_fn(nf, 1, |p, _| rhs[p + free0]);
     if free0 > 0 {
         for p in 0..nf {
@@ -446,11 +452,34 @@ fn solve_free(
             rr[(p, 0)] -= v;
         }
     }
-    let llt = sys.llt(Side::Lower).map_err(|e| FmapError::Numerical {
+    // The free block is factored where it lies: the normal matrix is the largest array of
+    // the fit (48 MB at k = 50), and a copy of it costs more than the factorisation's
+    // arithmetic saves (page faults on fresh memory).
+    let mut sys = g.as_mut().submatrix_mut(free0, free0, nf, nf);
+    let trace = (0..nf).map(|p| sys[(p, p)]).sum::<f64>() / nf.max(1) as f64;
+    for p in 0..nf {
+        sys[(p, p)] += 1e-12 * trace.max(f64::MIN_POSITIVE);
+    }
+    let par = faer::get_global_parallelism();
+    let mut mem =
+        faer::dyn_stack::MemBuffer::try_new(llt::factor::cholesky_in_place_scratch::<f64>(nf, par, Default::default()))
+            .map_err(|e| FmapError::Numerical {
+                step: "the energy's normal equations",
+                why: format!("out of memory: {e:?}"),
+            })?;
+    llt::factor::cholesky_in_place(
+        sys.as_mut(),
+        Default::default(),
+        par,
+        faer::dyn_stack::MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .map_err(|e| FmapError::Numerical {
         step: "the energy's normal equations (Cholesky)",
         why: format!("the {nf} × {nf} system is not positive definite ({e:?}): add descriptors or raise the weights"),
     })?;
-    let sol = llt.solve(rr.as_ref());
+    llt::solve::solve_in_place(sys.as_ref(), rr.as_mut(), par, faer::dyn_stack::MemStack::new(&mut []));
+    let sol = rr;
     let cm = Mat::from_fn(r, c, |i, j| {
         let p = i + j * r;
         if p < free0 { fixed[p] } else { sol[(p - free0, 0)] }
@@ -480,7 +509,7 @@ impl FunctionalMap {
         let t = terms(source, target, source_desc, target_desc, orientation, options)?;
         let (g, rhs) = normal_equations(&t, r, c);
         let (fixed, free0) = constant_column(source, target, r, options.fix_constant)?;
-        let cm = solve_free(&g, &rhs, &fixed, free0, r, c)?;
+        let cm = solve_free(g, &rhs, &fixed, free0, r, c)?;
         let report = energy_report(cm.as_ref(), t.a.as_ref(), t.b.as_ref(), t.mask.as_ref(), &t.families, options);
         Ok((Self::from_matrix(cm)?, report))
     }
