@@ -16,7 +16,9 @@
 //!    lowest coarse objective through the fine layers (shell sizes growing from 20 to `k_max` on a quartic schedule, as in the
 //!    paper) on [`MatchOptions::fine_samples`] samples;
 //!    after the first [`MatchOptions::prune_after`] fine layers, those whose objective is more
-//!    than [`MatchOptions::prune_margin`] above the best stop;
+//!    than [`MatchOptions::prune_margin`] above the best stop, and so does each whose matches
+//!    agree with those of one ahead of it ([`MatchOptions::merge_agreement`]): the two have
+//!    found the same alignment;
 //! 4. the lowest final objective wins; its point map is every source vertex's nearest target
 //!    vertex in the last layer's product embedding.
 //!
@@ -72,6 +74,13 @@ pub struct MatchOptions {
     pub prune_after: usize,
     /// See `prune_after`.
     pub prune_margin: f64,
+    /// After the first `prune_after` fine layers, a hypothesis whose matches agree with those
+    /// of one with a lower objective on at least this fraction of the source samples stops
+    /// there: the two have found the same alignment (above 1: never).
+    pub merge_agreement: f64,
+    /// Two matches of a source sample agree when their target vertices lie within this
+    /// distance (the target's coordinates scaled to unit area).
+    pub merge_distance: f64,
     /// Weight of the spectral coordinates on the fine layers (relative to the coordinates).
     pub feature_weight: f64,
     /// Weight of the spectral coordinates on the coarse layers.
@@ -106,6 +115,8 @@ impl Default for MatchOptions {
             refine: 2,
             prune_after: 5,
             prune_margin: 0.3,
+            merge_agreement: 0.97,
+            merge_distance: 0.05,
             feature_weight: 0.25,
             coarse_feature_weight: 1.5,
             normal_weight: 0.04,
@@ -139,6 +150,8 @@ impl MatchOptions {
             ("normal_weight", self.normal_weight),
             ("smoothness", self.smoothness),
             ("prune_margin", self.prune_margin),
+            ("merge_agreement", self.merge_agreement),
+            ("merge_distance", self.merge_distance),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("{v} is not finite and non-negative"));
@@ -213,6 +226,10 @@ pub struct HypothesisReport {
     pub fine_trace: Vec<f64>,
     /// Dropped after [`MatchOptions::prune_after`] fine layers, too far behind the best.
     pub pruned: bool,
+    /// Stopped after [`MatchOptions::prune_after`] fine layers because its matches agreed
+    /// with those of this hypothesis (an index into [`MatchReport::hypotheses`]), whose
+    /// objective was lower ([`MatchOptions::merge_agreement`]).
+    pub merged_with: Option<usize>,
     /// Its final point map, when [`MatchOptions::candidate_maps`] asks and it was refined.
     #[serde(skip)]
     pub map: Option<Vec<usize>>,
@@ -234,6 +251,36 @@ pub struct MatchReport {
     /// Seconds of the candidate maps ([`MatchOptions::candidate_maps`]; 0 without them),
     /// not part of `seconds`.
     pub candidate_seconds: f64,
+}
+
+/// Splits the hypotheses going on after the pruning into those that go on and those whose
+/// matches agree with a better one's ([`MatchOptions::merge_agreement`]), each of these
+/// with the index of the one it agrees with. Lowest objective first (ties: the earlier
+/// hypothesis), so that of two that agree the better one goes on.
+#[allow(clippy::type_complexity)]
+fn merge(
+    mut runs: Vec<(usize, Alignment)>,
+    target: &Side,
+    o: &MatchOptions,
+) -> (Vec<(usize, Alignment)>, Vec<(usize, Alignment, usize)>) {
+    runs.sort_by(|a, b| a.1.objective().total_cmp(&b.1.objective()).then(a.0.cmp(&b.0)));
+    let near = o.merge_distance * o.merge_distance;
+    let agreement = |a: &[usize], b: &[usize]| {
+        let same = a
+            .iter()
+            .zip(b)
+            .filter(|&(&p, &q)| (0..3).map(|c| (target.x[(p, c)] - target.x[(q, c)]).powi(2)).sum::<f64>() <= near)
+            .count();
+        same as f64 / a.len().max(1) as f64
+    };
+    let (mut keep, mut same): (Vec<(usize, Alignment)>, Vec<(usize, Alignment, usize)>) = (Vec::new(), Vec::new());
+    for (i, a) in runs {
+        match keep.iter().find(|(_, b)| agreement(&a.matches, &b.matches) >= o.merge_agreement) {
+            Some(&(j, _)) => same.push((i, a, j)),
+            None => keep.push((i, a)),
+        }
+    }
+    (keep, same)
 }
 
 /// The point map from `src` to `dst` (every source vertex to a target vertex) by the
@@ -313,12 +360,15 @@ pub fn match_pair(
         .collect();
     let mut fine_runs = run(started, fine_all)?;
     let mut pruned: Vec<(usize, Alignment)> = Vec::new();
+    let mut merged: Vec<(usize, Alignment, usize)> = Vec::new();
     if !fine_rest.is_empty() {
         let best = fine_runs.iter().map(|(_, a)| a.objective()).fold(f64::INFINITY, f64::min);
         let (keep, drop): (Vec<_>, Vec<_>) = fine_runs
             .into_iter()
             .partition(|(_, a)| a.objective().is_nan() || a.objective() <= best * (1.0 + options.prune_margin));
         pruned = drop;
+        let (keep, same) = merge(keep, &side_d, options);
+        merged = same;
         fine_runs = run(keep, fine_rest)?;
     }
     let t3 = std::time::Instant::now();
@@ -332,9 +382,11 @@ pub fn match_pair(
     let t4 = std::time::Instant::now();
     let mut maps: Vec<Option<Vec<usize>>> = vec![None; hyps.len()];
     if options.candidate_maps {
-        // The pruned hypotheses are carried to the last layer here, so that every refined
-        // hypothesis's map is its fully refined one.
-        let finished = run(pruned.clone(), fine_rest)?;
+        // The pruned and merged hypotheses are carried to the last layer here, so that every
+        // refined hypothesis's map is its fully refined one.
+        let stopped: Vec<(usize, Alignment)> =
+            pruned.iter().cloned().chain(merged.iter().map(|(i, a, _)| (*i, a.clone()))).collect();
+        let finished = run(stopped, fine_rest)?;
         let others: Vec<(usize, Vec<usize>)> = fine_runs
             .par_iter()
             .chain(finished.par_iter())
@@ -352,13 +404,20 @@ pub fn match_pair(
         .zip(maps)
         .enumerate()
         .map(|(i, (h, map))| {
-            let refined = fine_runs.iter().chain(&pruned).find(|(j, _)| *j == i).map(|(_, a)| a);
+            let refined = fine_runs
+                .iter()
+                .chain(&pruned)
+                .map(|(j, a)| (j, a))
+                .chain(merged.iter().map(|(j, a, _)| (j, a)))
+                .find(|(j, _)| **j == i)
+                .map(|(_, a)| a);
             HypothesisReport {
                 name: h.name.clone(),
                 coarse: coarse_runs[i].objective(),
                 fine: refined.map(Alignment::objective),
                 fine_trace: refined.map_or_else(Vec::new, |a| a.trace[coarse.len()..].to_vec()),
                 pruned: pruned.iter().any(|(j, _)| *j == i),
+                merged_with: merged.iter().find(|(j, _, _)| *j == i).map(|(_, _, k)| *k),
                 map,
             }
         })

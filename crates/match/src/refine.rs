@@ -42,6 +42,8 @@ pub(crate) struct Alignment {
     pub fixed_c: bool,
     /// The objective of every layer run so far, in order.
     pub trace: Vec<f64>,
+    /// The target vertex matched to every source sample on the last layer run.
+    pub matches: Vec<usize>,
 }
 
 /// Up to this shell size a hypothesis's own functional map is kept.
@@ -49,7 +51,13 @@ pub(crate) const FIXED_UNTIL: usize = 20;
 
 impl Alignment {
     pub fn start(h: &Hypothesis) -> Self {
-        Alignment { tau: Mat::zeros(0, 3), c: h.c.clone(), fixed_c: h.c.is_some(), trace: Vec::new() }
+        Alignment {
+            tau: Mat::zeros(0, 3),
+            c: h.c.clone(),
+            fixed_c: h.c.is_some(),
+            trace: Vec::new(),
+            matches: Vec::new(),
+        }
     }
 
     /// The objective of the last layer (infinite before any).
@@ -189,6 +197,7 @@ pub(crate) fn align(
         a.tau = tau;
         a.c = c;
         a.trace.push(objective);
+        a.matches = fwd.iter().map(|&q| sd[q]).collect();
     }
     Ok(())
 }

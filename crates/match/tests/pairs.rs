@@ -101,6 +101,8 @@ fn bad_options_and_short_spectra_are_refused_by_name() {
         (MatchOptions { feature_weight: f64::NAN, ..MatchOptions::default() }, "feature_weight"),
         (MatchOptions { prune_margin: -0.1, ..MatchOptions::default() }, "prune_margin"),
         (MatchOptions { prune_margin: f64::NAN, ..MatchOptions::default() }, "prune_margin"),
+        (MatchOptions { merge_agreement: f64::NAN, ..MatchOptions::default() }, "merge_agreement"),
+        (MatchOptions { merge_distance: -0.01, ..MatchOptions::default() }, "merge_distance"),
         (MatchOptions { intrinsic: vec![], extrinsic: false, ..MatchOptions::default() }, "intrinsic"),
     ] {
         match bad.check() {
@@ -201,6 +203,52 @@ fn pruning_stops_the_hypotheses_behind_without_changing_how_any_hypothesis_runs(
         let behind = full.hypotheses[i].fine_trace[base.prune_after - 1] > best * (1.0 + base.prune_margin);
         assert_eq!(default.hypotheses[i].pruned, behind, "{}", full.hypotheses[i].name);
     }
+}
+
+#[test]
+fn hypotheses_that_found_the_same_alignment_are_merged_without_changing_how_any_runs() {
+    let (a, b) = (wolf("wolf0.off"), wolf("wolf1.off"));
+    let base = MatchOptions { candidate_maps: true, ..MatchOptions::default() };
+    let never = MatchOptions { merge_agreement: 2.0, ..base.clone() };
+    let (sa, sb) = (spectrum(&a, base.eigenpairs_wanted()), spectrum(&b, base.eigenpairs_wanted()));
+    let (all_map, all) = match_pair((&a, &sa), (&b, &sb), &never).unwrap();
+    let (map, merged) = match_pair((&a, &sa), (&b, &sb), &base).unwrap();
+    assert!(all.hypotheses.iter().all(|h| h.merged_with.is_none()));
+    // On this easy pair the refined starts converge to one alignment: all but one merge.
+    let going_on: Vec<usize> = (0..merged.hypotheses.len())
+        .filter(|&i| merged.hypotheses[i].fine.is_some() && !merged.hypotheses[i].pruned)
+        .filter(|&i| merged.hypotheses[i].merged_with.is_none())
+        .collect();
+    let stopped = merged.hypotheses.iter().filter(|h| h.merged_with.is_some()).count();
+    assert!(stopped >= 1, "{merged:?}");
+    assert!(going_on.contains(&merged.chosen));
+    let after = |r: &modlat_match::MatchReport, i: usize| r.hypotheses[i].fine_trace[base.prune_after - 1];
+    for (i, h) in merged.hypotheses.iter().enumerate() {
+        let full = &all.hypotheses[i];
+        let Some(j) = h.merged_with else {
+            if h.fine.is_some() && !h.pruned {
+                assert_eq!(h.fine_trace, full.fine_trace, "{}", h.name);
+            }
+            continue;
+        };
+        // Merged into one that goes on and was ahead after `prune_after` layers.
+        assert!(going_on.contains(&j), "{} merged into {j}", h.name);
+        assert!(after(&merged, j) <= after(&merged, i), "{}", h.name);
+        assert!(!h.pruned);
+        // It ran as it would have on its own, up to where it stopped, and its candidate map
+        // (carried to the last layer on request) is the map it reaches unmerged.
+        assert_eq!(h.fine_trace[..], full.fine_trace[..base.prune_after], "{}", h.name);
+        assert_eq!(h.map, full.map, "{}", h.name);
+        // The two had found the same alignment: their final maps agree.
+        let (mi, mj) = (full.map.as_ref().unwrap(), all.hypotheses[j].map.as_ref().unwrap());
+        let apart = mean_error(&b, mi, |v| mj[v]);
+        assert!(apart < 0.01, "{} and {}: {apart}", h.name, all.hypotheses[j].name);
+    }
+    // The chosen map is the one its hypothesis reaches unmerged, and as good as the
+    // unmerged run's choice.
+    assert_eq!(Some(map.images()), all.hypotheses[merged.chosen].map.as_deref());
+    let (e_merged, e_all) = (mean_error(&b, map.images(), |i| i), mean_error(&b, all_map.images(), |i| i));
+    assert!(e_merged < 0.02 && e_merged <= e_all + 0.002, "merged {e_merged}, all {e_all}");
 }
 
 #[test]
