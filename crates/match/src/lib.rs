@@ -245,8 +245,8 @@ pub struct MatchReport {
     /// How far the map can be trusted.
     pub confidence: Confidence,
     /// Seconds: hypotheses (until the intrinsic ones are fitted), coarse layers (from then
-    /// until every coarse layer has run; the rigid starts' run beside the fits), fine layers,
-    /// final map.
+    /// until the intrinsic starts' coarse layers have run; the rigid starts' coarse and first
+    /// fine layers run beside the fits), fine layers (the rest), final map.
     pub seconds: [f64; 4],
     /// Seconds of the candidate maps ([`MatchOptions::candidate_maps`]; 0 without them),
     /// not part of `seconds`.
@@ -313,52 +313,61 @@ pub fn match_pair(
         let mut a = Alignment::start(h);
         align(&side_s, &side_d, h, &mut a, &coarse, (&ss, &sd), options).map(|()| a)
     };
-    // The rigid starts need no functional map: their coarse layers run beside the intrinsic
-    // fits (whose largest solve holds one core while the other would idle), the intrinsic
-    // ones' as soon as their fits end. Every hypothesis runs as it would one after the other.
-    let (intrinsic, rigid_runs) = rayon::join(
-        || -> Result<_, MatchError> {
-            let hyps = hypotheses::intrinsic(src, dst, (&side_s, &side_d), options)?;
-            let fitted = std::time::Instant::now();
-            let runs: Vec<Alignment> = hyps.par_iter().map(coarse_run).collect::<Result<_, _>>()?;
-            Ok((hyps, runs, fitted))
-        },
-        || rigid.par_iter().map(coarse_run).collect::<Result<Vec<Alignment>, _>>(),
-    );
-    let (mut hyps, mut coarse_runs, t1) = intrinsic?;
-    hyps.extend(rigid);
-    coarse_runs.extend(rigid_runs?);
-    let t2 = std::time::Instant::now();
-    // The best `refine` of each family: the coarse objectives of intrinsic starts (whose map
-    // is held on the coarse layers) and of rigid ones are not comparable.
-    let mut order: Vec<usize> = Vec::new();
-    for intrinsic in [true, false] {
-        let mut family: Vec<usize> = (0..hyps.len()).filter(|&i| hyps[i].c.is_some() == intrinsic).collect();
-        family.sort_by(|&a, &b| coarse_runs[a].objective().total_cmp(&coarse_runs[b].objective()).then(a.cmp(&b)));
-        order.extend(family.into_iter().take(options.refine));
-    }
     let (fs, fd) = (
         farthest_points(side_s.x.as_ref(), options.fine_samples),
         farthest_points(side_d.x.as_ref(), options.fine_samples),
     );
     // Every refined hypothesis runs the first `prune_after` fine layers; only those near the
     // best go on (on fig7's FAUST_r and TOSCA pairs, none that far behind there went on to
-    // win; docs/method.md §11).
+    // win; docs/method.md §11), and of those that agree only the best.
     let (fine_all, fine_rest) = fine.split_at(options.prune_after.min(fine.len()));
-    let run = |runs: Vec<(usize, Alignment)>, layers: &[usize]| -> Result<Vec<(usize, Alignment)>, MatchError> {
-        runs.into_par_iter()
-            .map(|(i, mut a)| align(&side_s, &side_d, &hyps[i], &mut a, layers, (&fs, &fd), options).map(|()| (i, a)))
-            .collect()
+    let refine_run = |h: &Hypothesis, mut a: Alignment, layers: &[usize]| {
+        align(&side_s, &side_d, h, &mut a, layers, (&fs, &fd), options).map(|()| a)
     };
-    let started: Vec<(usize, Alignment)> = order
-        .iter()
-        .map(|&i| {
-            let mut a = coarse_runs[i].clone();
-            a.fixed_c = false;
-            (i, a)
-        })
-        .collect();
-    let mut fine_runs = run(started, fine_all)?;
+    // One family of starts: the coarse layers of each, then the first fine layers of its best
+    // `refine` (the coarse objectives of intrinsic starts, whose map is held on the coarse
+    // layers, and of rigid ones are not comparable). With the coarse runs, the started ones
+    // (index in the family) and when the coarse layers ended.
+    #[allow(clippy::type_complexity)]
+    let family =
+        |hyps: &[Hypothesis]| -> Result<(Vec<Alignment>, Vec<(usize, Alignment)>, std::time::Instant), MatchError> {
+            let runs: Vec<Alignment> = hyps.par_iter().map(coarse_run).collect::<Result<_, _>>()?;
+            let coarse_done = std::time::Instant::now();
+            let mut best: Vec<usize> = (0..hyps.len()).collect();
+            best.sort_by(|&a, &b| runs[a].objective().total_cmp(&runs[b].objective()).then(a.cmp(&b)));
+            best.truncate(options.refine);
+            let started = best
+                .into_par_iter()
+                .map(|i| {
+                    let mut a = runs[i].clone();
+                    a.fixed_c = false;
+                    refine_run(&hyps[i], a, fine_all).map(|a| (i, a))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok((runs, started, coarse_done))
+        };
+    // The rigid starts need no functional map: their coarse and first fine layers run beside
+    // the intrinsic fits (whose largest solve holds one core while the other would idle), the
+    // intrinsic ones' as soon as their fits end. Every hypothesis runs as it would one after
+    // the other.
+    let (intrinsic, rigid_side) = rayon::join(
+        || -> Result<_, MatchError> {
+            let hyps = hypotheses::intrinsic(src, dst, (&side_s, &side_d), options)?;
+            let fitted = std::time::Instant::now();
+            let (runs, started, coarse_done) = family(&hyps)?;
+            Ok((hyps, runs, started, fitted, coarse_done))
+        },
+        || family(&rigid),
+    );
+    let (mut hyps, mut coarse_runs, mut fine_runs, t1, t2) = intrinsic?;
+    let (rigid_runs, rigid_started, _) = rigid_side?;
+    let first_rigid = hyps.len();
+    hyps.extend(rigid);
+    coarse_runs.extend(rigid_runs);
+    fine_runs.extend(rigid_started.into_iter().map(|(i, a)| (first_rigid + i, a)));
+    let run = |runs: Vec<(usize, Alignment)>, layers: &[usize]| -> Result<Vec<(usize, Alignment)>, MatchError> {
+        runs.into_par_iter().map(|(i, a)| refine_run(&hyps[i], a, layers).map(|a| (i, a))).collect()
+    };
     let mut pruned: Vec<(usize, Alignment)> = Vec::new();
     let mut merged: Vec<(usize, Alignment, usize)> = Vec::new();
     if !fine_rest.is_empty() {
