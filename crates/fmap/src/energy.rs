@@ -348,9 +348,10 @@ fn normal_equations(t: &Terms, r: usize, c: usize) -> (Mat<f64>, Vec<f64>) {
     (g, rhs)
 }
 
-/// One operator family's block of the normal matrix:
-/// `w Σ_f [(X_f X_fᵀ) ⊗ I + I ⊗ (Y_fᵀ Y_f) − X_f ⊗ Y_f − X_fᵀ ⊗ Y_fᵀ]`.
-/// The products of one operator family that its part of the normal matrix is made of.
+/// The products that one operator family's block of the normal matrix,
+/// `w Σ_f [(X_f X_fᵀ) ⊗ I + I ⊗ (Y_fᵀ Y_f) − X_f ⊗ Y_f − X_fᵀ ⊗ Y_fᵀ]`, is made of. Every
+/// family's are held at once (one `S` of `r² × c²` each, 50 MB at k = 50), so that the normal
+/// matrix is filled in one pass.
 struct FamilyProducts {
     /// `S[(i + i' r), (j + j' c)] = Σ_f Y_f[i, i'] X_f[j, j']`.
     s: Mat<f64>,
