@@ -85,8 +85,13 @@ pub struct MatchOptions {
     pub feature_weight: f64,
     /// Weight of the spectral coordinates on the coarse layers.
     pub coarse_feature_weight: f64,
-    /// Weight of the normals (relative to the coordinates), from shell 11 on.
+    /// Weight of the normals (relative to the coordinates) from shell 11 to shell 20.
     pub normal_weight: f64,
+    /// Weight of the normals on the last fine layer (`None`: `normal_weight`); from shell 20
+    /// to `k_max` the weight goes from `normal_weight` to this one, linearly in the shell size:
+    /// the normals hold the parts in place while the alignment forms, and weigh little once
+    /// the coordinates decide where each vertex lands.
+    pub normal_weight_end: Option<f64>,
     /// μ, the smoothness penalty of the deformation.
     pub smoothness: f64,
     /// Intrinsic hypotheses: one functional-map fit per variant.
@@ -119,7 +124,8 @@ impl Default for MatchOptions {
             merge_distance: 0.05,
             feature_weight: 0.25,
             coarse_feature_weight: 1.5,
-            normal_weight: 0.04,
+            normal_weight: 0.4,
+            normal_weight_end: Some(0.04),
             smoothness: 0.0,
             intrinsic: vec![IntrinsicVariant { k: 50, orientation: 0.5 }, IntrinsicVariant { k: 20, orientation: 0.1 }],
             extrinsic: true,
@@ -148,6 +154,7 @@ impl MatchOptions {
             ("feature_weight", self.feature_weight),
             ("coarse_feature_weight", self.coarse_feature_weight),
             ("normal_weight", self.normal_weight),
+            ("normal_weight_end", self.normal_weight_end.unwrap_or(0.0)),
             ("smoothness", self.smoothness),
             ("prune_margin", self.prune_margin),
             ("merge_agreement", self.merge_agreement),
@@ -177,6 +184,17 @@ impl MatchOptions {
             );
         }
         Ok(())
+    }
+
+    /// The weight of the normals at shell size `k` (above 10; see `normal_weight_end`).
+    pub fn normal_weight_at(&self, k: usize) -> f64 {
+        match self.normal_weight_end {
+            Some(end) if k > refine::FIXED_UNTIL => {
+                let t = ((k - refine::FIXED_UNTIL) as f64 / (self.k_max - refine::FIXED_UNTIL) as f64).min(1.0);
+                self.normal_weight + t * (end - self.normal_weight)
+            }
+            _ => self.normal_weight,
+        }
     }
 
     /// Eigenpairs each shape needs.

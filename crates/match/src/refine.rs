@@ -128,7 +128,7 @@ fn layer<'s>(src: &Side, dst: &Side, h: &Hypothesis, a: &'s Alignment, k: usize,
     let normals_x = vertex_normals(src.mesh, morph.as_ref());
     let normals_y = vertex_normals(dst.mesh, shell_y.as_ref());
     let scale = rms(shell_y.as_ref()).max(1e-12);
-    let normal_weight = if k > 10 { o.normal_weight * scale } else { 0.0 };
+    let normal_weight = if k > 10 { o.normal_weight_at(k) * scale } else { 0.0 };
     let (features, feature_weight) = match &a.c {
         Some(c) => {
             let f = k.min(c.ncols()).min(weights.len());

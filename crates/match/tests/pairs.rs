@@ -103,6 +103,8 @@ fn bad_options_and_short_spectra_are_refused_by_name() {
         (MatchOptions { prune_margin: f64::NAN, ..MatchOptions::default() }, "prune_margin"),
         (MatchOptions { merge_agreement: f64::NAN, ..MatchOptions::default() }, "merge_agreement"),
         (MatchOptions { merge_distance: -0.01, ..MatchOptions::default() }, "merge_distance"),
+        (MatchOptions { normal_weight_end: Some(f64::NAN), ..MatchOptions::default() }, "normal_weight_end"),
+        (MatchOptions { normal_weight: -1.0, ..MatchOptions::default() }, "normal_weight"),
         (MatchOptions { intrinsic: vec![], extrinsic: false, ..MatchOptions::default() }, "intrinsic"),
     ] {
         match bad.check() {
@@ -122,6 +124,20 @@ fn the_schedule_climbs_from_shell_six_to_k_max() {
     assert!(fine.windows(2).all(|w| w[0] < w[1]) && fine[0] > 20);
     assert_eq!(*fine.last().unwrap(), o.k_max);
     assert!(fine.len() <= o.fine_layers);
+}
+
+#[test]
+fn the_normals_weigh_from_their_start_to_their_end_weight_linearly_in_the_shell_size() {
+    let o = MatchOptions { normal_weight: 0.5, normal_weight_end: Some(0.1), k_max: 100, ..MatchOptions::default() };
+    for k in [11, 15, 20] {
+        assert_eq!(o.normal_weight_at(k), 0.5, "coarse shell {k}");
+    }
+    // Shell 60 is halfway from 20 to 100.
+    assert!((o.normal_weight_at(60) - 0.3).abs() < 1e-15);
+    assert!((o.normal_weight_at(100) - 0.1).abs() < 1e-15);
+    assert!(o.normal_weight_at(30) > o.normal_weight_at(40));
+    let fixed = MatchOptions { normal_weight_end: None, ..o };
+    assert!([11, 20, 60, 100].iter().all(|&k| fixed.normal_weight_at(k) == 0.5));
 }
 
 #[test]
