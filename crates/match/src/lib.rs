@@ -190,7 +190,8 @@ impl MatchOptions {
     pub fn normal_weight_at(&self, k: usize) -> f64 {
         match self.normal_weight_end {
             Some(end) if k > refine::FIXED_UNTIL => {
-                let t = ((k - refine::FIXED_UNTIL) as f64 / (self.k_max - refine::FIXED_UNTIL) as f64).min(1.0);
+                let span = self.k_max.saturating_sub(refine::FIXED_UNTIL).max(1);
+                let t = ((k - refine::FIXED_UNTIL) as f64 / span as f64).min(1.0);
                 self.normal_weight + t * (end - self.normal_weight)
             }
             _ => self.normal_weight,

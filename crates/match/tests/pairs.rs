@@ -136,6 +136,9 @@ fn the_normals_weigh_from_their_start_to_their_end_weight_linearly_in_the_shell_
     assert!((o.normal_weight_at(60) - 0.3).abs() < 1e-15);
     assert!((o.normal_weight_at(100) - 0.1).abs() < 1e-15);
     assert!(o.normal_weight_at(30) > o.normal_weight_at(40));
+    // Unchecked options with no fine layers to spread over: the end weight above shell 20.
+    let short = MatchOptions { k_max: 12, ..o.clone() };
+    assert!((short.normal_weight_at(30) - 0.1).abs() < 1e-15);
     let fixed = MatchOptions { normal_weight_end: None, ..o };
     assert!([11, 20, 60, 100].iter().all(|&k| fixed.normal_weight_at(k) == 0.5));
 }
